@@ -1,0 +1,5 @@
+import sys
+
+from trocar.cli import main
+
+sys.exit(main())

@@ -1,0 +1,97 @@
+"""The control-law interface: given the measured state and the reference, return a joint torque.
+
+A law knows only its maths (habit 2 of the house style): no simulator, logging or plotting inside,
+so the same object drives a simulated plant and a real robot. Laws are built once, outside the
+loop, from a ``Robot`` (the controller's model, which may differ from the plant's) and their gains.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+
+
+class Reference(NamedTuple):
+    """What the law is asked to do at one control tick. All in the base frame."""
+
+    x_d: np.ndarray
+    """Desired tip position [m] (3,)."""
+    xd_d: np.ndarray
+    """Desired tip velocity [m/s] (3,)."""
+    xdd_d: np.ndarray
+    """Desired tip acceleration [m/s²] (3,)."""
+    p_tr: np.ndarray
+    """Trocar point [m] (3,); it may move (breathing, relocation)."""
+    pd_tr: np.ndarray | None = None
+    """Trocar velocity [m/s] (3,), None when the trocar is fixed or its velocity is unknown."""
+
+    @staticmethod
+    def fixed(x_d, p_tr, xd_d=None, xdd_d=None) -> Reference:
+        """A reference with zero desired velocity/acceleration unless given."""
+        z = np.zeros(3)
+        return Reference(
+            np.asarray(x_d, float),
+            z if xd_d is None else np.asarray(xd_d, float),
+            z if xdd_d is None else np.asarray(xdd_d, float),
+            np.asarray(p_tr, float),
+        )
+
+
+class ControlOutput(NamedTuple):
+    """The result of one control step."""
+
+    tau: np.ndarray
+    """Joint torque to apply, after saturation [N, N·m] (nq,)."""
+    tau_unsaturated: np.ndarray
+    """Joint torque before saturation [N, N·m] (nq,)."""
+    n_saturated: int
+    """Number of joints whose torque was clipped at this step."""
+    tip_in_base: np.ndarray
+    """Tip position computed from the measured q [m] (3,)."""
+    trocar_distance: float
+    """D: distance from the trocar point to the instrument line, from the measured q [m]."""
+    holding: bool = False
+    """True when a guard has switched the law to a safe hold."""
+
+
+class ControlLaw(ABC):
+    """Base class of every control law. Subclasses implement ``compute``.
+
+    ``name``: a short identifier used in logs, CLI options and tables (``"decoupling-literal"``).
+    ``robot``: the controller's model. ``tau_limit``: per-joint saturation [N, N·m] or None.
+    """
+
+    name: str = "law"
+
+    def __init__(self, robot, tau_limit=None) -> None:
+        self.robot = robot
+        self.nq = robot.nq
+        if tau_limit is None:
+            self.tau_limit = None
+        else:
+            lim = np.broadcast_to(np.asarray(tau_limit, dtype=float), (robot.nq,)).copy()
+            if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
+                raise ConfigurationError(f"tau_limit must be finite and > 0 per joint, got {lim}")
+            self.tau_limit = lim
+
+    @abstractmethod
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
+        """Torque for measured joint position ``q`` [m, rad] and velocity ``qd`` [m/s, rad/s]."""
+
+    def reset(self) -> None:
+        """Forget any internal state (filters, guard latch) before a new run."""
+
+    def parameters(self) -> dict:
+        """Gains and options, JSON-serialisable, for the log's metadata."""
+        return {"name": self.name}
+
+    def saturate(self, tau: np.ndarray) -> tuple[np.ndarray, int]:
+        """Clip ``tau`` to ``tau_limit``; returns the clipped torque and the number of clipped joints."""
+        if self.tau_limit is None:
+            return tau, 0
+        clipped = np.clip(tau, -self.tau_limit, self.tau_limit)
+        return clipped, int(np.count_nonzero(clipped != tau))

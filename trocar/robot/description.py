@@ -1,0 +1,410 @@
+"""The robot file (TOML): a modified-DH table, SYMORO inertial parameters, limits, provenance.
+
+A robot file describes a serial chain in the modified Denavit–Hartenberg convention of
+Khalil–Kleinfinger (SYMORO): ``T(j-1 -> j) = RotX(alpha) TransX(d) RotZ(theta) TransZ(r)``, the joint
+variable added to ``theta`` (revolute, ``type = "R"``, sigma 0) or to ``r`` (prismatic, ``type =
+"P"``, sigma 1). Each link carries SYMORO's standard inertial parameters, all in its own frame:
+``XX XY XZ YY YZ ZZ`` (inertia about the frame ORIGIN) [kg·m²], ``MX MY MZ`` (first moments) [kg·m],
+``M`` [kg], ``IA`` rotor inertia [kg·m² or kg], ``FV`` viscous [N·m·s/rad or N·s/m] and ``FS``
+Coulomb [N·m or N] friction. See ``docs/robot_file.md`` for the format, and
+``trocar/robot/data/d2m2.toml`` for a complete example.
+
+Every validation error names the file, the table (``joints[2]`` / link name) and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from trocar.errors import RobotFileError
+
+INERTIA_KEYS: tuple[str, ...] = (
+    "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FV", "FS",
+)  # fmt: skip
+
+_PI_EXPR = re.compile(
+    r"^\s*(?P<sign>[+-])?\s*(?P<coef>\d+(\.\d*)?|\.\d+)?\s*\*?\s*pi\s*(/\s*(?P<den>\d+(\.\d*)?))?\s*$"
+)
+
+
+def _angle(value: Any, where: str) -> float:
+    """Read an angle [rad] that may be written as a number or as ``"pi/2"``, ``"-pi/2"``, ``"2*pi/3"``."""
+    if isinstance(value, str):
+        m = _PI_EXPR.match(value)
+        if m is None:
+            raise RobotFileError(
+                f"{where}: cannot read angle {value!r}; write a number in rad or an expression "
+                "like 'pi/2', '-pi/2', '2*pi/3'"
+            )
+        coef = float(m["coef"]) if m["coef"] else 1.0
+        den = float(m["den"]) if m["den"] else 1.0
+        out = coef * math.pi / den
+        return -out if m["sign"] == "-" else out
+    return _number(value, where)
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise RobotFileError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise RobotFileError(f"{where}: must be finite, got {value!r}")
+    return out
+
+
+def _string(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise RobotFileError(f"{where}: expected a string, got {type(value).__name__} {value!r}")
+    return value
+
+
+def _notes(value: Any, where: str) -> tuple[str, ...]:
+    if isinstance(value, str):
+        return (value,)
+    if isinstance(value, list) and all(isinstance(v, str) for v in value):
+        return tuple(value)
+    raise RobotFileError(f"{where}: expected a string or a list of strings")
+
+
+def _check_keys(table: Any, where: str, required: set[str], optional: set[str]) -> dict:
+    if not isinstance(table, dict):
+        raise RobotFileError(f"{where}: expected a table, got {type(table).__name__}")
+    unknown = set(table) - required - optional
+    if unknown:
+        raise RobotFileError(
+            f"{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(required | optional)}"
+        )
+    missing = required - set(table)
+    if missing:
+        raise RobotFileError(f"{where}: missing key(s) {sorted(missing)}")
+    return table
+
+
+@dataclass(frozen=True)
+class LinkInertia:
+    """SYMORO standard inertial parameters of one link, in its own DH frame (SI units).
+
+    ``XX..ZZ`` inertia about the frame origin [kg·m²]; ``MX MY MZ`` first moments = M·(centre of
+    mass in the link frame) [kg·m]; ``M`` mass [kg]; ``IA`` rotor inertia [kg·m²] (or [kg] on a
+    prismatic joint); ``FV`` viscous friction [N·m·s/rad] (or [N·s/m]); ``FS`` Coulomb friction
+    [N·m] (or [N]).
+    """
+
+    XX: float = 0.0
+    XY: float = 0.0
+    XZ: float = 0.0
+    YY: float = 0.0
+    YZ: float = 0.0
+    ZZ: float = 0.0
+    MX: float = 0.0
+    MY: float = 0.0
+    MZ: float = 0.0
+    M: float = 0.0
+    IA: float = 0.0
+    FV: float = 0.0
+    FS: float = 0.0
+
+    @property
+    def inertia_origin(self) -> np.ndarray:
+        """3×3 inertia tensor about the frame origin [kg·m²]."""
+        return np.array(
+            [[self.XX, self.XY, self.XZ], [self.XY, self.YY, self.YZ], [self.XZ, self.YZ, self.ZZ]]
+        )
+
+    @property
+    def first_moment(self) -> np.ndarray:
+        """(MX, MY, MZ) [kg·m]."""
+        return np.array([self.MX, self.MY, self.MZ])
+
+    @property
+    def com(self) -> np.ndarray:
+        """Centre of mass in the link frame [m] (zero for a massless link)."""
+        if self.M <= 0.0:
+            return np.zeros(3)
+        return self.first_moment / self.M
+
+    def with_inertia_origin(self, inertia: np.ndarray) -> LinkInertia:
+        """A copy with the inertia about the origin replaced (3×3 [kg·m²])."""
+        i = np.asarray(inertia, dtype=float)
+        return replace(
+            self, XX=i[0, 0], XY=i[0, 1], XZ=i[0, 2], YY=i[1, 1], YZ=i[1, 2], ZZ=i[2, 2]
+        )
+
+    def scaled(self, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> LinkInertia:
+        """Mass and first moments times ``mass_scale`` (centre of mass kept), inertia about the
+        origin times ``inertia_scale``; rotor inertia and friction unchanged."""
+        return replace(
+            self,
+            M=self.M * mass_scale,
+            MX=self.MX * mass_scale,
+            MY=self.MY * mass_scale,
+            MZ=self.MZ * mass_scale,
+            XX=self.XX * inertia_scale,
+            XY=self.XY * inertia_scale,
+            XZ=self.XZ * inertia_scale,
+            YY=self.YY * inertia_scale,
+            YZ=self.YZ * inertia_scale,
+            ZZ=self.ZZ * inertia_scale,
+        )
+
+
+@dataclass(frozen=True)
+class DHJoint:
+    """One row of the modified-DH table plus the joint's limits and its link's inertia.
+
+    ``alpha`` [rad], ``d`` [m], ``theta`` offset [rad], ``r`` offset [m]; the joint variable q adds
+    to ``theta`` (type "R") or to ``r`` (type "P"). Limits: ``q_min``/``q_max`` [m or rad],
+    ``qd_max`` [m/s or rad/s], ``tau_max`` [N or N·m].
+    """
+
+    name: str
+    type: str
+    alpha: float
+    d: float
+    theta: float
+    r: float
+    q_min: float
+    q_max: float
+    qd_max: float
+    tau_max: float
+    inertia: LinkInertia
+    notes: tuple[str, ...] = ()
+
+    @property
+    def sigma(self) -> int:
+        """SYMORO's sigma: 0 revolute, 1 prismatic."""
+        return 1 if self.type == "P" else 0
+
+    @property
+    def is_prismatic(self) -> bool:
+        return self.type == "P"
+
+
+@dataclass(frozen=True)
+class ToolFrame:
+    """The fixed frame of the instrument tip on the last link, as a modified-DH row."""
+
+    name: str
+    alpha: float
+    d: float
+    theta: float
+    r: float
+    notes: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class RobotDescription:
+    """A validated robot file: a serial chain of ``DHJoint`` and a ``ToolFrame``. Immutable."""
+
+    name: str
+    joints: tuple[DHJoint, ...]
+    tool: ToolFrame
+    gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
+    notes: tuple[str, ...] = ()
+    source: str = "<memory>"
+    modifications: tuple[str, ...] = field(default=())
+    """What was changed from the file after loading (repair, scaling): never empty when changed."""
+
+    @property
+    def nq(self) -> int:
+        return len(self.joints)
+
+    @property
+    def q_min(self) -> np.ndarray:
+        return np.array([j.q_min for j in self.joints])
+
+    @property
+    def q_max(self) -> np.ndarray:
+        return np.array([j.q_max for j in self.joints])
+
+    @property
+    def qd_max(self) -> np.ndarray:
+        return np.array([j.qd_max for j in self.joints])
+
+    @property
+    def tau_max(self) -> np.ndarray:
+        return np.array([j.tau_max for j in self.joints])
+
+    @property
+    def fv(self) -> np.ndarray:
+        """Viscous friction per joint [N·s/m or N·m·s/rad]."""
+        return np.array([j.inertia.FV for j in self.joints])
+
+    @property
+    def fs(self) -> np.ndarray:
+        """Coulomb friction per joint [N or N·m]."""
+        return np.array([j.inertia.FS for j in self.joints])
+
+    @property
+    def armature(self) -> np.ndarray:
+        """Rotor inertia IA per joint [kg·m² or kg]."""
+        return np.array([j.inertia.IA for j in self.joints])
+
+    def with_inertias(self, inertias: list[LinkInertia], modification: str) -> RobotDescription:
+        """A copy with new link inertias and ``modification`` appended to ``modifications``."""
+        if len(inertias) != self.nq:
+            raise ValueError(f"expected {self.nq} link inertias, got {len(inertias)}")
+        joints = tuple(replace(j, inertia=i) for j, i in zip(self.joints, inertias, strict=True))
+        return replace(self, joints=joints, modifications=self.modifications + (modification,))
+
+    def scaled(
+        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
+    ) -> RobotDescription:
+        """Model mismatch: masses/first moments and inertias scaled per link (scalar or list)."""
+        ms = np.broadcast_to(np.asarray(mass_scale, dtype=float), (self.nq,))
+        is_ = np.broadcast_to(np.asarray(inertia_scale, dtype=float), (self.nq,))
+        if np.any(ms <= 0) or np.any(is_ <= 0):
+            raise ValueError("mass and inertia scale factors must be > 0")
+        new = [j.inertia.scaled(float(m), float(i)) for j, m, i in zip(self.joints, ms, is_)]
+        return self.with_inertias(
+            new, f"scaled: mass x {ms.round(4).tolist()}, inertia x {is_.round(4).tolist()}"
+        )
+
+
+_ROBOT_KEYS = {"name"}, {"gravity", "notes", "description"}
+_JOINT_KEYS = (
+    {"name", "type", "alpha", "d", "theta", "r", "limits", "inertia"},
+    {"sigma", "notes"},
+)
+_LIMIT_KEYS = {"q_min", "q_max", "qd_max", "tau_max"}, {"notes"}
+_TOOL_KEYS = {"alpha", "d", "theta", "r"}, {"name", "notes"}
+
+
+def parse_robot_dict(data: dict, source: str = "<memory>") -> RobotDescription:
+    """Validate a parsed robot file; every error names ``source``, the link and the field."""
+    _check_keys(data, source, {"robot", "joints", "tool"}, set())
+    rob = _check_keys(data["robot"], f"{source}: [robot]", *_ROBOT_KEYS)
+    name = _string(rob["name"], f"{source}: [robot].name")
+    gravity = rob.get("gravity", [0.0, 0.0, -9.81])
+    if not isinstance(gravity, list) or len(gravity) != 3:
+        raise RobotFileError(f"{source}: [robot].gravity: expected 3 numbers [m/s²]")
+    gravity_t = tuple(_number(g, f"{source}: [robot].gravity[{i}]") for i, g in enumerate(gravity))
+    notes = _notes(rob.get("notes", []), f"{source}: [robot].notes")
+    if "description" in rob:
+        notes = (_string(rob["description"], f"{source}: [robot].description"),) + notes
+
+    rows = data["joints"]
+    if not isinstance(rows, list) or not rows:
+        raise RobotFileError(f"{source}: [[joints]]: expected at least one [[joints]] table")
+    joints = []
+    names: set[str] = set()
+    for k, row in enumerate(rows):
+        label = row.get("name", "?") if isinstance(row, dict) else "?"
+        where = f"{source}: joints[{k}] ({label})"
+        _check_keys(row, where, *_JOINT_KEYS)
+        jname = _string(row["name"], f"{where}.name")
+        if jname in names:
+            raise RobotFileError(f"{where}.name: duplicate joint name {jname!r}")
+        names.add(jname)
+        jtype = row["type"]
+        if jtype not in ("P", "R"):
+            raise RobotFileError(
+                f"{where}.type: must be 'P' (prismatic) or 'R' (revolute), got {jtype!r}"
+            )
+        if "sigma" in row:
+            sigma = row["sigma"]
+            if sigma not in (0, 1) or isinstance(sigma, bool):
+                raise RobotFileError(f"{where}.sigma: must be 0 (revolute) or 1 (prismatic)")
+            if sigma != (1 if jtype == "P" else 0):
+                raise RobotFileError(
+                    f"{where}.sigma: sigma={sigma} contradicts type={jtype!r} "
+                    "(sigma 1 is prismatic 'P', 0 revolute 'R')"
+                )
+        lim = _check_keys(row["limits"], f"{where}.limits", *_LIMIT_KEYS)
+        q_min = _number(lim["q_min"], f"{where}.limits.q_min")
+        q_max = _number(lim["q_max"], f"{where}.limits.q_max")
+        if not q_min < q_max:
+            raise RobotFileError(f"{where}.limits: q_min ({q_min}) must be < q_max ({q_max})")
+        qd_max = _number(lim["qd_max"], f"{where}.limits.qd_max")
+        tau_max = _number(lim["tau_max"], f"{where}.limits.tau_max")
+        for key, val in (("qd_max", qd_max), ("tau_max", tau_max)):
+            if val <= 0:
+                raise RobotFileError(f"{where}.limits.{key}: must be > 0, got {val}")
+        inert = _check_keys(row["inertia"], f"{where}.inertia", set(INERTIA_KEYS), {"notes"})
+        values = {key: _number(inert[key], f"{where}.inertia.{key}") for key in INERTIA_KEYS}
+        for key in ("M", "IA", "FV", "FS"):
+            if values[key] < 0:
+                raise RobotFileError(
+                    f"{where}.inertia.{key}: must be >= 0, got {values[key]} "
+                    f"({'a negative mass' if key == 'M' else 'a negative ' + key} is not physical)"
+                )
+        jnotes = _notes(row.get("notes", []), f"{where}.notes")
+        jnotes += _notes(inert.get("notes", []), f"{where}.inertia.notes")
+        jnotes += _notes(lim.get("notes", []), f"{where}.limits.notes")
+        joints.append(
+            DHJoint(
+                name=jname,
+                type=jtype,
+                alpha=_angle(row["alpha"], f"{where}.alpha"),
+                d=_number(row["d"], f"{where}.d"),
+                theta=_angle(row["theta"], f"{where}.theta"),
+                r=_number(row["r"], f"{where}.r"),
+                q_min=q_min,
+                q_max=q_max,
+                qd_max=qd_max,
+                tau_max=tau_max,
+                inertia=LinkInertia(**values),
+                notes=jnotes,
+            )
+        )
+    tool = _check_keys(data["tool"], f"{source}: [tool]", *_TOOL_KEYS)
+    tool_frame = ToolFrame(
+        name=_string(tool.get("name", "tip"), f"{source}: [tool].name"),
+        alpha=_angle(tool["alpha"], f"{source}: [tool].alpha"),
+        d=_number(tool["d"], f"{source}: [tool].d"),
+        theta=_angle(tool["theta"], f"{source}: [tool].theta"),
+        r=_number(tool["r"], f"{source}: [tool].r"),
+        notes=_notes(tool.get("notes", []), f"{source}: [tool].notes"),
+    )
+    if math.hypot(tool_frame.d, tool_frame.r) < 1e-9:
+        raise RobotFileError(
+            f"{source}: [tool]: the instrument has zero length (d and r both 0); the instrument "
+            "line runs from the last joint frame's origin to the tip"
+        )
+    return RobotDescription(
+        name=name,
+        joints=tuple(joints),
+        tool=tool_frame,
+        gravity=gravity_t,
+        notes=notes,
+        source=source,
+    )
+
+
+BUILTIN_DIR = Path(__file__).parent / "data"
+
+
+def builtin_robots() -> list[str]:
+    """Names of the robot files shipped with trocar."""
+    return sorted(p.stem for p in BUILTIN_DIR.glob("*.toml"))
+
+
+def resolve_robot_path(name_or_path: str | Path) -> Path:
+    """A built-in name (``"d2m2"``) or a path to a ``.toml`` robot file."""
+    p = Path(name_or_path)
+    if p.suffix == "" and (BUILTIN_DIR / f"{p.name}.toml").exists() and not p.exists():
+        return BUILTIN_DIR / f"{p.name}.toml"
+    if not p.exists():
+        raise RobotFileError(
+            f"{name_or_path}: no such robot file and not a built-in robot; "
+            f"built-in robots: {builtin_robots()}"
+        )
+    return p
+
+
+def load_description(name_or_path: str | Path) -> RobotDescription:
+    """Read and validate a robot file (TOML) or a built-in robot by name."""
+    path = resolve_robot_path(name_or_path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except tomllib.TOMLDecodeError as exc:
+        raise RobotFileError(f"{path}: not valid TOML: {exc}") from exc
+    return parse_robot_dict(data, source=str(path))
