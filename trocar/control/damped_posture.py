@@ -1,0 +1,61 @@
+"""The paper's posture law made well-behaved: null-space compensation plus damping of the
+trocar-error rate.
+
+Eq. (15) with ``Γ_null = α∇φ`` lets gravity and Coriolis act in the null space and nothing damps
+it (SPEC §4). Compensating them (``+ b + g``) removes the drift; this law also damps the motion,
+but only the motion that changes the trocar error, so that it does not fight the null-space motion
+the path needs (a joint-velocity damping ``−K q̇`` would resist every posture change the tip path
+requires and leave a lag-induced trocar error):
+
+    Γ_null = α ∇φ − β J_rᵀ ṙ + b + g,      ṙ = J_r q̇ + (1 − u uᵀ) ẋ_Tr
+    Γ      = Jᵀ Λ (ẍ* − J̇ q̇) + Jᵀ J̄ᵀ (b + g) + (1 − Jᵀ J̄ᵀ) Γ_null
+
+(``α∇φ = 2α J_rᵀ r``: a spring of stiffness 2|α| [N/m] on the trocar error, ``β`` [N·s/m] its
+damper, both acting through ``J_rᵀ``). It is a posture law, not a task: the null-space
+dynamics are not decoupled (they go through ``(1 − J̄J) A⁻¹``), which is what the hierarchical and
+augmented laws add.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trocar.control.hierarchical import OperationalTrocarLaw
+from trocar.control.law import ControlOutput, Reference
+from trocar.control.opspace import factor_mass_matrix, task_inertia
+
+
+class DampedPostureLaw(OperationalTrocarLaw):
+    """Eq. (15), compensated reading, with trocar-error-rate damping (module docstring)."""
+
+    name = "damped-posture"
+
+    def __init__(self, robot, alpha: float = -4600.0, beta: float = 150.0, **options) -> None:
+        options.setdefault("kd", 25.0)
+        options.setdefault("kp", 3000.0)
+        options.setdefault("posture_damping", 0.0)
+        super().__init__(robot, **options)
+        if not np.isfinite(alpha) or alpha > 0:
+            raise ValueError(f"alpha must be finite and <= 0 (it must decrease φ), got {alpha}")
+        if not np.isfinite(beta) or beta < 0:
+            raise ValueError(f"beta must be finite and >= 0, got {beta}")
+        self.alpha = float(alpha)
+        self.beta = float(beta)
+
+    def parameters(self) -> dict:
+        p = super().parameters()
+        p.update(alpha=self.alpha, beta=self.beta)
+        for k in ("kp_trocar", "kd_trocar", "kp_posture", "q_posture"):
+            p.pop(k, None)
+        return p
+
+    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+        q, qd, A, h, x, J1, dJ1qd, task, xdd1, _edd, _posture = self._terms(q, qd, ref)
+        L = factor_mass_matrix(A)
+        t1 = task_inertia(J1, L, self.singularity_damping)
+        grad_phi = 2.0 * task.jacobian_r.T @ task.r
+        gamma_null = self.alpha * grad_phi - self.beta * task.jacobian_r.T @ task.r_dot
+        gamma_null = gamma_null - self.posture_damping * qd + h
+        F = t1.Lambda @ (xdd1 - dJ1qd) + t1.Jbar.T @ h
+        tau = J1.T @ F + t1.N.T @ gamma_null
+        return self._finish(tau, qd, x, task)

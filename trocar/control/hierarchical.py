@@ -1,0 +1,124 @@
+"""The trocar as a second-priority operational task (strict, dynamically consistent hierarchy).
+
+Priority 1, the tip (x ∈ R³, Jacobian J₁); priority 2, the trocar error ``e = Bᵀ(x_Tr − p_l)``
+(R², Jacobian J₂, see ``trocar.control.trocar_task``). Following Khatib's operational-space
+formulation with dynamically consistent null-space projection (Khatib 1987; Sentis & Khatib 2005,
+"Synthesis of whole-body behaviors through hierarchical control of behavioral primitives"):
+
+    ẍ₁* = ẍ_d + K_d (ẋ_d − ẋ) + K_p (x_d − x)
+    ë*  = Bᵀ r̈*,  r̈* = −K_p,tr r − K_d,tr ṙ          (drive the instrument onto the trocar)
+    q̈₁  = J̄₁ (ẍ₁* − J̇₁ q̇)
+    J₂|₁ = J₂ N₁,  Λ₂|₁ = (J₂|₁ A⁻¹ J₂|₁ᵀ)⁻¹,  J̄₂|₁ = A⁻¹ J₂|₁ᵀ Λ₂|₁
+    q̈   = q̈₁ + J̄₂|₁ (ë* − J̇₂ q̇ − J₂ q̈₁) + N₂|₁ A⁻¹ Γ_posture      (N₂|₁ = N₁ − J̄₂|₁ J₂|₁)
+    Γ   = A q̈ + b + g  (+ friction compensation)
+
+The second task acts through ``N₁ᵀ``, so it cannot change the tip acceleration (``J₁ A⁻¹ N₁ᵀ = 0``);
+the posture torque (a joint damping, plus an optional preferred posture) acts in what is left of
+the null space — nothing on D2M2, where 3 + 2 = 5 joints, two degrees of freedom on a 7-dof arm.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import cho_solve
+
+from trocar.control.law import ControlLaw, ControlOutput, Reference
+from trocar.control.opspace import check_finite, factor_mass_matrix, gain, task_inertia
+from trocar.control.trocar_task import trocar_task
+
+
+class OperationalTrocarLaw(ControlLaw):
+    """Common state of the laws that treat the trocar as an operational task."""
+
+    def __init__(
+        self,
+        robot,
+        kp: float = 3000.0,
+        kd: float = 110.0,
+        kp_trocar: float = 3000.0,
+        kd_trocar: float = 110.0,
+        posture_damping: float = 1.0,
+        q_posture=None,
+        kp_posture: float = 0.0,
+        friction_compensation: bool = False,
+        singularity_damping: float = 1e-6,
+        tau_limit=None,
+    ) -> None:
+        super().__init__(robot, tau_limit)
+        self.kp = gain(kp, 3, "kp")
+        self.kd = gain(kd, 3, "kd")
+        self.kp_trocar = gain(kp_trocar, 3, "kp_trocar")
+        self.kd_trocar = gain(kd_trocar, 3, "kd_trocar")
+        self.posture_damping = gain(posture_damping, robot.nq, "posture_damping")
+        self.kp_posture = gain(kp_posture, robot.nq, "kp_posture")
+        self.q_posture = None if q_posture is None else check_finite("q_posture", q_posture)
+        self.friction_compensation = bool(friction_compensation)
+        self.singularity_damping = float(singularity_damping)
+        self._data = robot.new_data()
+
+    def parameters(self) -> dict:
+        return {
+            "name": self.name,
+            "kp": self.kp.tolist(),
+            "kd": self.kd.tolist(),
+            "kp_trocar": self.kp_trocar.tolist(),
+            "kd_trocar": self.kd_trocar.tolist(),
+            "posture_damping": self.posture_damping.tolist(),
+            "kp_posture": self.kp_posture.tolist(),
+            "q_posture": None if self.q_posture is None else self.q_posture.tolist(),
+            "friction_compensation": self.friction_compensation,
+            "singularity_damping": self.singularity_damping,
+            "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
+        }
+
+    def _terms(self, q, qd, ref: Reference):
+        """Everything both laws need at this state."""
+        q = check_finite("q (measured joint position)", q)
+        qd = check_finite("qd (measured joint velocity)", qd)
+        x_d = check_finite("reference x_d", ref.x_d)
+        xd_d = check_finite("reference xd_d", ref.xd_d)
+        xdd_d = check_finite("reference xdd_d", ref.xdd_d)
+        p_tr = check_finite("reference p_tr", ref.p_tr)
+        pd_tr = None if ref.pd_tr is None else check_finite("reference pd_tr", ref.pd_tr)
+        pdd_tr = getattr(ref, "pdd_tr", None)
+        robot = self.robot
+        A = robot.mass_matrix(q)
+        h = robot.nonlinear_effects(q, qd)
+        x = robot.tip_position(q)
+        J1 = robot.tip_jacobian(q)
+        dJ1qd = robot.tip_bias_acceleration(q, qd)
+        task = trocar_task(robot, q, qd, p_tr, pd_tr, pdd_tr, data=self._data)
+        xdd1 = xdd_d + self.kd * (xd_d - J1 @ qd) + self.kp * (x_d - x)
+        rdd = -self.kp_trocar * task.r - self.kd_trocar * task.r_dot
+        edd = task.basis.T @ rdd
+        posture = -self.posture_damping * qd
+        if self.q_posture is not None:
+            posture = posture + self.kp_posture * (self.q_posture - q)
+        return q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture
+
+    def _finish(self, tau, qd, x, task, A_chol=None) -> ControlOutput:
+        if self.friction_compensation:
+            tau = tau + self.robot.friction(qd)
+        if not np.all(np.isfinite(tau)):
+            raise FloatingPointError(f"{self.name}: non-finite torque {tau}")
+        tau_sat, n = self.saturate(tau)
+        return ControlOutput(tau_sat, tau, n, x, task.distance)
+
+
+class HierarchicalTrocarLaw(OperationalTrocarLaw):
+    """Tip first, trocar second, posture third (module docstring)."""
+
+    name = "hierarchical"
+
+    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+        q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
+        L = factor_mass_matrix(A)
+        t1 = task_inertia(J1, L, self.singularity_damping)
+        qdd1 = t1.Jbar @ (xdd1 - dJ1qd)
+        J21 = task.jacobian @ t1.N
+        t2 = task_inertia(J21, L, self.singularity_damping)
+        qdd = qdd1 + t2.Jbar @ (edd - task.drift - task.jacobian @ qdd1)
+        N21 = t1.N - t2.Jbar @ J21
+        qdd = qdd + N21 @ cho_solve(L, posture, check_finite=False)
+        tau = A @ qdd + h
+        return self._finish(tau, qd, x, task)
