@@ -65,7 +65,7 @@ def test_trocar_task_kinematics_match_finite_differences(robot):
         )
         np.testing.assert_allclose(task.jacobian_r, J_fd, atol=1e-8)
 
-        def r_of_t(t):
+        def r_of_t(t, q=q, qd=qd, p0=p0, v=v, a=a):
             return _geometry_r(robot, q + qd * t, p0 + v * t + 0.5 * a * t * t)
 
         h = 1e-4
