@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from trocar.errors import RobotFileError
+from trocar.errors import ConfigurationError, RobotFileError
 
 INERTIA_KEYS: tuple[str, ...] = (
     "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FV", "FS",
@@ -45,6 +45,8 @@ def _angle(value: Any, where: str) -> float:
             )
         coef = float(m["coef"]) if m["coef"] else 1.0
         den = float(m["den"]) if m["den"] else 1.0
+        if den == 0.0:
+            raise RobotFileError(f"{where}: cannot read angle {value!r}: division by zero")
         out = coef * math.pi / den
         return -out if m["sign"] == "-" else out
     return _number(value, where)
@@ -133,9 +135,7 @@ class LinkInertia:
     def with_inertia_origin(self, inertia: np.ndarray) -> LinkInertia:
         """A copy with the inertia about the origin replaced (3×3 [kg·m²])."""
         i = np.asarray(inertia, dtype=float)
-        return replace(
-            self, XX=i[0, 0], XY=i[0, 1], XZ=i[0, 2], YY=i[1, 1], YZ=i[1, 2], ZZ=i[2, 2]
-        )
+        return replace(self, XX=i[0, 0], XY=i[0, 1], XZ=i[0, 2], YY=i[1, 1], YZ=i[1, 2], ZZ=i[2, 2])
 
     def scaled(self, mass_scale: float = 1.0, inertia_scale: float = 1.0) -> LinkInertia:
         """Mass and first moments times ``mass_scale`` (centre of mass kept), inertia about the
@@ -250,19 +250,34 @@ class RobotDescription:
     def with_inertias(self, inertias: list[LinkInertia], modification: str) -> RobotDescription:
         """A copy with new link inertias and ``modification`` appended to ``modifications``."""
         if len(inertias) != self.nq:
-            raise ValueError(f"expected {self.nq} link inertias, got {len(inertias)}")
+            raise ConfigurationError(f"expected {self.nq} link inertias, got {len(inertias)}")
         joints = tuple(replace(j, inertia=i) for j, i in zip(self.joints, inertias, strict=True))
         return replace(self, joints=joints, modifications=self.modifications + (modification,))
 
     def scaled(
         self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
     ) -> RobotDescription:
-        """Model mismatch: masses/first moments and inertias scaled per link (scalar or list)."""
-        ms = np.broadcast_to(np.asarray(mass_scale, dtype=float), (self.nq,))
-        is_ = np.broadcast_to(np.asarray(inertia_scale, dtype=float), (self.nq,))
-        if np.any(ms <= 0) or np.any(is_ <= 0):
-            raise ValueError("mass and inertia scale factors must be > 0")
-        new = [j.inertia.scaled(float(m), float(i)) for j, m, i in zip(self.joints, ms, is_)]
+        """Model mismatch: per link (a scalar for all, or one factor per link [-]), mass and first
+        moments times ``mass_scale`` (centre of mass kept) and inertia about the origin times
+        ``inertia_scale``; rotor inertia and friction unchanged. The change is recorded in
+        ``modifications``. Factors must be finite and > 0 (``ConfigurationError``)."""
+        factors = []
+        for label, value in (("mass_scale", mass_scale), ("inertia_scale", inertia_scale)):
+            arr = np.asarray(value, dtype=float)
+            if arr.ndim > 1 or (arr.ndim == 1 and arr.shape != (self.nq,)):
+                raise ConfigurationError(
+                    f"{label}: expected a scalar or {self.nq} factors (one per link), got shape "
+                    f"{arr.shape}"
+                )
+            arr = np.broadcast_to(arr, (self.nq,))
+            if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise ConfigurationError(f"{label}: factors must be finite and > 0, got {arr}")
+            factors.append(arr)
+        ms, is_ = factors
+        new = [
+            j.inertia.scaled(float(m), float(i))
+            for j, m, i in zip(self.joints, ms, is_, strict=True)
+        ]
         return self.with_inertias(
             new, f"scaled: mass x {ms.round(4).tolist()}, inertia x {is_.round(4).tolist()}"
         )
@@ -407,4 +422,8 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
             data = tomllib.load(f)
     except tomllib.TOMLDecodeError as exc:
         raise RobotFileError(f"{path}: not valid TOML: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise RobotFileError(f"{path}: not valid TOML (a TOML file is UTF-8 text): {exc}") from exc
+    except OSError as exc:
+        raise RobotFileError(f"{path}: cannot read the robot file: {exc}") from exc
     return parse_robot_dict(data, source=str(path))

@@ -18,7 +18,7 @@ from typing import NamedTuple
 import numpy as np
 import pinocchio as pin
 
-from trocar.errors import InconsistentInertiaError
+from trocar.errors import ConfigurationError, InconsistentInertiaError
 from trocar.robot.description import RobotDescription, load_description
 from trocar.robot.inertia import (
     LinkConsistency,
@@ -55,16 +55,35 @@ class Robot:
     Build it with ``trocar.load_robot``. ``repair`` is set when the model was built from repaired
     inertial parameters (never silently: a ``RepairedParametersWarning`` is issued and
     ``description.modifications`` says what changed).
+
+    The fields cannot be reassigned (frozen dataclass; ``dataclasses.replace`` or ``scaled`` /
+    ``repaired`` make a new robot). ``model`` is a ``pin.Model``, which Pinocchio does not let us
+    freeze: treat it as read-only, or the model no longer matches ``description``.
+
+    Scratch space: every convenience method (``tip_position``, ``mass_matrix``, ...) works in ONE
+    private ``pin.Data`` shared by all of them. They are therefore not thread-safe, and a result
+    never depends on a previous call (each method runs the Pinocchio algorithms it needs itself).
+    A loop that wants its own preallocated scratch space, or a second thread, calls the Pinocchio
+    algorithms on ``robot.model`` with ``robot.new_data()``.
     """
 
     description: RobotDescription
     model: pin.Model
     repair: RepairReport | None = None
-    _data: pin.Data = field(repr=False, default=None)
+    _data: pin.Data = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        if self._data is None:
-            object.__setattr__(self, "_data", self.model.createData())
+        if self.model.nq != self.description.nq or self.model.njoints != self.description.nq + 1:
+            raise ConfigurationError(
+                f"model has nq={self.model.nq} ({self.model.njoints - 1} joints) but the "
+                f"description {self.description.name!r} has {self.description.nq} joints; build "
+                "the model with trocar.robot.pinocchio_model.build_pinocchio_model(description)"
+            )
+        if not self.model.existFrame(self.description.tool.name):
+            raise ConfigurationError(
+                f"model has no frame {self.description.tool.name!r} (the tool of the description)"
+            )
+        object.__setattr__(self, "_data", self.model.createData())
         object.__setattr__(self, "_tip_id", self.model.getFrameId(self.description.tool.name))
         object.__setattr__(self, "_last_joint", self.model.njoints - 1)
         tool_T = self.model.frames[self._tip_id].placement
@@ -128,11 +147,18 @@ class Robot:
         return self.model.createData()
 
     # -- kinematics --------------------------------------------------------------------------
+    def _vec(self, x, n: int, name: str) -> np.ndarray:
+        """``x`` as a float vector of shape (n,), or a ``ConfigurationError`` naming it."""
+        x = np.asarray(x, dtype=float)
+        if x.shape != (n,):
+            raise ConfigurationError(f"{name} must have shape ({n},), got {x.shape}")
+        return x
+
     def _q(self, q) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.nq,):
-            raise ValueError(f"q must have shape ({self.nq},), got {q.shape}")
-        return q
+        return self._vec(q, self.nq, "q")
+
+    def _qd(self, qd) -> np.ndarray:
+        return self._vec(qd, self.nq, "qd")
 
     def tip_pose(self, q) -> pin.SE3:
         """Pose of the tip frame in the base frame."""
@@ -150,12 +176,12 @@ class Robot:
 
     def tip_velocity(self, q, qd) -> np.ndarray:
         """Tip linear velocity in the base frame [m/s]."""
-        return self.tip_jacobian(q) @ np.asarray(qd, dtype=float)
+        return self.tip_jacobian(q) @ self._qd(qd)
 
     def tip_bias_acceleration(self, q, qd) -> np.ndarray:
         """``J̇ q̇``: the tip's classical linear acceleration at zero joint acceleration [m/s²]."""
         q = self._q(q)
-        pin.forwardKinematics(self.model, self._data, q, np.asarray(qd, float), np.zeros(self.nq))
+        pin.forwardKinematics(self.model, self._data, q, self._qd(qd), np.zeros(self.nq))
         acc = pin.getFrameClassicalAcceleration(self.model, self._data, self._tip_id, LWA)
         return acc.linear.copy()
 
@@ -170,15 +196,19 @@ class Robot:
         return InstrumentLine(origin, vec / length, tip, length)
 
     def point_jacobian(self, q, point_in_base) -> np.ndarray:
-        """3×nq Jacobian of the point of the last link that coincides with ``point_in_base`` [m]."""
+        """3×nq linear Jacobian, in the base frame, of the point of the last link that coincides
+        with ``point_in_base`` [m] at configuration ``q``: ``ṗ = J q̇`` [m/s per joint unit].
+
+        ``J = J_v(o) + ω-part × (p − o)``, with ``o`` the last joint frame's origin.
+        """
         q = self._q(q)
-        J6 = pin.computeJointJacobian(self.model, self._data, q, self._last_joint)  # LOCAL
-        oMi = self._data.oMi[self._last_joint]
-        R = oMi.rotation
-        Jv = R @ J6[:3]
-        Jw = R @ J6[3:]
-        r = np.asarray(point_in_base, dtype=float) - oMi.translation
-        return Jv + np.cross(Jw.T, r).T
+        p = self._vec(point_in_base, 3, "point_in_base")
+        # computeJointJacobian alone does not update data.oMi: run the forward kinematics first,
+        # then read the joint Jacobian with world-aligned axes.
+        pin.computeJointJacobians(self.model, self._data, q)
+        J6 = pin.getJointJacobian(self.model, self._data, self._last_joint, LWA)
+        r = p - self._data.oMi[self._last_joint].translation
+        return J6[:3] + np.cross(J6[3:].T, r).T
 
     # -- dynamics ----------------------------------------------------------------------------
     def mass_matrix(self, q) -> np.ndarray:
@@ -189,9 +219,9 @@ class Robot:
 
     def coriolis_centrifugal(self, q, qd) -> np.ndarray:
         """b(q, q̇): Coriolis and centrifugal joint forces [N, N·m]."""
-        q = self._q(q)
-        qd = np.asarray(qd, dtype=float)
-        return pin.rnea(self.model, self._data, q, qd, np.zeros(self.nq)) - self.gravity(q)
+        q, qd = self._q(q), self._qd(qd)
+        tau = pin.rnea(self.model, self._data, q, qd, np.zeros(self.nq)).copy()
+        return tau - self.gravity(q)
 
     def gravity(self, q) -> np.ndarray:
         """g(q): joint forces that hold the robot against gravity [N, N·m]."""
@@ -199,31 +229,43 @@ class Robot:
 
     def nonlinear_effects(self, q, qd) -> np.ndarray:
         """b(q, q̇) + g(q) [N, N·m]."""
-        return pin.nonLinearEffects(self.model, self._data, self._q(q), np.asarray(qd, float)).copy()
+        return pin.nonLinearEffects(self.model, self._data, self._q(q), self._qd(qd)).copy()
 
     def friction(self, qd) -> np.ndarray:
         """Joint friction force ``FV q̇ + FS sign(q̇)`` [N, N·m]; it opposes motion, so the plant
         applies ``tau − friction(q̇)``. Not part of eq. (1); Pinocchio's algorithms ignore it."""
-        qd = np.asarray(qd, dtype=float)
+        qd = self._qd(qd)
         return self.description.fv * qd + self.description.fs * np.sign(qd)
 
     def inverse_dynamics(self, q, qd, qdd, with_friction: bool = False) -> np.ndarray:
-        """``A q̈ + b + g`` (+ friction) [N, N·m] (RNEA, armature included)."""
-        q = self._q(q)
-        tau = pin.rnea(self.model, self._data, q, np.asarray(qd, float), np.asarray(qdd, float))
-        tau = tau + self.model.armature * np.asarray(qdd, float) if not _RNEA_HAS_ARMATURE else tau
-        return tau + self.friction(qd) if with_friction else tau.copy()
+        """``A q̈ + b + g`` (+ ``friction(q̇)`` if asked) [N, N·m], by the RNEA.
+
+        The rotor inertias are counted once: Pinocchio's RNEA adds ``armature · q̈`` itself (checked
+        at import, ``_RNEA_HAS_ARMATURE``); only an RNEA without it gets ``IA · q̈`` added here.
+        """
+        q, qd = self._q(q), self._qd(qd)
+        qdd = self._vec(qdd, self.nq, "qdd")
+        tau = pin.rnea(self.model, self._data, q, qd, qdd).copy()
+        if not _RNEA_HAS_ARMATURE:
+            tau += self.model.armature * qdd
+        if with_friction:
+            tau += self.friction(qd)
+        return tau
 
     def forward_dynamics(self, q, qd, tau, with_friction: bool = True) -> np.ndarray:
-        """``q̈ = A⁻¹ (τ − b − g − friction)`` [m/s², rad/s²] (ABA, armature included)."""
-        tau = np.asarray(tau, dtype=float)
+        """``q̈ = A⁻¹ (τ − b − g − friction)`` [m/s², rad/s²] (ABA, armature included).
+
+        ``tau`` [N, N·m]; ``with_friction=False`` leaves out ``friction(q̇)``.
+        """
+        q, qd = self._q(q), self._qd(qd)
+        tau = self._vec(tau, self.nq, "tau")
         if with_friction:
             tau = tau - self.friction(qd)
-        return pin.aba(self.model, self._data, self._q(q), np.asarray(qd, float), tau).copy()
+        return pin.aba(self.model, self._data, q, qd, tau).copy()
 
     def kinetic_energy(self, q, qd) -> float:
         """½ q̇ᵀ A q̇ [J] (rotor inertias included)."""
-        qd = np.asarray(qd, dtype=float)
+        qd = self._qd(qd)
         return 0.5 * float(qd @ self.mass_matrix(q) @ qd)
 
     def potential_energy(self, q) -> float:
