@@ -1,0 +1,375 @@
+"""The closed loop: a control law drives a plant along a path, the trocar point given in time.
+
+Controller at ``control_dt`` (1 ms, 1 kHz) with zero-order hold. At tick k, ``t = k · control_dt``:
+
+1. read the true state of the plant; check it (divergence, see below);
+2. sense it (``sensor.measure``: quantized, noisy position; finite-difference velocity);
+3. build the ``Reference`` from ``path.sample(t)`` and ``trocar.sample(t)``;
+4. ``law.compute`` (its wall time is measured with ``time.perf_counter_ns`` and logged);
+5. ``plant.step(tau, control_dt)``: the torque is held for the period, sub-stepped by the plant.
+
+Every array of the log is allocated before the loop; each tick writes one row in place.
+
+Divergence: a non-finite state or torque, a runaway joint (``|q̇_j| > runaway_factor ·
+qd_max_j``, 3× by default) or a joint beyond its limits by more than ``limit_margin`` of its
+range (5 % by default) stops the run. ``simulate`` then still writes the log (the complete
+ticks before the event, plus a ``divergence`` record in the metadata with the offending state) and
+RETURNS a ``SimResult`` whose ``diverged`` says what happened, when and where the log is; it does
+not raise, so that sweeps can record divergent runs and go on. Callers that want an exception
+(the CLI) call ``result.raise_if_diverged()``, which raises ``trocar.SimulationDiverged`` with a
+message naming the reason, the tick, the time and the log file. An exception raised by the law or
+the plant is not a divergence: the partial log is written, then the exception propagates.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import importlib.metadata
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from trocar.control.law import Reference
+from trocar.errors import ConfigurationError, SimulationDiverged
+from trocar.sim.log import Log
+from trocar.sim.metrics import Metrics, compute_metrics
+from trocar.sim.plant import substep_count
+from trocar.sim.sensors import IdealSensor
+
+RUNAWAY_FACTOR = 3.0
+"""A joint faster than this many times its qd_max has run away."""
+LIMIT_MARGIN = 0.05
+"""A joint beyond its limits by more than this fraction of its range has diverged."""
+
+
+@dataclass(frozen=True)
+class Divergence:
+    """Why and when a run was stopped."""
+
+    step: int
+    """Control tick at which the divergence was detected."""
+    time_s: float
+    """Simulated time of that tick [s]."""
+    reason: str
+    """What went wrong, in words (joint, value, threshold)."""
+    kind: str
+    """``"non-finite-state"``, ``"non-finite-torque"``, ``"runaway"`` or ``"limit"``."""
+
+    def as_dict(self) -> dict:
+        return {"step": self.step, "time_s": self.time_s, "reason": self.reason, "kind": self.kind}
+
+
+@dataclass(frozen=True)
+class SimResult:
+    """The outcome of ``simulate``."""
+
+    log: Log
+    """The log of the complete ticks (``log.n`` of them)."""
+    metrics: Metrics | None
+    """``compute_metrics(log)``; None when no tick completed."""
+    diverged: Divergence | None
+    """None for a run that went to the end; else what stopped it."""
+    log_path: Path | None
+    """Where the log was written (None when ``log_path`` was not given)."""
+    q_final: np.ndarray
+    """True joint position after the last step (or at the divergence) [m, rad]."""
+    qd_final: np.ndarray
+    """True joint velocity after the last step (or at the divergence) [m/s, rad/s]."""
+    wall_time_s: float
+    """Wall time of the loop [s]."""
+    simulated_time_s: float
+    """Simulated time covered by the completed ticks [s]."""
+
+    @property
+    def real_time_factor(self) -> float:
+        """Simulated time / wall time (> 1: faster than real time)."""
+        return self.simulated_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+    def raise_if_diverged(self) -> None:
+        """Raise ``SimulationDiverged`` when the run diverged (the log is already written)."""
+        if self.diverged is None:
+            return
+        d = self.diverged
+        where = f"; log written to {self.log_path}" if self.log_path else ""
+        raise SimulationDiverged(
+            f"simulation diverged at tick {d.step} (t = {d.time_s:.4f} s): {d.reason}{where}",
+            step=d.step,
+            log_path=None if self.log_path is None else str(self.log_path),
+        )
+
+
+def package_versions() -> dict:
+    """Versions of trocar and of the numerical packages, for the log's metadata."""
+    out = {}
+    for dist, module in (("trocar", "trocar"), ("numpy", "numpy"), ("pin", "pinocchio")):
+        try:
+            out[module] = importlib.metadata.version(dist)
+        except importlib.metadata.PackageNotFoundError:
+            out[module] = getattr(__import__(module), "__version__", "unknown")
+    try:
+        import mujoco
+
+        out["mujoco"] = mujoco.__version__
+    except ImportError:  # pragma: no cover - mujoco is a dependency
+        out["mujoco"] = None
+    import scipy
+
+    out["scipy"] = scipy.__version__
+    return out
+
+
+def _describe(obj) -> dict | str:
+    if hasattr(obj, "describe"):
+        try:
+            return obj.describe()
+        except Exception as exc:  # a describe() failing must not lose the run
+            return f"{type(obj).__name__} (describe() failed: {exc})"
+    return type(obj).__name__
+
+
+def _robot_record(robot) -> dict:
+    d = robot.description
+    return {
+        "name": d.name,
+        "source": d.source,
+        "modifications": list(d.modifications),
+        "repaired": bool(getattr(robot, "is_repaired", False)),
+    }
+
+
+def _duration(path) -> float:
+    for name in ("total_duration", "duration"):
+        if hasattr(path, name):
+            return float(getattr(path, name))
+    raise ConfigurationError("the path has no duration: give max_steps")
+
+
+def _start_configuration(robot, path, trocar, q_guess) -> np.ndarray:
+    try:
+        from trocar.paths import solve_start_configuration
+    except ImportError as exc:  # pragma: no cover - until trocar.paths lands
+        raise ConfigurationError(
+            "q0 not given and trocar.paths.solve_start_configuration is not available: pass q0"
+        ) from exc
+    p_tr, _ = trocar.sample(0.0)
+    return np.asarray(
+        solve_start_configuration(robot, path.sample(0.0).position, p_tr, q_guess), dtype=float
+    )
+
+
+def simulate(
+    law,
+    plant,
+    path,
+    trocar,
+    *,
+    sensor=None,
+    control_dt: float = 1e-3,
+    q0=None,
+    qd0=None,
+    q_guess=None,
+    max_steps: int | None = None,
+    log_path=None,
+    metadata: dict | None = None,
+    stop_on_divergence: bool = True,
+    runaway_factor: float = RUNAWAY_FACTOR,
+    limit_margin: float = LIMIT_MARGIN,
+) -> SimResult:
+    """Run ``law`` on ``plant`` along ``path`` with the trocar point ``trocar.sample(t)``.
+
+    ``law``: a ``ControlLaw``. ``plant``: a ``Plant``. ``path``: has ``sample(t)`` →
+    ``PathSample`` and ``total_duration`` (or ``duration``) [s]. ``trocar``: has ``sample(t)`` →
+    ``(position, velocity)``. ``sensor``: ``Sensor`` / ``IdealSensor`` (default ideal).
+    ``control_dt`` [s]: the control period; the plant step must divide it (else
+    ``ConfigurationError`` before anything runs). ``q0`` / ``qd0``: initial true state; when
+    ``q0`` is None it is solved with ``trocar.paths.solve_start_configuration`` (tip on the path
+    start, D = 0) from ``q_guess`` (default: middle of the joint ranges). The run has
+    ``floor(duration / control_dt) + 1`` ticks (t = 0 … duration), capped at ``max_steps``.
+    ``log_path``: where to write the NPZ log (also on divergence). ``metadata``: extra entries for
+    the log's metadata (scenario, CLI options, ...). ``stop_on_divergence=False`` records the first
+    runaway or limit violation but goes on (a non-finite state or torque always stops).
+    See the module docstring for divergence handling.
+    """
+    control_dt = float(control_dt)
+    if not (np.isfinite(control_dt) and control_dt > 0):
+        raise ConfigurationError(f"control_dt must be finite and > 0 s, got {control_dt!r}")
+    substep_count(control_dt, plant.dt)  # refuse a plant step that does not divide the period
+    if runaway_factor <= 0 or limit_margin < 0:
+        raise ConfigurationError("runaway_factor must be > 0 and limit_margin >= 0")
+    sensor = IdealSensor() if sensor is None else sensor
+    kin = plant.kinematics
+    nq = plant.nq
+    if law.nq != nq:
+        raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
+
+    n = int(np.floor(_duration(path) / control_dt + 1e-9)) + 1
+    if max_steps is not None:
+        if max_steps < 1:
+            raise ConfigurationError(f"max_steps must be >= 1, got {max_steps}")
+        n = min(n, int(max_steps))
+
+    if q0 is None:
+        guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
+        q0 = _start_configuration(kin, path, trocar, guess)
+    q0 = np.array(q0, dtype=float)
+    qd0 = np.zeros(nq) if qd0 is None else np.array(qd0, dtype=float)
+
+    meta = {
+        "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "versions": package_versions(),
+        "control_dt_s": control_dt,
+        "n_ticks_planned": n,
+        "robot": _robot_record(kin),
+        "controller_robot": _robot_record(law.robot),
+        "law": {"name": getattr(law, "name", type(law).__name__), **_safe_params(law)},
+        "path": _describe(path),
+        "trocar": _describe(trocar),
+        "plant": _describe(plant),
+        "sensor": _describe(sensor),
+        "seed": getattr(sensor, "seed", None),
+        "q0": q0.tolist(),
+        "qd0": qd0.tolist(),
+        "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
+    }
+    if metadata:
+        meta.update(metadata)
+    log = Log.allocate(n, nq, meta)
+
+    q_min, q_max = kin.q_min, kin.q_max
+    margin = limit_margin * (q_max - q_min)
+    lo, hi = q_min - margin, q_max + margin
+    qd_lim = runaway_factor * kin.qd_max
+    names = [j.name for j in kin.description.joints]
+
+    plant.reset(q0, qd0)
+    sensor.reset(control_dt, q0, qd0)
+    law.reset()
+
+    diverged: Divergence | None = None
+    done = 0
+    perf = time.perf_counter_ns
+    wall0 = time.perf_counter()
+    try:
+        for k in range(n):
+            t = k * control_dt
+            q = log.q[k]
+            qd = log.qd[k]
+            plant.read_state(q, qd)
+            problem = _check_state(q, qd, lo, hi, qd_lim, names)
+            if problem is not None:
+                kind, reason = problem
+                if diverged is None:
+                    diverged = Divergence(k, t, reason, kind)
+                if stop_on_divergence or kind == "non-finite-state":
+                    break
+            meas = sensor.measure(q, qd)
+            ps = path.sample(t)
+            p_tr, pd_tr = trocar.sample(t)
+            ref = Reference(ps.position, ps.velocity, ps.acceleration, p_tr, pd_tr)
+            t0 = perf()
+            out = law.compute(meas.q, meas.qd, ref)
+            t1 = perf()
+            tau = out.tau
+            if not np.all(np.isfinite(tau)):
+                diverged = Divergence(
+                    k,
+                    t,
+                    f"the law returned a non-finite torque {np.asarray(tau).tolist()}",
+                    "non-finite-torque",
+                )
+                break
+            line = kin.instrument_line(q)
+            log.q_measured[k] = meas.q
+            log.qd_measured[k] = meas.qd
+            log.tau[k] = tau
+            log.tau_unsaturated[k] = out.tau_unsaturated
+            log.n_saturated[k] = out.n_saturated
+            log.holding[k] = out.holding
+            log.x[k] = line.tip_in_base
+            log.x_measured[k] = out.tip_in_base
+            log.x_d[k] = ps.position
+            log.xd_d[k] = ps.velocity
+            log.xdd_d[k] = ps.acceleration
+            log.p_tr[k] = p_tr
+            log.D[k] = _line_distance(p_tr, line.origin_in_base, line.direction_in_base)
+            log.D_measured[k] = out.trocar_distance
+            log.e[k] = np.linalg.norm(line.tip_in_base - ps.position)
+            log.compute_time_s[k] = (t1 - t0) * 1e-9
+            plant.step(tau, control_dt)
+            done = k + 1
+    except BaseException as exc:
+        wall = time.perf_counter() - wall0
+        log.metadata["exception"] = f"{type(exc).__name__}: {exc}"
+        _finish(log, done, control_dt, None, plant, wall, log_path)
+        raise
+    wall = time.perf_counter() - wall0
+    q_f, qd_f = plant.state()
+    if diverged is not None:
+        log.metadata["divergence"] = {
+            **diverged.as_dict(),
+            "q": np.asarray(q_f).tolist(),
+            "qd": np.asarray(qd_f).tolist(),
+        }
+    else:
+        log.metadata["divergence"] = None
+    out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
+    return SimResult(
+        log=out_log,
+        metrics=compute_metrics(out_log) if out_log.n else None,
+        diverged=diverged,
+        log_path=written,
+        q_final=q_f,
+        qd_final=qd_f,
+        wall_time_s=wall,
+        simulated_time_s=done * control_dt,
+    )
+
+
+def _safe_params(law) -> dict:
+    try:
+        params = law.parameters()
+    except Exception as exc:
+        return {"parameters_error": str(exc)}
+    return dict(params) if isinstance(params, dict) else {"parameters": params}
+
+
+def _finish(log, done, control_dt, diverged, plant, wall, log_path):
+    log.t[:done] = np.arange(done) * control_dt
+    log.metadata["n_ticks"] = done
+    log.metadata["wall_time_s"] = wall
+    log.metadata["plant_time_s"] = plant.time
+    out = log.truncated(done) if done < log.n else log
+    written = None
+    if log_path is not None:
+        written = out.save(log_path)
+    return out, written
+
+
+def _line_distance(p, origin, direction) -> float:
+    """Distance [m] from point ``p`` to the line through ``origin`` along the unit ``direction``."""
+    r = np.asarray(p, dtype=float) - origin
+    return float(np.linalg.norm(r - (r @ direction) * direction))
+
+
+def _check_state(q, qd, lo, hi, qd_lim, names):
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+        return "non-finite-state", f"non-finite state q={q.tolist()}, qd={qd.tolist()}"
+    fast = np.abs(qd) > qd_lim
+    if np.any(fast):
+        j = int(np.argmax(np.abs(qd) / qd_lim))
+        return (
+            "runaway",
+            f"runaway joint {names[j]}: |q̇| = {abs(qd[j]):.4g} > {qd_lim[j]:.4g} "
+            "(runaway_factor × qd_max)",
+        )
+    out = (q < lo) | (q > hi)
+    if np.any(out):
+        j = int(np.flatnonzero(out)[0])
+        return (
+            "limit",
+            f"joint {names[j]} beyond its limits: q = {q[j]:.4g} outside [{lo[j]:.4g}, {hi[j]:.4g}] "
+            "(limits widened by the margin)",
+        )
+    return None

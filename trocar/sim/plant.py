@@ -1,0 +1,121 @@
+"""The plant interface: the simulated (or real) robot that a control loop drives.
+
+A plant holds the true joint state and advances it under a joint torque held constant
+(zero-order hold) for a given duration, sub-stepped internally at its own step ``dt``. Like
+dm_control's ``rl/control.py``, the step must divide the duration exactly: a plant refuses
+``step(tau, duration)`` when ``duration / dt`` is not an integer to 1e-9 relative, instead of
+silently stretching or shrinking the control period.
+
+Units SI: q in [m] (prismatic) or [rad] (revolute), q̇ in [m/s] or [rad/s], τ in [N] or [N·m],
+time in [s].
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from typing import NamedTuple
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+
+DIVISOR_RTOL = 1e-9
+"""Relative tolerance on ``duration / dt`` being an integer."""
+
+
+class PlantState(NamedTuple):
+    """The true joint state of a plant (copies, safe to keep)."""
+
+    q: np.ndarray
+    """Joint position [m, rad] (nq,)."""
+    qd: np.ndarray
+    """Joint velocity [m/s, rad/s] (nq,)."""
+
+
+def substep_count(duration: float, dt: float) -> int:
+    """Number of plant steps of ``dt`` [s] in ``duration`` [s]; refuses a non-divisor.
+
+    Raises ``ConfigurationError`` when ``duration`` is not a positive integer multiple of ``dt``
+    to ``DIVISOR_RTOL`` relative (for example a 0.3 ms plant step under a 1 ms control period).
+    """
+    duration = float(duration)
+    dt = float(dt)
+    if not (np.isfinite(duration) and duration > 0):
+        raise ConfigurationError(f"step duration must be finite and > 0 s, got {duration!r}")
+    if not (np.isfinite(dt) and dt > 0):
+        raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
+    ratio = duration / dt
+    n = round(ratio)
+    if n < 1 or abs(n * dt - duration) > DIVISOR_RTOL * duration:
+        raise ConfigurationError(
+            f"the plant step dt = {dt:g} s does not divide the duration {duration:g} s "
+            f"(ratio {ratio:.12g}); choose a plant step that divides the control period, "
+            f"e.g. {duration / max(1, n):g} s"
+        )
+    return n
+
+
+class Plant(ABC):
+    """A robot whose true state advances under a zero-order-hold joint torque.
+
+    Subclasses: ``PinocchioPlant`` (ABA + explicit integrator, published parameters) and
+    ``MujocoPlant`` (MuJoCo, from a consistent description). The same interface can wrap a real
+    robot: a control loop written against it does not know which it drives.
+
+    Attributes every plant provides: ``nq``; ``dt`` plant step [s]; ``time`` simulated time [s];
+    ``kinematics``, a ``trocar.Robot`` with the plant's geometry, used by the loop to compute true
+    task quantities (tip position, trocar distance) from the true state.
+    """
+
+    nq: int
+    kinematics: object
+
+    @property
+    @abstractmethod
+    def dt(self) -> float:
+        """Plant (integration) step [s]."""
+
+    @property
+    @abstractmethod
+    def time(self) -> float:
+        """Simulated time since the last ``reset`` [s]."""
+
+    @abstractmethod
+    def reset(self, q, qd=None) -> None:
+        """Set the true state (q̇ = 0 when ``qd`` is None) and the time to 0."""
+
+    @abstractmethod
+    def step(self, tau, duration: float) -> None:
+        """Apply ``tau`` [N, N·m] (nq,) held constant for ``duration`` [s] (a multiple of ``dt``)."""
+
+    @abstractmethod
+    def state(self) -> PlantState:
+        """The true state ``(q, qd)``, as copies."""
+
+    def read_state(self, q_out: np.ndarray, qd_out: np.ndarray) -> None:
+        """Write the true state into preallocated arrays (no allocation in a fast loop)."""
+        q, qd = self.state()
+        q_out[:] = q
+        qd_out[:] = qd
+
+    @abstractmethod
+    def describe(self) -> dict:
+        """JSON-serialisable description for the log's metadata (engine, dt, integrator, ...)."""
+
+    # -- helpers for subclasses ---------------------------------------------------------------
+    def _check_tau(self, tau) -> np.ndarray:
+        tau = np.asarray(tau, dtype=float)
+        if tau.shape != (self.nq,):
+            raise ConfigurationError(f"tau must have shape ({self.nq},), got {tau.shape}")
+        return tau
+
+    def _check_state(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+        q = np.array(q, dtype=float)
+        qd = np.zeros(self.nq) if qd is None else np.array(qd, dtype=float)
+        if q.shape != (self.nq,) or qd.shape != (self.nq,):
+            raise ConfigurationError(
+                f"q and qd must have shape ({self.nq},), got {q.shape} and {qd.shape}"
+            )
+        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+            raise ConfigurationError(f"initial state must be finite, got q={q}, qd={qd}")
+        return q, qd
