@@ -1,0 +1,325 @@
+"""The paper's controller: dynamic task / posture decoupling, eq. (15) (SPEC §4), in two readings.
+
+With the tip task ``X`` (3), ``J`` its Jacobian, ``A`` the joint-space inertia, ``b`` Coriolis and
+centrifugal forces, ``g`` gravity, ``Λ = (J A⁻¹ Jᵀ)⁻¹`` and ``J̄ = A⁻¹ Jᵀ Λ``:
+
+    Ẍ* = Ẍ_d + K_d (Ẋ_d − Ẋ) + K_p (X_d − X)                        (Fig. 1)
+    Γ  = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ (Γ_null − b − g)) + Γ_null            (11, 15)
+       = Jᵀ F + (I − Jᵀ J̄ᵀ) Γ_null,   F = Λ (Ẍ* − J̇ q̇) + J̄ᵀ (b + g)   (13)
+
+On an exact model this gives ``J q̈ + J̇ q̇ = Ẍ*`` whatever ``Γ_null`` is. The two readings differ
+only in ``Γ_null``:
+
+- ``"literal"`` (eq. 15 as printed): ``Γ_null = α ∇φ``; then
+  ``q̈ = J̄ (Ẍ* − J̇ q̇) + (I − J̄ J) A⁻¹ (α ∇φ − b − g)``: gravity and Coriolis are not compensated
+  in the null space.
+- ``"compensated"``: ``Γ_null = α ∇φ + b + g``; then the null-space acceleration is
+  ``(I − J̄ J) A⁻¹ α ∇φ``.
+
+``φ = D²`` is the squared trocar distance (``trocar.instrument``) and ``α < 0`` so that φ decreases.
+Friction (FV, FS) is not in the model of eq. (1): compensating it (adding ``friction(q̇)``) is an
+option, off by default. Near a singularity of the tip task the mobility ``J A⁻¹ Jᵀ`` is
+regularised (see ``damped_task_inertia``) so the torque stays finite.
+
+``DecouplingLaw.terms`` returns every intermediate quantity (for tests, logs and as the reference
+that a fast implementation must match); ``compute`` is ``terms`` plus saturation.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+
+from trocar.control.law import ControlLaw, ControlOutput, Reference
+from trocar.errors import ConfigurationError, TrocarError
+from trocar.instrument import TrocarGeometry, trocar_geometry
+
+__all__ = [
+    "DEFAULT_ALPHA",
+    "DEFAULT_KD",
+    "DEFAULT_KP",
+    "DEFAULT_SINGULARITY_DAMPING",
+    "READINGS",
+    "DecouplingLaw",
+    "DecouplingTerms",
+    "damped_task_inertia",
+    "gain_matrix",
+    "pd_acceleration",
+]
+
+DEFAULT_KP = 3000.0
+"""Paper's position gain K_p [1/s²]."""
+DEFAULT_KD = 25.0
+"""Paper's velocity gain K_d [1/s]."""
+DEFAULT_ALPHA = -4600.0
+"""Paper's posture gain α [N/m² for the prismatic joint, N·m/m² for the revolute ones]."""
+DEFAULT_SINGULARITY_DAMPING = 1e-3
+"""Floor of the eigenvalues of the mobility J A⁻¹ Jᵀ [1/kg]: the task inertia Λ never exceeds
+1000 kg. At D2M2's nominal posture the smallest eigenvalue is 0.027 1/kg (37 kg, the vertical
+axis), so the floor acts only close to a singularity."""
+
+READINGS = ("literal", "compensated")
+"""The two readings of eq. (15): ``Γ_null = α∇φ`` and ``Γ_null = α∇φ + b + g``."""
+
+
+class DecouplingTerms(NamedTuple):
+    """Every quantity of one evaluation of eq. (15), all in the base frame, SI units."""
+
+    tip_in_base: np.ndarray
+    """X (3,): tip position from the measured q [m]."""
+    tip_velocity: np.ndarray
+    """Ẋ = J q̇ (3,) [m/s]."""
+    jacobian: np.ndarray
+    """J (3×nq): tip linear Jacobian."""
+    bias_acceleration: np.ndarray
+    """J̇ q̇ (3,) [m/s²]."""
+    mass_matrix: np.ndarray
+    """A (nq×nq), rotor inertias included [kg, kg·m²]."""
+    nonlinear_effects: np.ndarray
+    """b + g (nq,) [N, N·m]."""
+    task_inertia: np.ndarray
+    """Λ (3×3) [kg], regularised when ``mobility_damping > 0``."""
+    jbar: np.ndarray
+    """J̄ = A⁻¹ Jᵀ Λ (nq×3): dynamically consistent generalised inverse of J."""
+    mobility_damping: float
+    """λ² added to the eigenvalues of J A⁻¹ Jᵀ at this state [1/kg]; 0 away from singularities."""
+    xdd_star: np.ndarray
+    """Ẍ* (3,): the commanded tip acceleration (PD + feedforward) [m/s²]."""
+    geometry: TrocarGeometry
+    """The trocar geometry: D, φ, ∇φ, ... (``trocar.instrument``)."""
+    gamma_null: np.ndarray
+    """Γ_null (nq,) [N, N·m]: α∇φ (literal) or α∇φ + b + g (compensated)."""
+    force: np.ndarray
+    """F = Λ (Ẍ* − J̇ q̇) + J̄ᵀ (b + g) (3,) [N] of eq. (13)."""
+    tau_task: np.ndarray
+    """Jᵀ F (nq,) [N, N·m]."""
+    tau_posture: np.ndarray
+    """(I − Jᵀ J̄ᵀ) Γ_null (nq,) [N, N·m]: the posture torque, which does not act on the tip."""
+    tau_friction: np.ndarray
+    """Friction compensation friction(q̇) (nq,) [N, N·m]; zeros when the option is off."""
+    tau: np.ndarray
+    """Γ = Jᵀ F + (I − Jᵀ J̄ᵀ) Γ_null + friction compensation (nq,) [N, N·m], before saturation."""
+
+
+def gain_matrix(value, name: str, dim: int = 3) -> np.ndarray:
+    """A task gain as a (dim×dim) matrix, from a scalar, a (dim,) diagonal or a (dim×dim)
+    symmetric positive semi-definite matrix; ``ConfigurationError`` otherwise."""
+    g = np.asarray(value, dtype=float)
+    if g.ndim == 0 or g.shape == (dim,):
+        diag = np.broadcast_to(g, (dim,))
+        if not np.all(np.isfinite(diag)) or np.any(diag < 0):
+            raise ConfigurationError(f"gain {name} must be finite and >= 0, got {value!r}")
+        return np.diag(diag)
+    if g.shape != (dim, dim):
+        raise ConfigurationError(
+            f"gain {name} must be a scalar, a {dim}-vector or a {dim}×{dim} matrix, got shape {g.shape}"
+        )
+    if not np.all(np.isfinite(g)) or not np.allclose(g, g.T):
+        raise ConfigurationError(f"gain {name} must be a finite symmetric matrix, got {g.tolist()}")
+    if np.linalg.eigvalsh(g)[0] < 0:
+        raise ConfigurationError(f"gain {name} must be positive semi-definite, got {g.tolist()}")
+    return g.copy()
+
+
+def _gain_for_log(K: np.ndarray):
+    """A gain matrix as JSON: a scalar if isotropic, the diagonal if diagonal, else nested lists."""
+    d = np.diag(K)
+    if np.array_equal(K, np.diag(d)):
+        return float(d[0]) if np.all(d == d[0]) else d.tolist()
+    return K.tolist()
+
+
+def pd_acceleration(x, xd, ref: Reference, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
+    """Ẍ* = Ẍ_d + K_d (Ẋ_d − Ẋ) + K_p (X_d − X) [m/s²] for tip position ``x`` [m] and velocity
+    ``xd`` [m/s]; ``kp`` [1/s²], ``kd`` [1/s] are 3×3 matrices."""
+    return ref.xdd_d + kd @ (ref.xd_d - xd) + kp @ (ref.x_d - x)
+
+
+def damped_task_inertia(mobility: np.ndarray, floor: float) -> tuple[np.ndarray, float]:
+    """Λ from the mobility ``J A⁻¹ Jᵀ`` [1/kg], never singular: ``(mobility + λ² I)⁻¹`` with
+    ``λ² = max(0, floor − w_min)`` and ``w_min`` its smallest eigenvalue, so that no eigenvalue is
+    below ``floor`` [1/kg]. Away from singularities (``w_min ≥ floor``) λ² = 0 and Λ is exact.
+    Returns (Λ [kg], λ² [1/kg])."""
+    M = 0.5 * (mobility + mobility.T)
+    w, V = np.linalg.eigh(M)
+    lambda2 = max(0.0, floor - float(w[0]))
+    Lambda = (V / (w + lambda2)) @ V.T
+    return 0.5 * (Lambda + Lambda.T), lambda2
+
+
+def _checked(value, shape: tuple[int, ...], what: str) -> np.ndarray:
+    v = np.asarray(value, dtype=float)
+    if v.shape != shape:
+        raise ConfigurationError(f"{what} must have shape {shape}, got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise ConfigurationError(
+            f"{what} contains NaN or inf: {v.tolist()}; check the sensor, filter or reference that "
+            "produced it (the controller refuses to compute a torque from it)"
+        )
+    return v
+
+
+class DecouplingLaw(ControlLaw):
+    """Eq. (15): operational-space tip control with the trocar cost in the null space.
+
+    ``reading``: ``"literal"`` (Γ_null = α∇φ, eq. 15 as printed) or ``"compensated"``
+    (Γ_null = α∇φ + b + g). ``kp`` [1/s²], ``kd`` [1/s]: scalars, 3-vectors (diagonal) or 3×3
+    matrices. ``alpha`` ≤ 0 [N/m², N·m/m²]: the posture gain of eq. (12).
+    ``friction_compensation``: add ``robot.friction(q̇)`` (the controller model's FV, FS).
+    ``tau_limit``: per-joint saturation [N, N·m], a scalar or an nq-vector, ``"robot"`` for the
+    robot file's ``tau_max``, or None (no saturation). ``singularity_damping`` > 0: eigenvalue floor
+    of J A⁻¹ Jᵀ [1/kg] (``damped_task_inertia``). ``pd_tr`` of the reference is not used: eq. (15)
+    needs only the trocar's current position.
+    """
+
+    def __init__(
+        self,
+        robot,
+        reading: str = "compensated",
+        *,
+        kp=DEFAULT_KP,
+        kd=DEFAULT_KD,
+        alpha: float = DEFAULT_ALPHA,
+        friction_compensation: bool = False,
+        tau_limit=None,
+        singularity_damping: float = DEFAULT_SINGULARITY_DAMPING,
+    ) -> None:
+        if reading not in READINGS:
+            raise ConfigurationError(
+                f"unknown reading {reading!r} of eq. (15); choose one of {', '.join(READINGS)}"
+            )
+        if isinstance(tau_limit, str):
+            if tau_limit != "robot":
+                raise ConfigurationError(
+                    f"tau_limit must be None, a number, an nq-vector or 'robot', got {tau_limit!r}"
+                )
+            tau_limit = robot.tau_max
+        super().__init__(robot, tau_limit=tau_limit)
+        self.reading = reading
+        self.name = f"decoupling-{reading}"
+        self.kp = gain_matrix(kp, "kp")
+        self.kd = gain_matrix(kd, "kd")
+        alpha = float(alpha)
+        if not np.isfinite(alpha) or alpha > 0:
+            raise ConfigurationError(
+                f"alpha must be finite and <= 0 so that the trocar distance decreases (eq. 12), "
+                f"got {alpha}"
+            )
+        self.alpha = alpha
+        self.friction_compensation = bool(friction_compensation)
+        damping = float(singularity_damping)
+        if not np.isfinite(damping) or damping <= 0:
+            raise ConfigurationError(
+                f"singularity_damping must be finite and > 0 [1/kg] (it keeps Λ bounded near "
+                f"singularities), got {singularity_damping!r}"
+            )
+        self.singularity_damping = damping
+
+    @property
+    def compensates_null_space(self) -> bool:
+        """True for the reading with b + g added to Γ_null."""
+        return self.reading == "compensated"
+
+    def parameters(self) -> dict:
+        return {
+            "name": self.name,
+            "equation": "eq. (15), Michelin et al. 2004",
+            "reading": self.reading,
+            "gamma_null": "alpha*grad_phi + b + g"
+            if self.compensates_null_space
+            else "alpha*grad_phi",
+            "kp": _gain_for_log(self.kp),
+            "kd": _gain_for_log(self.kd),
+            "alpha": self.alpha,
+            "friction_compensation": self.friction_compensation,
+            "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
+            "singularity_damping": self.singularity_damping,
+        }
+
+    def check_inputs(self, q, qd, ref: Reference):
+        """(q, q̇, reference) as float arrays, or ``ConfigurationError`` naming the bad input."""
+        nq = self.nq
+        q = _checked(q, (nq,), "measured joint position q")
+        qd = _checked(qd, (nq,), "measured joint velocity qd")
+        ref = Reference(
+            _checked(ref.x_d, (3,), "reference tip position x_d"),
+            _checked(ref.xd_d, (3,), "reference tip velocity xd_d"),
+            _checked(ref.xdd_d, (3,), "reference tip acceleration xdd_d"),
+            _checked(ref.p_tr, (3,), "reference trocar point p_tr"),
+            None
+            if ref.pd_tr is None
+            else _checked(ref.pd_tr, (3,), "reference trocar velocity pd_tr"),
+        )
+        return q, qd, ref
+
+    def terms(self, q, qd, ref: Reference) -> DecouplingTerms:
+        """Evaluate eq. (15) at measured ``q`` [m, rad], ``qd`` [m/s, rad/s], returning every term."""
+        q, qd, ref = self.check_inputs(q, qd, ref)
+        robot = self.robot
+        x = robot.tip_position(q)
+        J = robot.tip_jacobian(q)
+        xd = J @ qd
+        Jdqd = robot.tip_bias_acceleration(q, qd)
+        A = robot.mass_matrix(q)
+        h = robot.nonlinear_effects(q, qd)
+        try:
+            A_chol = cho_factor(A, lower=True)
+        except np.linalg.LinAlgError as exc:
+            raise TrocarError(
+                f"the joint-space inertia A(q) is not positive definite at q = {q.tolist()}; the "
+                "inertial parameters are not usable there (see `trocar robot show`, or repair them)"
+            ) from exc
+        AinvJt = cho_solve(A_chol, J.T)
+        Lambda, lambda2 = damped_task_inertia(J @ AinvJt, self.singularity_damping)
+        Jbar = AinvJt @ Lambda
+
+        geometry = trocar_geometry(robot, q, ref.p_tr)
+        xdd_star = pd_acceleration(x, xd, ref, self.kp, self.kd)
+        gamma_null = self.alpha * geometry.gradient
+        if self.compensates_null_space:
+            gamma_null = gamma_null + h
+
+        # Eq. (15) as written: Γ = Jᵀ Λ (Ẍ* − J̇q̇ − J A⁻¹ (Γ_null − b − g)) + Γ_null, split as (13).
+        force = Lambda @ (xdd_star - Jdqd) + Jbar.T @ h
+        tau_task = J.T @ force
+        tau_posture = gamma_null - J.T @ (Jbar.T @ gamma_null)
+        tau_friction = robot.friction(qd) if self.friction_compensation else np.zeros(self.nq)
+        tau = tau_task + tau_posture + tau_friction
+        if not np.all(np.isfinite(tau)):
+            raise TrocarError(
+                f"{self.name}: non-finite torque {tau.tolist()} at q = {q.tolist()}, "
+                f"qd = {qd.tolist()} (this is a bug: please report it with this state)"
+            )
+        return DecouplingTerms(
+            tip_in_base=x,
+            tip_velocity=xd,
+            jacobian=J,
+            bias_acceleration=Jdqd,
+            mass_matrix=A,
+            nonlinear_effects=h,
+            task_inertia=Lambda,
+            jbar=Jbar,
+            mobility_damping=lambda2,
+            xdd_star=xdd_star,
+            geometry=geometry,
+            gamma_null=gamma_null,
+            force=force,
+            tau_task=tau_task,
+            tau_posture=tau_posture,
+            tau_friction=tau_friction,
+            tau=tau,
+        )
+
+    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+        """Joint torque [N, N·m] of eq. (15) for the measured state and the reference."""
+        t = self.terms(q, qd, ref)
+        tau, n_saturated = self.saturate(t.tau)
+        return ControlOutput(
+            tau=tau if n_saturated else t.tau.copy(),
+            tau_unsaturated=t.tau,
+            n_saturated=n_saturated,
+            tip_in_base=t.tip_in_base,
+            trocar_distance=t.geometry.distance,
+        )
