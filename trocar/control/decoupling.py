@@ -149,16 +149,25 @@ def damped_task_inertia(mobility: np.ndarray, floor: float) -> tuple[np.ndarray,
     return 0.5 * (Lambda + Lambda.T), lambda2
 
 
-def _checked(value, shape: tuple[int, ...], what: str) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != shape:
-        raise ConfigurationError(f"{what} must have shape {shape}, got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ConfigurationError(
-            f"{what} contains NaN or inf: {v.tolist()}; check the sensor, filter or reference that "
-            "produced it (the controller refuses to compute a torque from it)"
-        )
-    return v
+def _checked(named: dict[str, tuple[object, tuple[int, ...]]]) -> list[np.ndarray]:
+    """The values of ``{what: (value, shape)}`` as float arrays of the given shapes, all finite;
+    otherwise ``ConfigurationError`` naming the first bad one. One finiteness test for all (this
+    runs at every control tick); the names are looked at only on failure."""
+    arrays = []
+    for what, (value, shape) in named.items():
+        v = np.asarray(value, dtype=float)
+        if v.shape != shape:
+            raise ConfigurationError(f"{what} must have shape {shape}, got {v.shape}")
+        arrays.append(v)
+    if not np.isfinite(np.concatenate(arrays)).all():
+        for what, v in zip(named, arrays, strict=True):
+            if not np.isfinite(v).all():
+                raise ConfigurationError(
+                    f"{what} contains NaN or inf: {v.tolist()}; check the sensor, filter or "
+                    "reference that produced it (the controller refuses to compute a torque "
+                    "from it)"
+                )
+    return arrays
 
 
 class DecouplingLaw(ControlLaw):
@@ -241,17 +250,18 @@ class DecouplingLaw(ControlLaw):
     def check_inputs(self, q, qd, ref: Reference):
         """(q, q̇, reference) as float arrays, or ``ConfigurationError`` naming the bad input."""
         nq = self.nq
-        q = _checked(q, (nq,), "measured joint position q")
-        qd = _checked(qd, (nq,), "measured joint velocity qd")
-        ref = Reference(
-            _checked(ref.x_d, (3,), "reference tip position x_d"),
-            _checked(ref.xd_d, (3,), "reference tip velocity xd_d"),
-            _checked(ref.xdd_d, (3,), "reference tip acceleration xdd_d"),
-            _checked(ref.p_tr, (3,), "reference trocar point p_tr"),
-            None
-            if ref.pd_tr is None
-            else _checked(ref.pd_tr, (3,), "reference trocar velocity pd_tr"),
-        )
+        named = {
+            "measured joint position q": (q, (nq,)),
+            "measured joint velocity qd": (qd, (nq,)),
+            "reference tip position x_d": (ref.x_d, (3,)),
+            "reference tip velocity xd_d": (ref.xd_d, (3,)),
+            "reference tip acceleration xdd_d": (ref.xdd_d, (3,)),
+            "reference trocar point p_tr": (ref.p_tr, (3,)),
+        }
+        if ref.pd_tr is not None:
+            named["reference trocar velocity pd_tr"] = (ref.pd_tr, (3,))
+        q, qd, *fields = _checked(named)
+        ref = Reference(*fields)
         return q, qd, ref
 
     def terms(self, q, qd, ref: Reference) -> DecouplingTerms:
@@ -265,13 +275,13 @@ class DecouplingLaw(ControlLaw):
         A = robot.mass_matrix(q)
         h = robot.nonlinear_effects(q, qd)
         try:
-            A_chol = cho_factor(A, lower=True)
+            A_chol = cho_factor(A, lower=True, check_finite=False)
         except np.linalg.LinAlgError as exc:
             raise TrocarError(
                 f"the joint-space inertia A(q) is not positive definite at q = {q.tolist()}; the "
                 "inertial parameters are not usable there (see `trocar robot show`, or repair them)"
             ) from exc
-        AinvJt = cho_solve(A_chol, J.T)
+        AinvJt = cho_solve(A_chol, J.T, check_finite=False)
         Lambda, lambda2 = damped_task_inertia(J @ AinvJt, self.singularity_damping)
         Jbar = AinvJt @ Lambda
 
