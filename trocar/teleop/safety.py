@@ -1,0 +1,370 @@
+"""The robot-side safety chain between the latest master command and the control law's reference.
+
+``master position → scale and clutch (MotionMapping) → workspace clamp (Workspace) →
+second-order rate limiter (Smoother) → Reference``, and a watchdog over it all
+(``TeleopSafety``). The reference given to the law is the smoother's state, so it never steps:
+its speed and acceleration stay within the configured limits, whatever the network does.
+
+State machine (``TeleopSafety.state``), with the robot-state codes of the wire protocol:
+
+- ``WAITING`` at start: hold the start tip until a command with ``enable`` set arrives.
+- ``RUNNING``: follow the master. A rising edge of ``enable`` anchors the mapping.
+- ``HOLDING``: decelerate the reference to rest within ``a_max`` and stay there. Entered when the
+  master clears ``enable`` (fault ``DISABLED``), holds the clutch (fault ``NONE``), or falls silent
+  for ``watchdog_s`` (fault ``WATCHDOG``). After a watchdog trip the robot resumes only on a new
+  rising edge of ``enable`` (a valid command with ``enable`` cleared, then one with it set);
+  releasing the clutch re-anchors and resumes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+from trocar.teleop.protocol import CommandPacket, FaultCode, RobotState
+
+
+def _vec3(x, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,) or not np.all(np.isfinite(a)):
+        raise ConfigurationError(f"{name} must be a finite 3-vector, got {x!r}")
+    return a
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(np.linalg.norm(v))
+    return v * (limit / n) if n > limit else v
+
+
+# -- workspace --------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """Where the tip target may go, in the base frame: a box (``lower``/``upper`` [m]) or a
+    sphere (``center`` [m], ``radius`` [m]). Build with ``Workspace.box`` or ``Workspace.sphere``."""
+
+    lower: np.ndarray | None = None
+    upper: np.ndarray | None = None
+    center: np.ndarray | None = None
+    radius: float | None = None
+
+    @staticmethod
+    def box(lower, upper) -> Workspace:
+        lo, hi = _vec3(lower, "lower"), _vec3(upper, "upper")
+        if np.any(lo >= hi):
+            raise ConfigurationError(f"workspace box needs lower < upper, got {lo} and {hi}")
+        return Workspace(lower=lo, upper=hi)
+
+    @staticmethod
+    def sphere(center, radius: float) -> Workspace:
+        if not np.isfinite(radius) or radius <= 0:
+            raise ConfigurationError(f"workspace radius must be > 0 [m], got {radius}")
+        return Workspace(center=_vec3(center, "center"), radius=float(radius))
+
+    def clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
+        """The nearest point of the workspace to ``p`` [m], and whether ``p`` was outside."""
+        if self.lower is not None:
+            q = np.clip(p, self.lower, self.upper)
+            return q, bool(np.any(q != p))
+        d = p - self.center
+        n = float(np.linalg.norm(d))
+        if n > self.radius:
+            return self.center + d * (self.radius / n), True
+        return p, False
+
+    def describe(self) -> dict:
+        if self.lower is not None:
+            return {"box": [self.lower.tolist(), self.upper.tolist()]}
+        return {"sphere": {"center": self.center.tolist(), "radius": self.radius}}
+
+
+# -- smoother ---------------------------------------------------------------------------------
+
+
+BRAKING_FRACTION = 0.7
+"""Share of ``a_max`` the smoother plans its braking with [-]."""
+
+
+class SmootherState(NamedTuple):
+    position: np.ndarray
+    """Reference tip position [m] (3,)."""
+    velocity: np.ndarray
+    """Reference tip velocity [m/s] (3,)."""
+    acceleration: np.ndarray
+    """Reference tip acceleration over the last tick [m/s²] (3,)."""
+
+
+class Smoother:
+    """A second-order rate limiter: the output follows a target with |v| ≤ ``v_max`` [m/s] and
+    |a| ≤ ``a_max`` [m/s²] (Euclidean norms), optionally |ȧ| ≤ ``j_max`` [m/s³].
+
+    Cascade: desired velocity = target velocity + a correction toward the target that is linear
+    near it (gain ``k_position`` [1/s]) and the braking curve √(2 · 0.7 a_max · |e|) far from it
+    (planned at 70 % of ``a_max``: the margin absorbs the velocity loop's lag, so a static target is
+    reached without overshoot), clipped to ``v_max``; acceleration = ``k_velocity`` [1/s] · (desired − current velocity), clipped to
+    ``a_max`` (and the jerk limit). The default gains make the small-error dynamics critically
+    damped (k_velocity = 4 k_position). Integrated exactly over each tick of ``dt`` [s]. At the
+    speed limit the jerk bound yields to the speed bound (the velocity is projected back).
+    """
+
+    def __init__(
+        self,
+        dt: float,
+        v_max: float = 0.25,
+        a_max: float = 3.0,
+        j_max: float | None = None,
+        k_position: float = 50.0,
+        k_velocity: float | None = None,
+    ) -> None:
+        for name, v in (("dt", dt), ("v_max", v_max), ("a_max", a_max), ("k_position", k_position)):
+            if not np.isfinite(v) or v <= 0:
+                raise ConfigurationError(f"smoother {name} must be finite and > 0, got {v}")
+        if j_max is not None and (not np.isfinite(j_max) or j_max <= 0):
+            raise ConfigurationError(f"smoother j_max must be > 0 [m/s³] or None, got {j_max}")
+        self.dt = float(dt)
+        self.v_max = float(v_max)
+        self.a_max = float(a_max)
+        self.j_max = None if j_max is None else float(j_max)
+        self.k_position = float(k_position)
+        self.k_velocity = 4.0 * self.k_position if k_velocity is None else float(k_velocity)
+        if self.k_velocity * self.dt > 1.0:
+            raise ConfigurationError(
+                f"smoother k_velocity·dt must be ≤ 1 (got {self.k_velocity * self.dt:.3g}); "
+                "lower k_position or the tick"
+            )
+        self.reset(np.zeros(3))
+
+    def reset(self, position, velocity=None) -> None:
+        self.x = _vec3(position, "position").copy()
+        self.v = np.zeros(3) if velocity is None else _vec3(velocity, "velocity").copy()
+        self.a = np.zeros(3)
+
+    @property
+    def state(self) -> SmootherState:
+        return SmootherState(self.x.copy(), self.v.copy(), self.a.copy())
+
+    @property
+    def at_rest(self) -> bool:
+        return float(np.linalg.norm(self.v)) < 1e-9
+
+    def _advance(self, v_des: np.ndarray) -> SmootherState:
+        v_des = _clip_norm(v_des, self.v_max)
+        a = _clip_norm(self.k_velocity * (v_des - self.v), self.a_max)
+        if self.j_max is not None:
+            a = self.a + _clip_norm(a - self.a, self.j_max * self.dt)
+        dt = self.dt
+        v_new = self.v + a * dt
+        n = float(np.linalg.norm(v_new))
+        if n > self.v_max:  # jerk limiting may overshoot v_des: project back, |Δv| only shrinks
+            v_new = v_new * (self.v_max / n)
+            a = (v_new - self.v) / dt
+        self.x = self.x + self.v * dt + 0.5 * a * dt * dt
+        self.v = v_new
+        self.a = a
+        return self.state
+
+    def step(self, target_position, target_velocity=None) -> SmootherState:
+        """One tick toward ``target_position`` [m], moving at ``target_velocity`` [m/s] if given."""
+        e = np.asarray(target_position, dtype=float) - self.x
+        n = float(np.linalg.norm(e))
+        v_des = np.zeros(3) if target_velocity is None else np.asarray(target_velocity, float)
+        if n > 0:
+            speed = min(self.k_position * n, np.sqrt(2.0 * BRAKING_FRACTION * self.a_max * n))
+            v_des = v_des + e * (speed / n)
+        return self._advance(v_des)
+
+    def brake(self) -> SmootherState:
+        """One tick of decelerating to rest (within ``a_max``); stays at rest once there."""
+        if float(np.linalg.norm(self.v)) <= self.a_max * self.dt:
+            # the last bit of speed: stop exactly rather than creep forever
+            a = -self.v / self.dt
+            self.x = self.x + 0.5 * self.v * self.dt
+            self.v = np.zeros(3)
+            self.a = a
+            return self.state
+        return self._advance(np.zeros(3))
+
+
+# -- mapping ----------------------------------------------------------------------------------
+
+
+class MotionMapping:
+    """Master position → robot target: ``x = x_anchor + scale · (p − p_anchor)``.
+
+    ``anchor(x_robot, p_master)`` is called on an engage and on a clutch release, so the robot never
+    jumps to wherever the master was moved meanwhile. ``scale``: motion scaling [-] (0.5 means the
+    robot moves half of the master's motion).
+    """
+
+    def __init__(self, scale: float = 1.0) -> None:
+        if not np.isfinite(scale) or scale <= 0:
+            raise ConfigurationError(f"motion scale must be finite and > 0, got {scale}")
+        self.scale = float(scale)
+        self.x_anchor = np.zeros(3)
+        self.p_anchor = np.zeros(3)
+
+    def anchor(self, x_robot, p_master) -> None:
+        self.x_anchor = np.array(x_robot, dtype=float)
+        self.p_anchor = np.array(p_master, dtype=float)
+
+    def position(self, p_master) -> np.ndarray:
+        return self.x_anchor + self.scale * (np.asarray(p_master, float) - self.p_anchor)
+
+    def velocity(self, v_master) -> np.ndarray:
+        return self.scale * np.asarray(v_master, float)
+
+
+# -- the chain and the watchdog --------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Options of the safety chain. Times in [s], speeds [m/s], accelerations [m/s²]."""
+
+    dt: float = 1e-3
+    """Control period [s]."""
+    scale: float = 1.0
+    """Motion scaling master → robot [-]."""
+    v_max: float = 0.25
+    a_max: float = 3.0
+    j_max: float | None = None
+    watchdog_s: float = 0.030
+    """No valid command for this long → hold [s]."""
+    extrapolation_s: float = 0.005
+    """With ``velocity_valid``, the target is extrapolated this long after the last command at most
+    (covers a few lost packets) [s]; then it waits."""
+    workspace: Workspace | None = None
+
+    def __post_init__(self) -> None:
+        if not np.isfinite(self.watchdog_s) or self.watchdog_s <= 0:
+            raise ConfigurationError(f"watchdog_s must be > 0 [s], got {self.watchdog_s}")
+        if not np.isfinite(self.extrapolation_s) or self.extrapolation_s < 0:
+            raise ConfigurationError(
+                f"extrapolation_s must be >= 0 [s], got {self.extrapolation_s}"
+            )
+
+
+class SafeReference(NamedTuple):
+    """What the safety chain gives the control loop at one tick."""
+
+    position: np.ndarray
+    """Tip reference [m] (3,), base frame."""
+    velocity: np.ndarray
+    """[m/s] (3,)."""
+    acceleration: np.ndarray
+    """[m/s²] (3,)."""
+    state: RobotState
+    fault: FaultCode
+    command_sequence: int
+    """Sequence of the newest command taken into account (0 before any)."""
+
+
+class TeleopSafety:
+    """The whole chain: feed accepted commands with ``on_command``, call ``step`` once per tick."""
+
+    def __init__(self, config: SafetyConfig, start_tip_in_base) -> None:
+        self.config = config
+        self.smoother = Smoother(config.dt, config.v_max, config.a_max, config.j_max)
+        self.mapping = MotionMapping(config.scale)
+        self.start_tip_in_base = _vec3(start_tip_in_base, "start_tip_in_base")
+        self.reset()
+
+    def reset(self) -> None:
+        self.smoother.reset(self.start_tip_in_base)
+        self.state = RobotState.WAITING
+        self.fault = FaultCode.NONE
+        self.last_command: CommandPacket | None = None
+        self.last_command_time_s: float | None = None
+        self._last_enable = False
+        self._clutched = False
+        self.watchdog_trips = 0
+        self.engagements = 0
+        self.clamped_commands = 0
+        self.hold_started_s: float | None = None
+        """Time of the last entry into HOLDING by the watchdog [s]."""
+
+    # -- events -----------------------------------------------------------------------------
+    def _engage(self, cmd: CommandPacket) -> None:
+        self.mapping.anchor(self.smoother.x, cmd.position_in_base)
+        self.state = RobotState.RUNNING
+        self.fault = FaultCode.NONE
+        self.engagements += 1
+
+    def on_command(self, cmd: CommandPacket, receive_time_s: float) -> None:
+        """Take a newly accepted command, read at ``receive_time_s`` (the loop's clock) [s]."""
+        self.last_command = cmd
+        self.last_command_time_s = receive_time_s
+        rising = cmd.enable and not self._last_enable
+        self._last_enable = cmd.enable
+        if not cmd.enable:
+            if self.state is RobotState.RUNNING or (
+                self.state is RobotState.HOLDING and self.fault is FaultCode.NONE
+            ):
+                self.state, self.fault = RobotState.HOLDING, FaultCode.DISABLED
+            self._clutched = cmd.clutch
+            return
+        if rising:
+            self._clutched = cmd.clutch
+            self._engage(cmd)
+            if cmd.clutch:
+                self.state = RobotState.HOLDING
+            return
+        if self.state is RobotState.RUNNING and cmd.clutch and not self._clutched:
+            self.state, self.fault = RobotState.HOLDING, FaultCode.NONE
+        elif (
+            self.state is RobotState.HOLDING
+            and self.fault is FaultCode.NONE
+            and self._clutched
+            and not cmd.clutch
+        ):
+            self._engage(cmd)  # clutch released: re-anchor where the robot stands
+        self._clutched = cmd.clutch
+
+    def _target(self, now_s: float) -> tuple[np.ndarray, np.ndarray]:
+        cmd = self.last_command
+        p = np.asarray(cmd.position_in_base, float)
+        v_master = np.zeros(3)
+        if cmd.velocity_valid:
+            age = max(0.0, now_s - self.last_command_time_s)
+            v_master = np.asarray(cmd.velocity_in_base, float)
+            if age < self.config.extrapolation_s:
+                p = p + v_master * age
+            else:
+                p = p + v_master * self.config.extrapolation_s
+                v_master = np.zeros(3)
+        x = self.mapping.position(p)
+        v = self.mapping.velocity(v_master)
+        if self.config.workspace is not None:
+            x, clamped = self.config.workspace.clamp(x)
+            if clamped:
+                self.clamped_commands += 1
+                v = np.zeros(3)
+        return x, v
+
+    def step(self, now_s: float) -> SafeReference:
+        """The reference for the tick at ``now_s`` (the loop's clock) [s]."""
+        engaged = self.state is RobotState.RUNNING or (
+            self.state is RobotState.HOLDING and self.fault is FaultCode.NONE
+        )  # following, or holding on the clutch
+        if engaged and now_s - self.last_command_time_s > self.config.watchdog_s:
+            self.state, self.fault = RobotState.HOLDING, FaultCode.WATCHDOG
+            self.watchdog_trips += 1
+            self.hold_started_s = now_s
+            self._last_enable = True  # demand enable off → on before resuming
+        if self.state is RobotState.RUNNING:
+            s = self.smoother.step(*self._target(now_s))
+        else:
+            s = self.smoother.brake()
+        seq = 0 if self.last_command is None else self.last_command.sequence
+        return SafeReference(s.position, s.velocity, s.acceleration, self.state, self.fault, seq)
+
+    def counters(self) -> dict[str, int]:
+        return {
+            "watchdog_trips": self.watchdog_trips,
+            "engagements": self.engagements,
+            "clamped_commands": self.clamped_commands,
+        }
