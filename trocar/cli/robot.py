@@ -14,8 +14,16 @@ def register(sub) -> None:
     show.set_defaults(func=_show)
     exp = rsub.add_parser("export", help="write the robot as MJCF (MuJoCo) and/or URDF")
     exp.add_argument("robot", help="built-in name or path to a robot file")
-    exp.add_argument("--mjcf", metavar="FILE", help="MJCF output (built from repaired parameters)")
-    exp.add_argument("--urdf", metavar="FILE", help="URDF output (published parameters)")
+    exp.add_argument(
+        "--mjcf",
+        metavar="FILE",
+        help="MJCF output (repaired parameters when the published ones are inconsistent)",
+    )
+    exp.add_argument(
+        "--urdf",
+        metavar="FILE",
+        help="URDF output (repaired parameters when the published ones are inconsistent)",
+    )
     exp.set_defaults(func=_export)
 
 
