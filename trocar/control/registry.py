@@ -9,7 +9,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from functools import partial
 
+from trocar.control.augmented import AugmentedTrocarLaw
+from trocar.control.damped_posture import DampedPostureLaw
 from trocar.control.decoupling import DecouplingLaw
+from trocar.control.hierarchical import HierarchicalTrocarLaw
 from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
 
@@ -22,6 +25,10 @@ LAWS: dict[str, LawFactory] = {
     "decoupling-literal": partial(DecouplingLaw, reading="literal"),
     # Eq. (15) with Γ_null = α∇φ + b + g: the null-space acceleration is (I − J̄J) A⁻¹ α∇φ.
     "decoupling-compensated": partial(DecouplingLaw, reading="compensated"),
+    # Beyond the paper (issue 4): the trocar as an operational task, or a better posture law.
+    "damped-posture": DampedPostureLaw,
+    "hierarchical": HierarchicalTrocarLaw,
+    "augmented": AugmentedTrocarLaw,
 }
 """Name → factory ``(robot, **options) -> ControlLaw``."""
 
