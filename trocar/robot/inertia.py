@@ -18,6 +18,7 @@ the per-link changes and the measured change of A(q), b(q, q̇) and g(q).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import NamedTuple
@@ -502,6 +503,24 @@ def repair_inertias(
         raise ConfigurationError(f"repair epsilon must be > 0 [kg·m²], got {epsilon}")
     if method == "mass-matrix" and samples < 1:
         raise ConfigurationError(f"repair samples must be >= 1, got {samples}")
+    return _repair_cached(
+        description, float(epsilon), method, int(samples), int(seed), float(regularization),
+        int(measure_samples),
+    )  # fmt: skip
+
+
+@functools.lru_cache(maxsize=32)
+def _repair_cached(
+    description: RobotDescription,
+    epsilon: float,
+    method: str,
+    samples: int,
+    seed: int,
+    regularization: float,
+    measure_samples: int,
+) -> RepairReport:
+    """``repair_inertias`` after validation; deterministic, so cached per (immutable) description
+    (plants and exports rebuild the same repair many times)."""
     if method == "nearest":
         new_links = [repair_link(j.inertia, epsilon) for j in description.joints]
         fit_samples = 0
