@@ -142,7 +142,9 @@ class TrapezoidalTiming(TimingLaw):
 
     ``distance`` [m] (or any unit), ``v_max`` [unit/s], ``a_max`` [unit/s²]. When the distance is
     shorter than ``v_max²/a_max`` the cruise vanishes: a triangular profile that peaks at
-    ``sqrt(distance·a_max) < v_max``. The acceleration is discontinuous (bang-coast-bang).
+    ``sqrt(distance·a_max) < v_max``. The acceleration is discontinuous (bang-coast-bang) and
+    reported right-continuous: ``a_max`` at ``t = 0`` (the first tick already accelerates), 0 at
+    ``t = duration`` and after.
     """
 
     def __init__(self, distance, v_max, a_max) -> None:
@@ -172,6 +174,7 @@ class TrapezoidalTiming(TimingLaw):
         )
         sd = np.where(acc_phase, a * t, np.where(dec_phase, a * (T - t), vp))
         sdd = np.where(acc_phase, a, np.where(dec_phase, -a, 0.0))
+        sdd = np.where(t >= T, 0.0, sdd)  # right-continuous: a_max at t = 0, 0 from t = T on
         return s, sd, sdd
 
     @property
@@ -738,12 +741,20 @@ def _trocar_geometry(robot, q, p_tr) -> _Trocar:
     return _Trocar(float(np.linalg.norm(err)), err, p_l, depth, u, line.length)
 
 
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """3-vector cross product (np.cross is slow on single vectors)."""
+    return np.array(
+        [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
+    )
+
+
 def _perp_basis(u: np.ndarray) -> np.ndarray:
     """(3, 2) orthonormal basis of the plane ⟂ u."""
-    ref = np.eye(3)[int(np.argmin(np.abs(u)))]
-    b1 = np.cross(u, ref)
-    b1 /= np.linalg.norm(b1)
-    return np.column_stack([b1, np.cross(u, b1)])
+    ref = np.zeros(3)
+    ref[int(np.argmin(np.abs(u)))] = 1.0
+    b1 = _cross(u, ref)
+    b1 /= math.sqrt(b1 @ b1)
+    return np.column_stack([b1, _cross(u, b1)])
 
 
 def _residual(robot, q, tip_target, p_tr):
@@ -831,37 +842,50 @@ def _unreachable(message: str, **info) -> UnreachablePathError:
     return err
 
 
-def _solve(robot, tip_target, p_tr, q0, q_guess, *, tol, max_iter, null_gain):
-    """Levenberg–Marquardt on the 5-D residual; for nq > 5 the step also pulls toward
-    ``q_guess`` in the null space of the residual Jacobian. Returns (q, |r|, iterations, geom)."""
+def _lm(robot, tip_target, p_tr, q0, *, tol, max_iter):
+    """Levenberg–Marquardt on the 5-D residual with the minimum-norm damped step
+    ``−Jᵀ(JJᵀ + λI)⁻¹ r``. Returns (q, |r| [m], iterations, geometry)."""
     q = q0.copy()
     r, J, g = _residual(robot, q, tip_target, p_tr)
     cost = float(r @ r)
-    m, nq = len(r), robot.nq
     lam = 1e-6
-    null_scale = 1.0 if (nq > m and null_gain > 0.0) else 0.0
     it = 0
-    for it in range(1, max_iter + 1):  # noqa: B007 (it is reported)
-        null = np.zeros(nq)
-        if null_scale > 0.0:
-            N = np.eye(nq) - np.linalg.pinv(J, rcond=1e-10) @ J
-            null = N @ (null_scale * null_gain * (q_guess - q))
-        if math.sqrt(cost) < tol and float(np.linalg.norm(null)) < 1e-10:
-            break
-        step = -J.T @ np.linalg.solve(J @ J.T + lam * np.eye(m), r) + null
-        q_new = q + step
-        r_new, J_new, g_new = _residual(robot, q_new, tip_target, p_tr)
+    while it < max_iter and math.sqrt(cost) >= tol:
+        it += 1
+        step = -J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(r)), r)
+        r_new, J_new, g_new = _residual(robot, q + step, tip_target, p_tr)
         cost_new = float(r_new @ r_new)
-        if np.isfinite(cost_new) and (cost_new < cost or cost_new < tol**2):
-            q, r, J, g, cost = q_new, r_new, J_new, g_new, cost_new
+        if np.isfinite(cost_new) and cost_new < cost:
+            q, r, J, g, cost = q + step, r_new, J_new, g_new, cost_new
             lam = max(lam / 3.0, 1e-12)
-            null_scale = min(1.0, 2.0 * null_scale)
         else:
             lam *= 8.0
-            null_scale *= 0.5
             if lam > 1e6:
                 break
     return q, math.sqrt(cost), it, g
+
+
+def _solve(robot, tip_target, p_tr, q0, q_guess, *, tol, max_iter, null_gain, null_iters):
+    """``_lm`` from ``q0``; then, for nq > 5, up to ``null_iters`` null-space steps
+    ``(I − J⁺J)·null_gain·(q_guess − q)`` each followed by ``_lm`` again, so the answer moves
+    toward ``q_guess`` on the solution set (minimum-norm solution for ``null_gain = 1``)."""
+    q, res, it, g = _lm(robot, tip_target, p_tr, q0, tol=tol, max_iter=max_iter)
+    if robot.nq <= 5 or null_gain <= 0.0 or res >= tol:
+        return q, res, it, g
+    for _ in range(null_iters):
+        _, J, _ = _residual(robot, q, tip_target, p_tr)
+        N = np.eye(robot.nq) - np.linalg.pinv(J, rcond=1e-10) @ J
+        dq = N @ (null_gain * (q_guess - q))
+        if float(np.linalg.norm(dq)) < 1e-10:
+            break
+        q_try, res_try, it_try, g_try = _lm(
+            robot, tip_target, p_tr, q + dq, tol=tol, max_iter=max_iter
+        )
+        it += it_try
+        if res_try >= tol:
+            break
+        q, res, g = q_try, res_try, g_try
+    return q, res, it, g
 
 
 def solve_start_configuration(
@@ -907,7 +931,15 @@ def solve_start_configuration(
             q=None,
         )
     q, res, it, g = _solve(
-        robot, tip_target, p_tr, q_guess, q_guess, tol=tol, max_iter=max_iter, null_gain=null_gain
+        robot,
+        tip_target,
+        p_tr,
+        q_guess,
+        q_guess,
+        tol=tol,
+        max_iter=max_iter,
+        null_gain=null_gain,
+        null_iters=200,
     )
     q = _validate_solution(robot, q, q_guess, res, it, g, tol, where)
     if full_output:
@@ -1013,6 +1045,7 @@ def check_path_reachable(
     *,
     max_jump=0.5,
     tol=1e-10,
+    null_gain=0.2,
 ) -> ReachabilityReport:
     """Follow ``path`` (motion and hold) with the instrument through ``trocar`` (a
     ``TrocarMotion`` or a fixed point [m]) by solving at ``n_samples`` evenly spaced times
@@ -1023,6 +1056,7 @@ def check_path_reachable(
     joint out of its limits (and by how much), the solver failed (residual), the trocar beyond the
     tip, or a jump of the solution larger than ``max_jump`` [rad or m] between two samples (a
     branch change or a singularity). The error carries ``time``, ``tip_target``, ``reason``.
+    With nq > 5 each step also pulls toward ``q_start`` in the null space (gain ``null_gain``).
     """
     if not isinstance(path, Path):
         raise ConfigurationError(f"path must be a trocar.paths.Path, got {path!r}")
@@ -1041,6 +1075,7 @@ def check_path_reachable(
     residuals = np.empty(len(times))
     depths = np.empty(len(times))
     q_prev = q.copy()
+    q_home = q.copy()  # redundant robots (nq > 5): the null-space motion pulls back toward q_start
     for i, (t, x) in enumerate(zip(times, targets, strict=True)):
         p_tr = motion.position(t)
         where = (
@@ -1049,7 +1084,15 @@ def check_path_reachable(
         info = dict(time=float(t), tip_target=x.copy())
         try:
             q_i, res, it, g = _solve(
-                robot, x, p_tr, q_prev, q_prev, tol=tol, max_iter=50, null_gain=0.0
+                robot,
+                x,
+                p_tr,
+                q_prev,
+                q_home,
+                tol=tol,
+                max_iter=60,
+                null_gain=null_gain,
+                null_iters=1,
             )
             q_i = _validate_solution(robot, q_i, q_prev, res, it, g, tol, where)
         except UnreachablePathError as exc:
