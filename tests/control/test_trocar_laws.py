@@ -2,7 +2,7 @@
 
 Every check uses the exact model: the torque goes through Pinocchio's ABA (an algorithm independent
 of the law's CRBA/Cholesky path) and the task accelerations are compared with what the law asked
-for; the trocar-task kinematics are checked against finite differences of the geometry.
+for. The 2-D trocar task itself is checked against finite differences in tests/test_instrument.py.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from trocar.control.damped_posture import DampedPostureLaw
 from trocar.control.guard import TrocarGuard
 from trocar.control.hierarchical import HierarchicalTrocarLaw
 from trocar.control.law import Reference
-from trocar.control.trocar_task import trocar_task
+from trocar.instrument import trocar_error_2d
 
 
 @pytest.fixture(scope="module")
@@ -45,46 +45,15 @@ def _reference(robot, q, rng):
     )
 
 
-def _geometry_r(robot, q, p):
-    line = robot.instrument_line(q)
-    w = p - line.origin_in_base
-    return w - (w @ line.direction_in_base) * line.direction_in_base
-
-
-def test_trocar_task_kinematics_match_finite_differences(robot):
-    rng = np.random.default_rng(3)
-    for q, qd in _states(4, seed=3):
-        p0, v, a = _reference(robot, q, rng).p_tr, rng.normal(0, 0.02, 3), rng.normal(0, 0.2, 3)
-        task = trocar_task(robot, q, qd, p0, v, a)
-        h = 1e-6
-        J_fd = np.column_stack(
-            [
-                (_geometry_r(robot, q + h * e, p0) - _geometry_r(robot, q - h * e, p0)) / (2 * h)
-                for e in np.eye(5)
-            ]
-        )
-        np.testing.assert_allclose(task.jacobian_r, J_fd, atol=1e-8)
-
-        def r_of_t(t, q=q, qd=qd, p0=p0, v=v, a=a):
-            return _geometry_r(robot, q + qd * t, p0 + v * t + 0.5 * a * t * t)
-
-        h = 1e-4
-        np.testing.assert_allclose(task.r_dot, (r_of_t(h) - r_of_t(-h)) / (2 * h), atol=1e-7)
-        np.testing.assert_allclose(
-            task.drift_r, (r_of_t(h) - 2 * r_of_t(0) + r_of_t(-h)) / h**2, atol=1e-5
-        )
-        assert task.distance == pytest.approx(np.linalg.norm(_geometry_r(robot, q, p0)), abs=1e-15)
-
-
 def _accelerations(robot, law, q, qd, ref):
     out = law.compute(q, qd, ref)
     qdd = robot.forward_dynamics(q, qd, out.tau, with_friction=False)
     tip_acc = robot.tip_jacobian(q) @ qdd + robot.tip_bias_acceleration(q, qd)
-    task = trocar_task(robot, q, qd, ref.p_tr, ref.pd_tr)
-    e_acc = task.jacobian @ qdd + task.drift
+    task = trocar_error_2d(robot, q, ref.p_tr, qd, ref.pd_tr)
+    e_acc = task.jacobian @ qdd + task.bias_acceleration
     J = robot.tip_jacobian(q)
     xdd_star = ref.xdd_d + law.kd * (ref.xd_d - J @ qd) + law.kp * (ref.x_d - robot.tip_position(q))
-    e_star = task.basis.T @ (-law.kp_trocar * task.r - law.kd_trocar * task.r_dot)
+    e_star = -law.kp_trocar * task.error - law.kd_trocar * task.velocity
     return out, tip_acc, xdd_star, e_acc, e_star
 
 
@@ -124,8 +93,8 @@ def test_augmented_error_dynamics_are_second_order_linear(robot):
         err = ref.x_d - robot.tip_position(q)
         err_dot = ref.xd_d - J @ qd
         np.testing.assert_allclose(ref.xdd_d - tip_acc + 60.0 * err_dot + 900.0 * err, 0, atol=1e-8)
-        task = trocar_task(robot, q, qd, ref.p_tr, ref.pd_tr)
-        residual = e_acc + task.basis.T @ (80.0 * task.r_dot + 1600.0 * task.r)
+        task = trocar_error_2d(robot, q, ref.p_tr, qd, ref.pd_tr)
+        residual = e_acc + 80.0 * task.velocity + 1600.0 * task.error
         np.testing.assert_allclose(residual, 0, atol=1e-8)
 
 
@@ -148,13 +117,13 @@ def test_damped_posture_keeps_tip_decoupled_and_damps_only_the_trocar_rate(robot
                 J @ qdd + robot.tip_bias_acceleration(q, qd), xdd_star, atol=1e-8
             )
         # the damper acts exactly through J_rᵀ ṙ
-        task = trocar_task(robot, q, qd, ref.p_tr, ref.pd_tr)
+        task = trocar_error_2d(robot, q, ref.p_tr, qd, ref.pd_tr)
         d_tau = law1.compute(q, qd, ref).tau - law0.compute(q, qd, ref).tau
         A = robot.mass_matrix(q)
         Ainv_Jt = np.linalg.solve(A, J.T)
         Lam = np.linalg.inv(J @ Ainv_Jt)
         projector_t = np.eye(5) - J.T @ (Ainv_Jt @ Lam).T
-        expected = projector_t @ (-500.0 * task.jacobian_r.T @ task.r_dot)
+        expected = projector_t @ (-500.0 * task.jacobian.T @ task.velocity)
         np.testing.assert_allclose(d_tau, expected, atol=1e-8)
 
 

@@ -1,7 +1,7 @@
 """Tip and trocar controlled together as one augmented operational-space task.
 
 The task ``z = (x, e)`` stacks the tip position (3) and the 2-D trocar error
-(``trocar.control.trocar_task``): ``J_z = [J₁; J₂]``, ``J̇_z q̇ = [J̇₁ q̇; Bᵀ r̈|_{q̈=0}]``. With
+(``trocar.instrument.trocar_error_2d``): ``J_z = [J₁; J₂]``, ``J̇_z q̇ = [J̇₁ q̇; J̇₂ q̇]``. With
 ``Λ_z = (J_z A⁻¹ J_zᵀ)⁻¹`` (Khatib 1987, eqs. for a single task; the augmented-task form of
 Sciavicco & Siciliano's "augmented Jacobian", Egeland 1987):
 
@@ -34,7 +34,7 @@ class AugmentedTrocarLaw(OperationalTrocarLaw):
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
         L = factor_mass_matrix(A)
         Jz = np.vstack((J1, task.jacobian))
-        drift = np.concatenate((dJ1qd, task.drift))
+        drift = np.concatenate((dJ1qd, task.bias_acceleration))
         zdd = np.concatenate((xdd1, edd))
         tz = task_inertia(Jz, L, self.singularity_damping)
         qdd = tz.Jbar @ (zdd - drift) + tz.N @ cho_solve(L, posture, check_finite=False)

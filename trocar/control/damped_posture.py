@@ -7,11 +7,12 @@ but only the motion that changes the trocar error, so that it does not fight the
 the path needs (a joint-velocity damping ``−K q̇`` would resist every posture change the tip path
 requires and leave a lag-induced trocar error):
 
-    Γ_null = α ∇φ − β J_rᵀ ṙ + b + g,      ṙ = J_r q̇ + (1 − u uᵀ) ẋ_Tr
+    Γ_null = α ∇φ − β J_eᵀ ė + b + g,      ė = J_e q̇ + Bᵀ ẋ_Tr
     Γ      = Jᵀ Λ (ẍ* − J̇ q̇) + Jᵀ J̄ᵀ (b + g) + (1 − Jᵀ J̄ᵀ) Γ_null
 
-(``α∇φ = 2α J_rᵀ r``: a spring of stiffness 2|α| [N/m] on the trocar error, ``β`` [N·s/m] its
-damper, both acting through ``J_rᵀ``). It is a posture law, not a task: the null-space
+(``e``, ``J_e``: the 2-D trocar error of ``trocar.instrument.trocar_error_2d``, ``|e| = D``;
+``α∇φ = 2α J_eᵀ e``: a spring of stiffness 2|α| [N/m] on the trocar error, ``β`` [N·s/m] its
+damper, both acting through ``J_eᵀ``). It is a posture law, not a task: the null-space
 dynamics are not decoupled (they go through ``(1 − J̄J) A⁻¹``), which is what the hierarchical and
 augmented laws add.
 """
@@ -53,8 +54,8 @@ class DampedPostureLaw(OperationalTrocarLaw):
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, _edd, _posture = self._terms(q, qd, ref)
         L = factor_mass_matrix(A)
         t1 = task_inertia(J1, L, self.singularity_damping)
-        grad_phi = 2.0 * task.jacobian_r.T @ task.r
-        gamma_null = self.alpha * grad_phi - self.beta * task.jacobian_r.T @ task.r_dot
+        grad_phi = 2.0 * task.jacobian.T @ task.error
+        gamma_null = self.alpha * grad_phi - self.beta * task.jacobian.T @ task.velocity
         gamma_null = gamma_null - self.posture_damping * qd + h
         F = t1.Lambda @ (xdd1 - dJ1qd) + t1.Jbar.T @ h
         tau = J1.T @ F + t1.N.T @ gamma_null

@@ -1,12 +1,13 @@
 """The trocar as a second-priority operational task (strict, dynamically consistent hierarchy).
 
-Priority 1, the tip (x ∈ R³, Jacobian J₁); priority 2, the trocar error ``e = Bᵀ(x_Tr − p_l)``
-(R², Jacobian J₂, see ``trocar.control.trocar_task``). Following Khatib's operational-space
+Priority 1, the tip (x ∈ R³, Jacobian J₁); priority 2, the trocar error ``e = Bᵀ(x_Tr − p_a)``
+(R², ``|e| = D``, B fixed to the last link; Jacobian J₂ and bias ``J̇₂q̇`` from
+``trocar.instrument.trocar_error_2d``). Following Khatib's operational-space
 formulation with dynamically consistent null-space projection (Khatib 1987; Sentis & Khatib 2005,
 "Synthesis of whole-body behaviors through hierarchical control of behavioral primitives"):
 
     ẍ₁* = ẍ_d + K_d (ẋ_d − ẋ) + K_p (x_d − x)
-    ë*  = Bᵀ r̈*,  r̈* = −K_p,tr r − K_d,tr ṙ          (drive the instrument onto the trocar)
+    ë*  = −K_p,tr e − K_d,tr ė                        (drive the instrument onto the trocar)
     q̈₁  = J̄₁ (ẍ₁* − J̇₁ q̇)
     J₂|₁ = J₂ N₁,  Λ₂|₁ = (J₂|₁ A⁻¹ J₂|₁ᵀ)⁻¹,  J̄₂|₁ = A⁻¹ J₂|₁ᵀ Λ₂|₁
     q̈   = q̈₁ + J̄₂|₁ (ë* − J̇₂ q̇ − J₂ q̈₁) + N₂|₁ A⁻¹ Γ_posture      (N₂|₁ = N₁ − J̄₂|₁ J₂|₁)
@@ -24,7 +25,7 @@ from scipy.linalg import cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.control.opspace import check_finite, factor_mass_matrix, gain, task_inertia
-from trocar.control.trocar_task import trocar_task
+from trocar.instrument import trocar_error_2d
 
 
 class OperationalTrocarLaw(ControlLaw):
@@ -47,14 +48,13 @@ class OperationalTrocarLaw(ControlLaw):
         super().__init__(robot, tau_limit)
         self.kp = gain(kp, 3, "kp")
         self.kd = gain(kd, 3, "kd")
-        self.kp_trocar = gain(kp_trocar, 3, "kp_trocar")
-        self.kd_trocar = gain(kd_trocar, 3, "kd_trocar")
+        self.kp_trocar = gain(kp_trocar, 2, "kp_trocar")
+        self.kd_trocar = gain(kd_trocar, 2, "kd_trocar")
         self.posture_damping = gain(posture_damping, robot.nq, "posture_damping")
         self.kp_posture = gain(kp_posture, robot.nq, "kp_posture")
         self.q_posture = None if q_posture is None else check_finite("q_posture", q_posture)
         self.friction_compensation = bool(friction_compensation)
         self.singularity_damping = float(singularity_damping)
-        self._data = robot.new_data()
 
     def parameters(self) -> dict:
         return {
@@ -87,10 +87,9 @@ class OperationalTrocarLaw(ControlLaw):
         x = robot.tip_position(q)
         J1 = robot.tip_jacobian(q)
         dJ1qd = robot.tip_bias_acceleration(q, qd)
-        task = trocar_task(robot, q, qd, p_tr, pd_tr, pdd_tr, data=self._data)
+        task = trocar_error_2d(robot, q, p_tr, qd, pd_tr, pdd_tr)
         xdd1 = xdd_d + self.kd * (xd_d - J1 @ qd) + self.kp * (x_d - x)
-        rdd = -self.kp_trocar * task.r - self.kd_trocar * task.r_dot
-        edd = task.basis.T @ rdd
+        edd = -self.kp_trocar * task.error - self.kd_trocar * task.velocity
         posture = -self.posture_damping * qd
         if self.q_posture is not None:
             posture = posture + self.kp_posture * (self.q_posture - q)
@@ -117,7 +116,7 @@ class HierarchicalTrocarLaw(OperationalTrocarLaw):
         qdd1 = t1.Jbar @ (xdd1 - dJ1qd)
         J21 = task.jacobian @ t1.N
         t2 = task_inertia(J21, L, self.singularity_damping)
-        qdd = qdd1 + t2.Jbar @ (edd - task.drift - task.jacobian @ qdd1)
+        qdd = qdd1 + t2.Jbar @ (edd - task.bias_acceleration - task.jacobian @ qdd1)
         N21 = t1.N - t2.Jbar @ J21
         qdd = qdd + N21 @ cho_solve(L, posture, check_finite=False)
         tau = A @ qdd + h

@@ -1,0 +1,191 @@
+"""One simulated experiment from a flat, serialisable configuration.
+
+``RunConfig`` names everything a run depends on (robot, path, law and gains, plant, noise, model
+mismatch, trocar motion, seed); ``run_experiment`` builds the objects and calls
+``trocar.sim.simulate``. ``trocar run``, ``trocar reproduce``, ``trocar compare`` and sweeps all go
+through it, so a row of any table can be re-run from its configuration alone.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import asdict, dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+
+NOISE_CONDITIONS = ("ideal", "noisy", "noisy+filter")
+"""ideal: true state; noisy: SPEC §7 encoders, finite-difference velocity; noisy+filter: the same
+with a low-pass filter on the velocity (``filter_cutoff_hz``)."""
+PLANTS = ("pinocchio", "mujoco")
+TROCAR_MOTIONS = ("fixed", "breathing", "step")
+DEFAULT_FILTER_HZ = 50.0
+"""Default cut-off of the velocity filter [Hz] for the 'noisy+filter' condition."""
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Everything one run depends on. Units SI; see ``run_experiment``."""
+
+    robot: str = "d2m2"
+    """Built-in robot name or robot file path: the PLANT's robot (the truth)."""
+    path: str = "line"
+    """'line', 'circle', 'helix' (reference scenario) or a CSV waypoint file."""
+    law: str = "decoupling-compensated"
+    """A name of ``trocar.control.registry.law_names()``."""
+    law_options: dict = field(default_factory=dict)
+    """Gains and options of the law (kp, kd, alpha, friction_compensation, ...)."""
+    plant: str = "pinocchio"
+    """'pinocchio' (published parameters, ABA + RK4) or 'mujoco' (repaired parameters)."""
+    plant_dt: float = 1e-4
+    """Plant integration step [s]; must divide ``control_dt``."""
+    control_dt: float = 1e-3
+    """Control period [s] (1 kHz)."""
+    noise: str = "ideal"
+    """One of NOISE_CONDITIONS."""
+    filter_cutoff_hz: float = DEFAULT_FILTER_HZ
+    """Velocity filter cut-off [Hz], used by the 'noisy+filter' condition."""
+    seed: int = 0
+    """Seed of the measurement noise."""
+    mass_scale: float = 1.0
+    """Plant link masses (and first moments) = controller's × this (model mismatch)."""
+    inertia_scale: float = 1.0
+    """Plant link inertias = controller's × this (model mismatch)."""
+    controller_robot: str | None = None
+    """The controller's robot file when it differs from the plant's (None: the same)."""
+    trocar: tuple[float, float, float] | None = None
+    """Trocar point [m] overriding the scenario's."""
+    trocar_motion: str = "fixed"
+    """'fixed', 'breathing' (5 mm, 0.25 Hz, vertical) or 'step' (5 mm sideways at t = 1 s,
+    100 ms ramp)."""
+    tau_limit: bool = True
+    """Saturate torques at the robot file's limits (saturations are counted)."""
+    guard_d_limit: float | None = None
+    """Trocar guard limit [m] (None: no guard)."""
+    duration: float | None = None
+    """Cap on the simulated time [s] (None: the whole path and its hold)."""
+
+    def __post_init__(self) -> None:
+        if self.noise not in NOISE_CONDITIONS:
+            raise ConfigurationError(f"noise must be one of {NOISE_CONDITIONS}, got {self.noise!r}")
+        if self.plant not in PLANTS:
+            raise ConfigurationError(f"plant must be one of {PLANTS}, got {self.plant!r}")
+        if self.trocar_motion not in TROCAR_MOTIONS:
+            raise ConfigurationError(
+                f"trocar_motion must be one of {TROCAR_MOTIONS}, got {self.trocar_motion!r}"
+            )
+        for name in ("mass_scale", "inertia_scale", "plant_dt", "control_dt", "filter_cutoff_hz"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise ConfigurationError(f"{name} must be finite and > 0, got {v!r}")
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+    def with_options(self, **options) -> RunConfig:
+        """A copy with law options merged in."""
+        return replace(self, law_options={**self.law_options, **options})
+
+    @property
+    def label(self) -> str:
+        """A short file-name-safe label: path, law, noise, mismatch."""
+        parts = [Path(self.path).stem, self.law, self.noise.replace("+", "-")]
+        if self.mass_scale != 1.0 or self.inertia_scale != 1.0:
+            parts.append(f"m{self.mass_scale:g}-i{self.inertia_scale:g}")
+        if self.trocar_motion != "fixed":
+            parts.append(self.trocar_motion)
+        if self.plant != "pinocchio":
+            parts.append(self.plant)
+        return "_".join(parts)
+
+
+def build_trocar_motion(kind: str, p0):
+    """The trocar motion named ``kind`` around ``p0`` [m] (see ``RunConfig.trocar_motion``)."""
+    from trocar.trocar_motion import BreathingTrocar, FixedTrocar, StepTrocar
+
+    if kind == "fixed":
+        return FixedTrocar(p0)
+    if kind == "breathing":
+        return BreathingTrocar(p0, amplitude=0.005, frequency=0.25, direction=(0.0, 0.0, 1.0))
+    if kind == "step":
+        return StepTrocar(p0, offset=(0.0, 0.005, 0.0), t_step=1.0, ramp=0.1)
+    raise ConfigurationError(f"unknown trocar motion {kind!r}; choose from {TROCAR_MOTIONS}")
+
+
+def build_sensor(config: RunConfig, robot):
+    from trocar.sim.sensors import IdealSensor, Sensor
+
+    if config.noise == "ideal":
+        return IdealSensor()
+    cutoff = config.filter_cutoff_hz if config.noise == "noisy+filter" else None
+    return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff)
+
+
+def build_plant(config: RunConfig, plant_robot):
+    if config.plant == "pinocchio":
+        from trocar.sim.pinocchio_plant import PinocchioPlant
+
+        return PinocchioPlant(plant_robot, dt=config.plant_dt)
+    from trocar.sim.mujoco_plant import MujocoPlant
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the repair is reported in the plant's describe()
+        return MujocoPlant(plant_robot.description, dt=config.plant_dt)
+
+
+def build_law(config: RunConfig, robot):
+    from trocar.control.guard import TrocarGuard
+    from trocar.control.registry import make_law
+
+    options = dict(config.law_options)
+    if config.tau_limit and "tau_limit" not in options:
+        options["tau_limit"] = robot.tau_max
+    law = make_law(config.law, robot, **options)
+    if config.guard_d_limit is not None:
+        law = TrocarGuard(law, d_limit=config.guard_d_limit)
+    return law
+
+
+def run_experiment(config: RunConfig, log_path=None, robots=None):
+    """Build and run ``config``; returns ``trocar.sim.loop.SimResult`` (divergence recorded, not
+    raised). ``robots``: optional cache dict of loaded robots, reused across runs."""
+    from trocar.robot import load_robot
+    from trocar.scenario import reference_scenario
+    from trocar.sim.loop import simulate
+
+    cache = {} if robots is None else robots
+
+    def robot_for(name):
+        if name not in cache:
+            cache[name] = load_robot(name)
+        return cache[name]
+
+    controller = robot_for(config.controller_robot or config.robot)
+    plant_robot = robot_for(config.robot)
+    if config.mass_scale != 1.0 or config.inertia_scale != 1.0:
+        plant_robot = plant_robot.scaled(config.mass_scale, config.inertia_scale)
+    scenario = reference_scenario(controller)
+    if config.trocar is not None:
+        scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
+    path = scenario.path(config.path)
+    trocar = build_trocar_motion(config.trocar_motion, scenario.p_tr)
+    law = build_law(config, controller)
+    plant = build_plant(config, plant_robot)
+    sensor = build_sensor(config, controller)
+    max_steps = None
+    if config.duration is not None:
+        max_steps = int(np.floor(config.duration / config.control_dt + 1e-9)) + 1
+    return simulate(
+        law,
+        plant,
+        path,
+        trocar,
+        sensor=sensor,
+        control_dt=config.control_dt,
+        q_guess=scenario.q_nom,
+        max_steps=max_steps,
+        log_path=log_path,
+        metadata={"config": config.as_dict(), "scenario": scenario.describe()},
+    )

@@ -1,0 +1,92 @@
+"""Run many ``RunConfig`` in parallel processes and collect one row per run.
+
+A run that fails (diverges, unreachable path, bad option) becomes a row with its error: it never
+ends the batch. Rows are plain dicts (JSON-able): the configuration, the metrics, the log path,
+the divergence or error.
+"""
+
+from __future__ import annotations
+
+import os
+import traceback
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from trocar.report.progress import Progress
+
+_ROBOTS: dict = {}
+
+
+def run_one(config, log_path: str | None) -> dict:
+    """Run one configuration; returns its row (never raises for a failing run)."""
+    import warnings
+
+    from trocar.errors import TrocarError
+    from trocar.experiment import run_experiment
+
+    row = {"label": config.label, "config": config.as_dict(), "log": log_path}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            result = run_experiment(config, log_path=log_path, robots=_ROBOTS)
+    except TrocarError as exc:
+        row.update(status="error", error=f"{type(exc).__name__}: {exc}", metrics=None)
+        return row
+    except Exception as exc:  # a bug must still not kill a sweep: record it loudly
+        row.update(
+            status="error",
+            error=f"{type(exc).__name__}: {exc}",
+            traceback=traceback.format_exc(limit=8),
+            metrics=None,
+        )
+        return row
+    row["metrics"] = None if result.metrics is None else result.metrics.as_dict()
+    row["wall_time_s"] = result.wall_time_s
+    row["real_time_factor"] = result.real_time_factor
+    if result.diverged is not None:
+        row.update(status="diverged", error=result.diverged.reason)
+    else:
+        row["status"] = "ok"
+    return row
+
+
+def default_workers() -> int:
+    return max(1, os.cpu_count() or 1)
+
+
+def run_batch(
+    configs, log_dir=None, workers: int | None = None, progress: bool = True, log_paths=None
+) -> list[dict]:
+    """Run ``configs`` (list of ``RunConfig``) on ``workers`` processes; rows in input order.
+    Logs go to ``log_paths[i]`` when given, else ``log_dir/<label>.npz`` when ``log_dir`` is."""
+    configs = list(configs)
+    workers = default_workers() if workers is None else max(1, int(workers))
+    if log_paths is not None:
+        paths = [None if p is None else str(p) for p in log_paths]
+        if len(paths) != len(configs):
+            raise ValueError("log_paths must have one entry per configuration")
+    else:
+        paths = []
+        for c in configs:
+            if log_dir is None:
+                paths.append(None)
+            else:
+                Path(log_dir).mkdir(parents=True, exist_ok=True)
+                paths.append(str(Path(log_dir) / f"{c.label}.npz"))
+    rows: list[dict | None] = [None] * len(configs)
+    with Progress(len(configs), "runs", enabled=progress) as bar:
+        if workers == 1:
+            for i, (c, p) in enumerate(zip(configs, paths, strict=True)):
+                rows[i] = run_one(c, p)
+                bar.advance(c.label)
+        else:
+            with ProcessPoolExecutor(max_workers=workers) as pool:
+                futures = {
+                    pool.submit(run_one, c, p): i
+                    for i, (c, p) in enumerate(zip(configs, paths, strict=True))
+                }
+                for fut in as_completed(futures):
+                    i = futures[fut]
+                    rows[i] = fut.result()
+                    bar.advance(configs[i].label)
+    return rows
