@@ -4,7 +4,8 @@ Controller at ``control_dt`` (1 ms, 1 kHz) with zero-order hold. At tick k, ``t 
 
 1. read the true state of the plant; check it (divergence, see below);
 2. sense it (``sensor.measure``: quantized, noisy position; finite-difference velocity);
-3. build the ``Reference`` from ``path.sample(t)`` and ``trocar.sample(t)``;
+3. build the ``Reference`` from ``path.sample(t)`` and ``trocar.sample(t)`` (both sampled for
+   every tick before the loop, straight into the log; ``path.sample_many`` when the path has it);
 4. ``law.compute`` (its wall time is measured with ``time.perf_counter_ns`` and logged);
 5. ``plant.step(tau, control_dt)``: the torque is held for the period, sub-stepped by the plant.
 
@@ -243,6 +244,12 @@ def simulate(
     qd_lim = runaway_factor * kin.qd_max
     names = [j.name for j in kin.description.joints]
 
+    # The whole reference, before the loop: the path and the trocar are known functions of time.
+    t_all = np.arange(n) * control_dt
+    log.t[:] = t_all
+    _sample_path(path, t_all, log)
+    pd_tr_all = _sample_trocar(trocar, t_all, log)
+
     plant.reset(q0, qd0)
     sensor.reset(control_dt, q0, qd0)
     law.reset()
@@ -250,10 +257,10 @@ def simulate(
     diverged: Divergence | None = None
     done = 0
     perf = time.perf_counter_ns
+    norm = np.linalg.norm
     wall0 = time.perf_counter()
     try:
         for k in range(n):
-            t = k * control_dt
             q = log.q[k]
             qd = log.qd[k]
             plant.read_state(q, qd)
@@ -261,21 +268,21 @@ def simulate(
             if problem is not None:
                 kind, reason = problem
                 if diverged is None:
-                    diverged = Divergence(k, t, reason, kind)
+                    diverged = Divergence(k, k * control_dt, reason, kind)
                 if stop_on_divergence or kind == "non-finite-state":
                     break
             meas = sensor.measure(q, qd)
-            ps = path.sample(t)
-            p_tr, pd_tr = trocar.sample(t)
-            ref = Reference(ps.position, ps.velocity, ps.acceleration, p_tr, pd_tr)
+            x_d = log.x_d[k]
+            p_tr = log.p_tr[k]
+            ref = Reference(x_d, log.xd_d[k], log.xdd_d[k], p_tr, pd_tr_all[k])
             t0 = perf()
             out = law.compute(meas.q, meas.qd, ref)
             t1 = perf()
             tau = out.tau
-            if not np.all(np.isfinite(tau)):
+            if not np.isfinite(tau).all():
                 diverged = Divergence(
                     k,
-                    t,
+                    k * control_dt,
                     f"the law returned a non-finite torque {np.asarray(tau).tolist()}",
                     "non-finite-torque",
                 )
@@ -289,13 +296,9 @@ def simulate(
             log.holding[k] = out.holding
             log.x[k] = line.tip_in_base
             log.x_measured[k] = out.tip_in_base
-            log.x_d[k] = ps.position
-            log.xd_d[k] = ps.velocity
-            log.xdd_d[k] = ps.acceleration
-            log.p_tr[k] = p_tr
             log.D[k] = _line_distance(p_tr, line.origin_in_base, line.direction_in_base)
             log.D_measured[k] = out.trocar_distance
-            log.e[k] = np.linalg.norm(line.tip_in_base - ps.position)
+            log.e[k] = norm(line.tip_in_base - x_d)
             log.compute_time_s[k] = (t1 - t0) * 1e-9
             plant.step(tau, control_dt)
             done = k + 1
@@ -335,8 +338,32 @@ def _safe_params(law) -> dict:
     return dict(params) if isinstance(params, dict) else {"parameters": params}
 
 
+def _sample_path(path, t_all, log) -> None:
+    if hasattr(path, "sample_many"):
+        ps = path.sample_many(t_all)
+        log.x_d[:], log.xd_d[:], log.xdd_d[:] = ps.position, ps.velocity, ps.acceleration
+        return
+    for k, t in enumerate(t_all):
+        ps = path.sample(float(t))
+        log.x_d[k], log.xd_d[k], log.xdd_d[k] = ps.position, ps.velocity, ps.acceleration
+
+
+def _sample_trocar(trocar, t_all, log) -> list:
+    """Fill ``log.p_tr``; returns the trocar velocity per tick (None where unknown)."""
+    if getattr(trocar, "is_fixed", False):
+        p, v = trocar.sample(0.0)
+        log.p_tr[:] = p
+        v = None if v is None else np.asarray(v, dtype=float)
+        return [v] * len(t_all)
+    out = []
+    for k, t in enumerate(t_all):
+        p, v = trocar.sample(float(t))
+        log.p_tr[k] = p
+        out.append(None if v is None else np.asarray(v, dtype=float))
+    return out
+
+
 def _finish(log, done, control_dt, diverged, plant, wall, log_path):
-    log.t[:done] = np.arange(done) * control_dt
     log.metadata["n_ticks"] = done
     log.metadata["wall_time_s"] = wall
     log.metadata["plant_time_s"] = plant.time
@@ -354,7 +381,9 @@ def _line_distance(p, origin, direction) -> float:
 
 
 def _check_state(q, qd, lo, hi, qd_lim, names):
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
+    if (abs(qd) <= qd_lim).all() and (q >= lo).all() and (q <= hi).all():
+        return None  # fast path; NaN fails every comparison, so it lands below
+    if not (np.isfinite(q).all() and np.isfinite(qd).all()):
         return "non-finite-state", f"non-finite state q={q.tolist()}, qd={qd.tolist()}"
     fast = np.abs(qd) > qd_lim
     if np.any(fast):

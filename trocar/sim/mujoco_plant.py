@@ -13,9 +13,13 @@ inside the engine, with no Python per sub-step. Viscous friction ``FV`` is MuJoC
 
 Integrator: MuJoCo's default ``Euler`` is semi-implicit in the joint damping; ``implicitfast`` also
 treats the velocity derivatives of the passive forces implicitly; ``RK4`` is explicit and of
-order 4. The default here (``rk4``) was chosen on measurement (see ``tests/sim`` and
-``docs/log_format.md``'s notes): against a 10× finer reference step it is the most accurate of the
-three at the same step for this smooth, contact-free system, at about twice the cost of Euler.
+order 4. Chosen on measurement (D2M2, repaired, open loop, 0.5 s of g(q_nom) plus 2 Hz sinusoids
+up to 20 N; error = max over q, q̇ against Pinocchio RK4 at 1e-5 s): ``euler`` 6e-4 at 1 ms,
+6e-5 at 0.1 ms; ``implicitfast`` the same (the damping FV is far from stiff here); ``rk4``
+1e-11 at 1 ms, 6e-13 at 0.5 ms, 3e-14 at 0.1 ms. RK4 is the default: at the same step the
+first-order schemes are 6 to 9 orders of magnitude less accurate on this smooth, contact-free
+system, for 1.5 to 4 times less cost. Dry friction (``frictionloss``, FS ≠ 0) was not part of
+the measurement (D2M2's FS are all 0).
 """
 
 from __future__ import annotations
@@ -26,8 +30,14 @@ import mujoco
 import numpy as np
 
 from trocar.errors import ConfigurationError
-from trocar.sim.plant import Plant, PlantState, substep_count
+from trocar.sim.plant import Plant, PlantState
 
+_MJCF_INTEGRATOR = {
+    "euler": "Euler",
+    "implicit": "implicit",
+    "implicitfast": "implicitfast",
+    "rk4": "RK4",
+}
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
@@ -58,7 +68,9 @@ class MujocoPlant(Plant):
         dt = float(dt)
         if not (np.isfinite(dt) and dt > 0):
             raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
-        mjcf = build_mjcf(description, timestep=dt)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # warned below, pointing at the caller
+            mjcf = build_mjcf(description, timestep=dt, integrator=_MJCF_INTEGRATOR[integrator])
         self.mjcf = mjcf
         self.repair = mjcf.repair
         repaired = self.repair is not None and bool(getattr(self.repair, "changed", True))
@@ -148,7 +160,7 @@ class MujocoPlant(Plant):
 
     def step(self, tau, duration: float) -> None:
         tau = self._check_tau(tau)
-        n = substep_count(duration, self.dt)
+        n = self._substeps(duration)
         if self._actuation is not None:
             self.data.ctrl[self._actuation] = tau
         else:

@@ -21,7 +21,7 @@ import numpy as np
 import pinocchio as pin
 
 from trocar.errors import ConfigurationError
-from trocar.sim.plant import Plant, PlantState, substep_count
+from trocar.sim.plant import Plant, PlantState
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
 
@@ -99,7 +99,7 @@ class PinocchioPlant(Plant):
 
     def step(self, tau, duration: float) -> None:
         tau = self._check_tau(tau)
-        n = substep_count(duration, self._dt)
+        n = self._substeps(duration)
         h = self._dt
         q, v = self._q, self._qd
         if self.integrator == "rk4":

@@ -103,6 +103,16 @@ class Plant(ABC):
         """JSON-serialisable description for the log's metadata (engine, dt, integrator, ...)."""
 
     # -- helpers for subclasses ---------------------------------------------------------------
+    def _substeps(self, duration: float) -> int:
+        """``substep_count(duration, self.dt)``, remembered for the last duration (a loop asks
+        for the same control period every tick)."""
+        cache = getattr(self, "_substep_cache", None)
+        if cache is not None and cache[0] == duration and cache[1] == self.dt:
+            return cache[2]
+        n = substep_count(duration, self.dt)
+        self._substep_cache = (duration, self.dt, n)
+        return n
+
     def _check_tau(self, tau) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.nq,):
