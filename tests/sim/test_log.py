@@ -107,3 +107,12 @@ def test_bad_shape_is_named(tmp_path):
     np.savez(p, metadata=np.array(json.dumps({"format": "trocar-log"})), **arrays)
     with pytest.raises(LogFormatError, match="'x'.*shape"):
         load_log(p)
+
+
+def test_doc_lists_every_field_with_its_unit():
+    from pathlib import Path
+
+    doc = (Path(__file__).parents[2] / "docs" / "log_format.md").read_text()
+    for spec in FIELDS:
+        row = f"| `{spec.name}` | {' × '.join(spec.shape)} | {spec.dtype} | {spec.unit} |"
+        assert row in doc, f"docs/log_format.md lacks or misdescribes field {spec.name!r}"

@@ -42,16 +42,16 @@ class FieldSpec(NamedTuple):
 
 FIELDS: tuple[FieldSpec, ...] = (
     FieldSpec("t", ("n",), "float64", "s", "time of the control tick, k · control_dt"),
-    FieldSpec("q", ("n", "nq"), "float64", "m | rad", "true joint position (plant)"),
-    FieldSpec("qd", ("n", "nq"), "float64", "m/s | rad/s", "true joint velocity (plant)"),
-    FieldSpec("q_measured", ("n", "nq"), "float64", "m | rad", "joint position seen by the law"),
+    FieldSpec("q", ("n", "nq"), "float64", "m or rad", "true joint position (plant)"),
+    FieldSpec("qd", ("n", "nq"), "float64", "m/s or rad/s", "true joint velocity (plant)"),
+    FieldSpec("q_measured", ("n", "nq"), "float64", "m or rad", "joint position seen by the law"),
     FieldSpec(
-        "qd_measured", ("n", "nq"), "float64", "m/s | rad/s", "joint velocity seen by the law"
+        "qd_measured", ("n", "nq"), "float64", "m/s or rad/s", "joint velocity seen by the law"
     ),
     FieldSpec(
-        "tau", ("n", "nq"), "float64", "N | N·m", "torque applied over [t, t+dt) (saturated)"
+        "tau", ("n", "nq"), "float64", "N or N·m", "torque applied over [t, t+dt) (saturated)"
     ),
-    FieldSpec("tau_unsaturated", ("n", "nq"), "float64", "N | N·m", "torque before saturation"),
+    FieldSpec("tau_unsaturated", ("n", "nq"), "float64", "N or N·m", "torque before saturation"),
     FieldSpec("n_saturated", ("n",), "int32", "-", "joints clipped at this tick"),
     FieldSpec("holding", ("n",), "bool", "-", "the law reported a safe hold at this tick"),
     FieldSpec("x", ("n", "3"), "float64", "m", "true tip position, base frame"),
