@@ -194,9 +194,10 @@ def test_solver_jacobian_matches_finite_differences(robot, scenario):
     x = scenario.line_start
     r0, J, _ = _residual(robot, q, x, scenario.p_tr)
     # the trocar rows use the basis B frozen at q: differentiate with the same B
-    from trocar.paths import _perp_basis, _trocar_geometry
+    from trocar.instrument import trocar_geometry
+    from trocar.paths import _perp_basis
 
-    B = _perp_basis(_trocar_geometry(robot, q, scenario.p_tr).direction)
+    B = _perp_basis(trocar_geometry(robot, q, scenario.p_tr).direction_in_base)
     h = 1e-7
     J_fd = np.empty_like(J)
     for k in range(robot.nq):
@@ -205,8 +206,8 @@ def test_solver_jacobian_matches_finite_differences(robot, scenario):
         rows = []
         for s in (1, -1):
             qq = q + s * dq
-            g = _trocar_geometry(robot, qq, scenario.p_tr)
-            rows.append(np.r_[robot.tip_position(qq) - x, B.T @ g.error])
+            g = trocar_geometry(robot, qq, scenario.p_tr)
+            rows.append(np.r_[robot.tip_position(qq) - x, B.T @ g.error_in_base])
         J_fd[:, k] = (rows[0] - rows[1]) / (2 * h)
     assert np.abs(r0[3:]).max() > 1e-3  # off the trocar, so the test is not trivial
     # tip rows; trocar rows: d(Bᵀe) = −Bᵀ(dp_a + depth·du) = −Bᵀ J_l dq exactly, on or off the

@@ -25,6 +25,7 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError, UnreachablePathError
+from trocar.instrument import trocar_distance, trocar_geometry
 from trocar.trocar_motion import TrocarMotion, as_trocar_motion
 
 __all__ = [
@@ -721,26 +722,6 @@ def waypoint_path(
 
 
 # -- the start configuration and the reachability check --------------------------------------
-class _Trocar(NamedTuple):
-    """Trocar geometry from the instrument line (private; ``trocar.instrument`` is the public one)."""
-
-    distance: float  # D [m]
-    error: np.ndarray  # x_Tr − p_l [m] (3,)
-    projection: np.ndarray  # p_l [m] (3,)
-    depth: float  # (p_l − p_a)·u [m]
-    direction: np.ndarray  # u (3,)
-    length: float  # instrument length [m]
-
-
-def _trocar_geometry(robot, q, p_tr) -> _Trocar:
-    line = robot.instrument_line(q)
-    u = line.direction_in_base
-    depth = float((p_tr - line.origin_in_base) @ u)
-    p_l = line.origin_in_base + depth * u
-    err = p_tr - p_l
-    return _Trocar(float(np.linalg.norm(err)), err, p_l, depth, u, line.length)
-
-
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """3-vector cross product (np.cross is slow on single vectors)."""
     return np.array(
@@ -760,11 +741,11 @@ def _perp_basis(u: np.ndarray) -> np.ndarray:
 def _residual(robot, q, tip_target, p_tr):
     """The 5-D residual [tip − target (3); Bᵀ(x_Tr − p_l) (2)] [m] and its 5×nq Jacobian."""
     tip = robot.tip_position(q)
-    g = _trocar_geometry(robot, q, p_tr)
-    B = _perp_basis(g.direction)
-    r = np.concatenate([tip - tip_target, B.T @ g.error])
-    # d(x_Tr − p_l) = −(J_l dq + ds u) and Bᵀu = 0, so the sliding along u drops out (SPEC §5).
-    J = np.vstack([robot.tip_jacobian(q), -B.T @ robot.point_jacobian(q, g.projection)])
+    g = trocar_geometry(robot, q, p_tr)
+    B = _perp_basis(g.direction_in_base)
+    r = np.concatenate([tip - tip_target, B.T @ g.error_in_base])
+    # With B frozen: d(Bᵀe) = −Bᵀ(dp_a + depth·du) = −Bᵀ J_l dq exactly (J_l: the link point at p_l).
+    J = np.vstack([robot.tip_jacobian(q), -B.T @ g.jacobian])
     return r, J, g
 
 
@@ -944,9 +925,7 @@ def solve_start_configuration(
     q = _validate_solution(robot, q, q_guess, res, it, g, tol, where)
     if full_output:
         tip_err = float(np.linalg.norm(robot.tip_position(q) - tip_target))
-        return StartConfiguration(
-            q, tip_err, _trocar_geometry(robot, q, p_tr).distance, g.depth, it
-        )
+        return StartConfiguration(q, tip_err, trocar_distance(robot, q, p_tr), g.depth, it)
     return q
 
 
@@ -960,9 +939,9 @@ def _validate_solution(robot, q, q_ref, res, it, g, tol, where):
             residual=res,
             q=q,
         )
-    if g.depth > g.length:
+    if g.depth > g.instrument_length:
         raise _unreachable(
-            f"{where}: trocar beyond the tip: it lies {g.depth - g.length:.4f} m past the tip "
+            f"{where}: trocar beyond the tip: it lies {g.depth - g.instrument_length:.4f} m past the tip "
             "along the instrument (the tip target is above/behind the trocar; the tip must be "
             "inside, past the trocar)",
             reason="trocar beyond the tip",
