@@ -102,7 +102,21 @@ class PinocchioPlant(Plant):
         n = self._substeps(duration)
         h = self._dt
         q, v = self._q, self._qd
-        if self.integrator == "rk4":
+        if self.integrator == "rk4" and not self._has_coulomb:
+            # the same scheme as below with the viscous friction inlined (no Python calls)
+            aba, model, data, fv = pin.aba, self._model, self._data, self._fv
+            hh, h6 = 0.5 * h, h / 6.0
+            for _ in range(n):
+                a1 = aba(model, data, q, v, tau - fv * v)
+                v2 = v + hh * a1
+                a2 = aba(model, data, q + hh * v, v2, tau - fv * v2)
+                v3 = v + hh * a2
+                a3 = aba(model, data, q + hh * v2, v3, tau - fv * v3)
+                v4 = v + h * a3
+                a4 = aba(model, data, q + h * v3, v4, tau - fv * v4)
+                q += h6 * (v + 2.0 * (v2 + v3) + v4)
+                v += h6 * (a1 + 2.0 * (a2 + a3) + a4)
+        elif self.integrator == "rk4":
             for _ in range(n):
                 a1 = self.acceleration(q, v, tau)
                 q2 = q + 0.5 * h * v
