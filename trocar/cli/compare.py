@@ -1,0 +1,32 @@
+"""``trocar compare``: every control law on the same paths, noise and model errors."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("compare", help="compare the control laws side by side (table + figure)")
+    p.add_argument("--out", default="compare", help="output folder (default: ./compare)")
+    p.add_argument("--laws", nargs="+", help="laws to compare (default: all registered)")
+    p.add_argument("--paths", nargs="+", default=["line", "circle", "helix"])
+    p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
+    p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
+    p.add_argument("--no-progress", action="store_true")
+    p.set_defaults(func=_compare)
+
+
+def _compare(args) -> int:
+    from trocar.control.registry import law_names
+    from trocar.report.compare import compare, render_markdown
+
+    laws = tuple(args.laws) if args.laws else law_names()
+    result = compare(
+        args.out,
+        laws=laws,
+        paths=tuple(args.paths),
+        workers=args.workers,
+        progress=not args.no_progress,
+        duration=args.duration,
+    )
+    print(render_markdown(result["rows"], result["summary"]))
+    print(f"written: {result['out']}/compare.md, compare.json, compare.png, logs/")
+    return 0

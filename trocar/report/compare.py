@@ -1,0 +1,228 @@
+"""``trocar compare``: every law × the three paths × every condition, one table.
+
+Conditions (all with the reference scenario, Pinocchio plant, friction compensated in EVERY law so
+that the comparison is about the trocar, not about friction):
+
+- ``ideal``: true state;
+- ``noisy``: SPEC §7 encoders, finite-difference velocity;
+- ``noisy+filter``: the same, velocity low-pass filtered;
+- ``mass+20%`` / ``mass-20%``: noisy+filter, and the PLANT's link masses and inertias 20 % above /
+  below the controller's model;
+- ``breathing`` / ``relocation``: noisy+filter on the circle with a moving trocar (5 mm at 0.25 Hz
+  vertically; a 5 mm sideways step at t = 1 s with a 100 ms ramp).
+
+The paper's two readings are the baseline columns. Writes ``compare.md``, ``compare.json``,
+``compare.png`` and every run's log into ``--out``.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from trocar.experiment import RunConfig
+from trocar.report.batch import run_batch
+
+PATHS = ("line", "circle", "helix")
+CONDITIONS = {
+    "ideal": dict(noise="ideal"),
+    "noisy": dict(noise="noisy"),
+    "noisy+filter": dict(noise="noisy+filter"),
+    "mass+20%": dict(noise="noisy+filter", mass_scale=1.2, inertia_scale=1.2),
+    "mass-20%": dict(noise="noisy+filter", mass_scale=0.8, inertia_scale=0.8),
+}
+MOVING = {
+    "breathing": dict(noise="noisy+filter", trocar_motion="breathing"),
+    "relocation": dict(noise="noisy+filter", trocar_motion="step"),
+}
+DEFAULT_LAWS = (
+    "decoupling-literal",
+    "decoupling-compensated",
+    "damped-posture",
+    "hierarchical",
+    "augmented",
+)
+TARGETS = {
+    "noisy+filter": (0.1e-3, 0.1e-3),
+    "mass+20%": (1e-3, 1e-3),
+    "mass-20%": (1e-3, 1e-3),
+}
+"""condition → (tracking max, D max) targets of issue 4 [m]."""
+
+
+def plan(laws=DEFAULT_LAWS, paths=PATHS, duration=None, base: RunConfig | None = None):
+    """(condition name, RunConfig) for every run of the comparison."""
+    base = RunConfig(duration=duration) if base is None else base
+    runs = []
+    for law in laws:
+        for path in paths:
+            for cond, opts in CONDITIONS.items():
+                c = replace(base, law=law, path=path, **opts).with_options(
+                    friction_compensation=True
+                )
+                runs.append((cond, c))
+        for cond, opts in MOVING.items():
+            c = replace(base, law=law, path="circle", **opts).with_options(
+                friction_compensation=True
+            )
+            runs.append((cond, c))
+    return runs
+
+
+def compare(out, laws=DEFAULT_LAWS, paths=PATHS, workers=None, progress=True, duration=None):
+    """Run the comparison; write the table (Markdown, JSON), the figure and the logs."""
+    out = Path(out)
+    (out / "logs").mkdir(parents=True, exist_ok=True)
+    runs = plan(laws, paths, duration)
+    logs = [
+        str(out / "logs" / f"{c.path}_{c.law}_{cond.replace('%', 'pct')}.npz") for cond, c in runs
+    ]
+    rows = run_batch([c for _, c in runs], workers=workers, progress=progress, log_paths=logs)
+    for (cond, _), row in zip(runs, rows, strict=True):
+        row["condition"] = cond
+    table = summarise(rows)
+    (out / "compare.json").write_text(json.dumps({"rows": rows, "summary": table}, indent=1))
+    (out / "compare.md").write_text(render_markdown(rows, table))
+    write_figure(rows, out / "compare.png")
+    return {"out": str(out), "rows": rows, "summary": table}
+
+
+def _metric(row, key):
+    m = row.get("metrics")
+    return float("nan") if not m else float(m[key])
+
+
+def summarise(rows) -> dict:
+    """Per law: worst over the paths of each metric per condition, and the targets met."""
+    laws = sorted(
+        {r["config"]["law"] for r in rows},
+        key=lambda n: DEFAULT_LAWS.index(n) if n in DEFAULT_LAWS else 99,
+    )
+    out = {}
+    for law in laws:
+        per = {}
+        for cond in [*CONDITIONS, *MOVING]:
+            sel = [r for r in rows if r["config"]["law"] == law and r["condition"] == cond]
+            if not sel:
+                continue
+            ok = all(r["status"] == "ok" for r in sel)
+            inc = [np.sum(r["metrics"]["torque_increment_rms"]) for r in sel if r.get("metrics")]
+            per[cond] = {
+                "all_finished": ok,
+                "tracking_max_m": max(_metric(r, "tracking_error_max_m") for r in sel),
+                "D_max_m": max(_metric(r, "trocar_distance_max_m") for r in sel),
+                "torque_increment_rms_sum": float(np.max(inc)) if inc else float("nan"),
+            }
+            if cond in TARGETS:
+                t_lim, d_lim = TARGETS[cond]
+                per[cond]["target_met"] = bool(
+                    ok and per[cond]["tracking_max_m"] <= t_lim and per[cond]["D_max_m"] <= d_lim
+                )
+        base = per.get("noisy+filter", {}).get("torque_increment_rms_sum")
+        out[law] = per
+        out[law]["_noisy_filter_increment"] = base
+    ref = out.get("decoupling-compensated", {}).get("_noisy_filter_increment")
+    for per in out.values():
+        mine = per.get("_noisy_filter_increment")
+        per["increment_not_above_eq15"] = None if ref is None or mine is None else bool(mine <= ref)
+        per["all_targets_met"] = bool(
+            all(per.get(c, {}).get("target_met", False) for c in TARGETS)
+            and per["increment_not_above_eq15"]
+        )
+    return out
+
+
+def _mm(v):
+    return "—" if v is None or not np.isfinite(v) else f"{v * 1e3:.3g}"
+
+
+def render_markdown(rows, summary) -> str:
+    lines = [
+        "# trocar compare",
+        "",
+        "Reference scenario (SPEC §7), Pinocchio plant (published parameters, FV friction), 1 kHz, "
+        "friction compensated in every law. Conditions: see `trocar/report/compare.py`. Lengths in "
+        "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N, N·m]; compute = median "
+        "µs per step of the law (straightforward Python implementation).",
+        "",
+        "| law | path | condition | tracking max | tracking RMS | D max | D RMS | peak |τ| "
+        "(max joint) | Σ RMS Δτ | sat. | compute [µs] | status |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        c = r["config"]
+        m = r.get("metrics") or {}
+        lines.append(
+            f"| {c['law']} | {c['path']} | {r['condition']} | "
+            f"{_mm(_metric(r, 'tracking_error_max_m'))} | {_mm(_metric(r, 'tracking_error_rms_m'))} | "
+            f"{_mm(_metric(r, 'trocar_distance_max_m'))} | {_mm(_metric(r, 'trocar_distance_rms_m'))} | "
+            f"{max(m['peak_torque']) if m else float('nan'):.4g} | "
+            f"{np.sum(m['torque_increment_rms']) if m else float('nan'):.3g} | "
+            f"{m.get('saturation_count', '—')} | "
+            f"{m['compute_time_median_s'] * 1e6 if m else float('nan'):.0f} | {r['status']} |"
+        )
+    lines += [
+        "",
+        "## Worst over the three paths, per law (targets of issue 4)",
+        "",
+        "| law | condition | tracking max | D max | Σ RMS Δτ | target (tracking, D) | met |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for law, per in summary.items():
+        for cond, v in per.items():
+            if cond.startswith("_") or not isinstance(v, dict):
+                continue
+            tgt = TARGETS.get(cond)
+            lines.append(
+                f"| {law} | {cond} | {_mm(v['tracking_max_m'])} | {_mm(v['D_max_m'])} | "
+                f"{v['torque_increment_rms_sum']:.3g} | "
+                f"{'—' if tgt is None else f'≤ {tgt[0] * 1e3:g} / ≤ {tgt[1] * 1e3:g}'} | "
+                f"{'—' if tgt is None else ('yes' if v.get('target_met') else 'no')} |"
+            )
+    lines += ["", "## Verdict", ""]
+    for law, per in summary.items():
+        inc = per.get("increment_not_above_eq15")
+        lines.append(
+            f"- **{law}**: all targets {'MET' if per['all_targets_met'] else 'not met'}"
+            f" (torque increment under noise+filter "
+            f"{'not above' if inc else 'ABOVE' if inc is not None else '?'} eq. (15) compensated)."
+        )
+    lines.append("")
+    return "\n".join(lines)
+
+
+def write_figure(rows, path) -> None:
+    """Bar chart: worst D max and tracking max per law and condition (log scale)."""
+    from matplotlib.figure import Figure
+
+    laws = [law for law in DEFAULT_LAWS if any(r["config"]["law"] == law for r in rows)]
+    laws += sorted({r["config"]["law"] for r in rows} - set(laws))
+    conds = [c for c in [*CONDITIONS, *MOVING] if any(r["condition"] == c for r in rows)]
+    fig = Figure(figsize=(13, 4.8), layout="constrained")
+    axes = fig.subplots(1, 2)
+    width = 0.8 / max(len(laws), 1)
+    x = np.arange(len(conds))
+    for ax, key, title in (
+        (axes[0], "tracking_error_max_m", "worst tracking error max over the paths"),
+        (axes[1], "trocar_distance_max_m", "worst trocar distance D max over the paths"),
+    ):
+        for i, law in enumerate(laws):
+            vals = []
+            for cond in conds:
+                sel = [r for r in rows if r["config"]["law"] == law and r["condition"] == cond]
+                v = [_metric(r, key) for r in sel if r.get("metrics")]
+                vals.append(max(v) * 1e3 if v else np.nan)
+            ax.bar(x + (i - (len(laws) - 1) / 2) * width, vals, width, label=law)
+        ax.set_yscale("log")
+        ax.set_xticks(x, conds, rotation=20)
+        ax.set_ylabel("[mm] (log scale)")
+        ax.set_title(title)
+        ax.axhline(0.1, color="k", ls=":", lw=1, label="0.1 mm target")
+        ax.axhline(1.0, color="k", ls="--", lw=1, label="1 mm target (mismatch)")
+        ax.axhline(20.0, color="r", ls="-.", lw=1, label="paper, real robot: 20 mm")
+        ax.grid(True, axis="y", which="both", alpha=0.3)
+    axes[1].legend(fontsize="small")
+    fig.savefig(path, dpi=120)
