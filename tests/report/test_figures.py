@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import matplotlib
 import numpy as np
 import pytest
 
@@ -53,15 +52,13 @@ def _is_png(path) -> bool:
 def test_no_pyplot_state_is_touched(tmp_path, log):
     import sys
 
-    before = "matplotlib.pyplot" in sys.modules
+    had_pyplot = "matplotlib.pyplot" in sys.modules
+    figures_before = sys.modules["matplotlib.pyplot"].get_fignums() if had_pyplot else None
     F.plot_tracking_and_distance(log, tmp_path / "a.png")
-    if not before:
+    if had_pyplot:  # imported by another test: our figure must not be registered with it
+        assert sys.modules["matplotlib.pyplot"].get_fignums() == figures_before
+    else:
         assert "matplotlib.pyplot" not in sys.modules
-    else:  # pyplot imported by someone else: our figures must not be registered with it
-        import matplotlib.pyplot as plt
-
-        assert plt.get_fignums() == []
-    assert matplotlib.get_backend() is not None
 
 
 def test_tracking_and_distance_has_the_papers_bounds_in_mm(tmp_path, log):
