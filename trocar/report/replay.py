@@ -76,7 +76,7 @@ def _mm(values: np.ndarray | None, n: int) -> list[float | None]:
 def replay_data(log: Any, robot, fps: float = 50.0, title: str | None = None) -> dict:
     """The animation data of a run: frames subsampled from the log, joint origins by FK [m].
 
-    Only samples whose ``q``, ``x``, ``x_d`` and ``p_tr`` are finite are shown (a diverged run is
+    Only samples whose ``t``, ``q``, ``x``, ``x_d`` and ``p_tr`` are finite are shown (a diverged run is
     replayed up to its last finite sample).
     """
     t = log_array(log, "t")
@@ -100,7 +100,11 @@ def replay_data(log: Any, robot, fps: float = 50.0, title: str | None = None) ->
         e = np.linalg.norm(x - x_d, axis=1)
     D = log_array(log, "D", required=False)
 
-    finite = np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(np.hstack([x, x_d, p_tr])), axis=1)
+    finite = (
+        np.isfinite(t)
+        & np.all(np.isfinite(q), axis=1)
+        & np.all(np.isfinite(np.hstack([x, x_d, p_tr])), axis=1)
+    )
     if not finite.any():
         raise ConfigurationError("the log has no sample with finite q, x, x_d and p_tr to replay")
     keep = np.flatnonzero(finite)
