@@ -533,6 +533,9 @@ def _repair_cached(
         if np.any(delta != 0):
             before = check_link(joint.inertia, k + 1, joint.name)
             after = check_link(fixed, k + 1, joint.name)
+            for a in (delta, before.com, before.inertia_com, before.principal_moments,
+                      after.com, after.inertia_com, after.principal_moments):  # fmt: skip
+                a.flags.writeable = False  # the report is cached and shared
             changes.append(LinkRepair(k + 1, joint.name, before, after, delta))
     if not changes:
         return RepairReport(description, (), epsilon, method=method, fit_samples=fit_samples)
@@ -555,6 +558,7 @@ def measure_mass_matrix_change(
     the change of A(q) (and b, g) from ``published`` to ``repaired.description`` at ``samples``
     seeded configurations within the joint limits (see ``model_change``)."""
     c = model_change(published, repaired.description, samples=samples, seed=seed)
+    c.mass_matrix_diag.flags.writeable = False
     return replace(
         repaired,
         mass_matrix_change=c.mass_matrix,
