@@ -4,7 +4,8 @@ Checks that the page loads without console errors or network requests, that the 
 (the robot's joints are dark pixels on the light background of a screenshot), that the slider
 moves the robot and that Play animates it. WebGL runs on chromium's software renderer
 (SwiftShader). Skipped, with the reason, when chromium or playwright is absent; CI installs both:
-``apt-get install -y chromium`` and ``pip install playwright`` (never ``playwright install``).
+``apt-get install -y chromium`` and ``pip install playwright`` (never ``playwright install``);
+``TROCAR_REQUIRE_BROWSER=1`` turns the skip into a failure.
 """
 
 from __future__ import annotations
@@ -21,10 +22,20 @@ from trocar.report.replay import write_replay_html
 
 from . import synthetic_log
 
+REQUIRED = os.environ.get("TROCAR_REQUIRE_BROWSER", "") not in ("", "0")
+"""Set TROCAR_REQUIRE_BROWSER=1 (CI) to fail instead of skipping when the browser is missing."""
+
+
+def _missing(reason: str) -> None:
+    if REQUIRED:
+        pytest.fail(f"TROCAR_REQUIRE_BROWSER is set but {reason}", pytrace=False)
+    pytest.skip(reason, allow_module_level=True)
+
+
 try:
     from playwright.sync_api import sync_playwright
 except ImportError:  # pragma: no cover - depends on the environment
-    pytest.skip("playwright is not installed (pip install playwright)", allow_module_level=True)
+    _missing("playwright is not installed (pip install playwright)")
 
 
 def _chromium() -> str | None:
@@ -41,10 +52,7 @@ def _chromium() -> str | None:
 
 CHROMIUM = _chromium()
 if CHROMIUM is None:  # pragma: no cover - depends on the environment
-    pytest.skip(
-        "chromium is not installed (apt-get install -y chromium, or set TROCAR_CHROMIUM)",
-        allow_module_level=True,
-    )
+    _missing("chromium is not installed (apt-get install -y chromium, or set TROCAR_CHROMIUM)")
 
 CHROMIUM_ARGS = [
     "--headless",
