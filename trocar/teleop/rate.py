@@ -111,6 +111,8 @@ class RateKeeper:
         self._next = now + self.period_s
         self._last_log = -np.inf
         self._n = 0
+        self.last_lateness_s = 0.0
+        """How late the current tick started after its deadline [s]."""
         self.tick_start_s = now
         """``perf_counter`` time at which the current tick was released [s]."""
 
@@ -160,6 +162,7 @@ class RateKeeper:
             self._lateness[self._n] = lateness
             self._n += 1
         self.tick_start_s = now
+        self.last_lateness_s = lateness
         return now
 
     def stats(self) -> RateStats:

@@ -345,8 +345,9 @@ class TeleopSafety:
                 v = np.zeros(3)
         return x, v
 
-    def step(self, now_s: float) -> SafeReference:
-        """The reference for the tick at ``now_s`` (the loop's clock) [s]."""
+    def step(self, now_s: float, periods: int = 1) -> SafeReference:
+        """The reference for the tick at ``now_s`` (the loop's clock) [s]; ``periods`` > 1 when
+        the loop skipped late ticks: the smoother then advances over all of them."""
         engaged = self.state is RobotState.RUNNING or (
             self.state is RobotState.HOLDING and self.fault is FaultCode.NONE
         )  # following, or holding on the clutch
@@ -355,10 +356,11 @@ class TeleopSafety:
             self.watchdog_trips += 1
             self.hold_started_s = now_s
             self._last_enable = True  # demand enable off → on before resuming
-        if self.state is RobotState.RUNNING:
-            s = self.smoother.step(*self._target(now_s))
-        else:
-            s = self.smoother.brake()
+        for i in range(max(1, int(periods)) - 1, -1, -1):
+            if self.state is RobotState.RUNNING:
+                s = self.smoother.step(*self._target(now_s - i * self.config.dt))
+            else:
+                s = self.smoother.brake()
         seq = 0 if self.last_command is None else self.last_command.sequence
         return SafeReference(s.position, s.velocity, s.acceleration, self.state, self.fault, seq)
 

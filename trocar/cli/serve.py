@@ -1,0 +1,97 @@
+"""``trocar serve``: the robot side of teleoperation (real-time loop fed by UDP commands)."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "serve",
+        help="run the robot side of teleoperation: 1 kHz control loop on the simulated plant",
+        description="Listen for master commands over UDP (docs/teleop_protocol.md) and run the "
+        "control law on the simulated plant in real time. Binds 127.0.0.1 unless --allow-remote.",
+    )
+    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    p.add_argument("--port", type=int, default=47000, help="UDP port (default 47000)")
+    p.add_argument(
+        "--allow-remote", action="store_true", help="allow binding a non-loopback address"
+    )
+    p.add_argument("--key-file", help="pre-shared key file (else $TROCAR_TELEOP_KEY)")
+    p.add_argument("--duration", type=float, default=60.0, help="session length [s] (default 60)")
+    p.add_argument("--robot", default="d2m2", help="robot name or file (default d2m2)")
+    p.add_argument("--law", default="decoupling-compensated", help="control law name")
+    p.add_argument("--kp", type=float, help="law gain K_p [1/s²]")
+    p.add_argument("--kd", type=float, help="law gain K_d [1/s]")
+    p.add_argument("--alpha", type=float, help="law null-space gain α")
+    p.add_argument("--plant", default="pinocchio", choices=("pinocchio", "mujoco"))
+    p.add_argument("--plant-dt", type=float, default=5e-4, help="plant step [s] (default 5e-4)")
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
+    p.add_argument(
+        "--feedback-rate", type=float, default=500.0, help="feedback rate [Hz] (default 500)"
+    )
+    p.add_argument(
+        "--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"), help="rate keeper"
+    )
+    p.add_argument(
+        "--start-at",
+        metavar="PATH",
+        help="start with the tip at the start of this scenario path (line, circle, helix)",
+    )
+    p.add_argument("--scale", type=float, default=1.0, help="motion scale master → robot")
+    p.add_argument("--v-max", type=float, default=0.25, help="tip speed limit [m/s]")
+    p.add_argument("--a-max", type=float, default=3.0, help="tip acceleration limit [m/s²]")
+    p.add_argument("--j-max", type=float, help="tip jerk limit [m/s³] (default none)")
+    p.add_argument("--watchdog-ms", type=float, default=30.0, help="watchdog timeout [ms]")
+    p.add_argument(
+        "--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms] (default 100)"
+    )
+    p.add_argument(
+        "--workspace-radius",
+        type=float,
+        help="clamp the target to a sphere of this radius [m] around the start tip",
+    )
+    p.add_argument("--log", metavar="FILE.npz", help="write the session log here")
+    p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
+    p.set_defaults(func=_serve)
+
+
+def _serve(args) -> int:
+    import json
+
+    from trocar.teleop.protocol import load_key
+    from trocar.teleop.safety import SafetyConfig
+    from trocar.teleop.server import serve
+
+    key = load_key(key_file=args.key_file)
+    options = {k: getattr(args, k) for k in ("kp", "kd", "alpha") if getattr(args, k) is not None}
+    safety = SafetyConfig(
+        scale=args.scale,
+        v_max=args.v_max,
+        a_max=args.a_max,
+        j_max=args.j_max,
+        watchdog_s=args.watchdog_ms * 1e-3,
+    )
+    stats = serve(
+        key=key,
+        host=args.host,
+        port=args.port,
+        allow_remote=args.allow_remote,
+        duration_s=args.duration,
+        robot=args.robot,
+        law=args.law,
+        law_options=options,
+        plant=args.plant,
+        plant_dt=args.plant_dt,
+        rate_hz=args.rate,
+        feedback_hz=args.feedback_rate,
+        start_path=args.start_at,
+        safety=safety,
+        workspace_radius=args.workspace_radius,
+        max_age_s=args.max_age_ms * 1e-3,
+        rate_mode=args.rate_mode,
+        log_path=args.log,
+    )
+    print(stats.summary())
+    if args.json:
+        with open(args.json, "w") as fh:
+            json.dump(stats.as_dict(), fh, indent=2, default=str)
+    return 0
