@@ -29,15 +29,21 @@ from trocar.instrument import trocar_error_2d
 
 
 class OperationalTrocarLaw(ControlLaw):
-    """Common state of the laws that treat the trocar as an operational task."""
+    """Common state of the laws that treat the trocar as an operational task.
+
+    Default gains: the paper's tip gains (K_p = 3000 1/s², K_d = 25 1/s) and the same pair on the
+    trocar error. Chosen on measurement (reference line, SPEC §7 noise, 50 Hz velocity filter,
+    friction compensated): larger K_d (60, 110) amplified the velocity noise and raised both
+    errors; a softer trocar task (K_p,tr = 1000) raised D and the q1 torque increment.
+    """
 
     def __init__(
         self,
         robot,
         kp: float = 3000.0,
-        kd: float = 110.0,
+        kd: float = 25.0,
         kp_trocar: float = 3000.0,
-        kd_trocar: float = 110.0,
+        kd_trocar: float = 25.0,
         posture_damping: float = 1.0,
         q_posture=None,
         kp_posture: float = 0.0,
