@@ -1,0 +1,42 @@
+"""Fast control laws: one compiled kernel per law (numba, cached on disk), same torque as the
+straightforward laws of ``trocar.control`` to round-off.
+
+``import trocar.fast`` is cheap: numba is imported when a fast law is first built. The first
+build in a fresh environment compiles the kernels (tens of seconds, once); later processes load
+them from the on-disk cache.
+
+- ``FastDecouplingLaw(robot, reading="compensated"|"literal", kp=..., kd=..., alpha=...)``: eq. (15)
+- ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name
+- ``pack_robot(robot)``: the robot as the kernels read it (``trocar.fast.chain``)
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+__all__ = [
+    "FastDecouplingLaw",
+    "fast_law_names",
+    "make_fast_law",
+    "pack_robot",
+]
+
+_LAZY = {
+    "FastDecouplingLaw": "trocar.fast.decoupling",
+    "fast_law_names": "trocar.fast.registry",
+    "make_fast_law": "trocar.fast.registry",
+    "pack_robot": "trocar.fast.chain",
+}
+
+if TYPE_CHECKING:  # pragma: no cover
+    from trocar.fast.chain import pack_robot
+    from trocar.fast.decoupling import FastDecouplingLaw
+    from trocar.fast.registry import fast_law_names, make_fast_law
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'trocar.fast' has no attribute {name!r}")

@@ -1,0 +1,149 @@
+"""The common frame of the fast laws: one float64 buffer per law object, three entry points.
+
+The buffer holds, at fixed offsets (``trocar.fast.kernels.buffer_layout``): the packed robot, the
+law's constants, the packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr]``, the output torque and the
+kernel workspace. Entry points, from the most convenient to the fastest:
+
+- ``compute(q, qd, ref) -> ControlOutput``: the ``ControlLaw`` interface; accepts anything array-
+  like and returns new arrays (as the interface requires);
+- ``compute_into(q, qd, x_d, xd_d, xdd_d, p_tr, tau_out) -> D``: float64 C-contiguous arrays of
+  the caller, the torque written into ``tau_out``; no NumPy allocation (numba's dispatcher makes
+  one small bookkeeping record per array argument, freed at return);
+- ``step() -> D``: reads ``self.q``, ``self.qd``, ``self.x_d``, ``self.xd_d``, ``self.xdd_d``,
+  ``self.p_tr`` (views into the buffer: write into them, e.g. ``plant.read_state(law.q,
+  law.qd)``) and writes ``self.tau``; the kernel gets only the buffer's address, so nothing at all
+  is allocated.
+
+After any of them, ``self.workspace`` (``trocar.fast.workspace.Workspace``) holds the terms of the
+step: tip, D, unsaturated torque, saturation count, A, b + g, J, ...
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trocar.control.law import ControlLaw, ControlOutput, Reference
+from trocar.errors import ConfigurationError, TrocarError
+from trocar.fast.chain import ROW, pack_robot
+
+
+class FastLaw(ControlLaw):
+    """Base class: ``reference`` is the straightforward law with the same options (it validates
+    them, names bad inputs, and is what the tests compare against); subclasses give the kernel
+    constants ``K`` and the two kernels (array arguments / buffer address)."""
+
+    implementation = "trocar.fast (numba kernel)"
+
+    def _setup(self, reference: ControlLaw, constants: np.ndarray, step, step_at) -> None:
+        from trocar.fast import kernels
+        from trocar.fast.workspace import Workspace
+
+        robot = reference.robot
+        n = robot.nq
+        self.reference = reference
+        """The straightforward law with the same options."""
+        self.name = reference.name
+        nk = int(constants.shape[0])
+        o_p, o_k, o_s, o_t, o_w, total = kernels.buffer_layout(n, nk)
+        buf = np.zeros(total)
+        self._buffer = buf
+        self._P = buf[o_p:o_k].reshape(n + 1, ROW)
+        self._P[:] = pack_robot(robot).rows
+        self._K = buf[o_k:o_s]
+        self._K[:] = constants
+        self.state = buf[o_s:o_t]
+        """Packed input of ``step()``: [q, q̇, x_d, ẋ_d, ẍ_d, p_tr] (2 nq + 12,)."""
+        s = self.state
+        self.q, self.qd = s[:n], s[n : 2 * n]
+        self.x_d, self.xd_d = s[2 * n : 2 * n + 3], s[2 * n + 3 : 2 * n + 6]
+        self.xdd_d, self.p_tr = s[2 * n + 6 : 2 * n + 9], s[2 * n + 9 :]
+        self.tau = buf[o_t:o_w]
+        """Output of ``step()``: saturated torque (nq,) [N, N·m]."""
+        self._X = buf[o_w:].reshape(kernels.workspace_shape(n))
+        self.workspace = Workspace(n, self._X)
+        """Named views of the terms of the last step."""
+        self._nk = nk
+        self._address = buf.ctypes.data
+        self._step = step
+        self._step_at = step_at
+        self._kernels = kernels
+
+    # -- ControlLaw interface ------------------------------------------------------------------
+    def parameters(self) -> dict:
+        out = self.reference.parameters()
+        out["implementation"] = self.implementation
+        return out
+
+    def reset(self) -> None:
+        self.reference.reset()
+
+    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+        """Joint torque [N, N·m] for measured ``q`` [m, rad], ``qd`` [m/s, rad/s]."""
+        f = np.asarray
+        tau = self.tau
+        D = self._step(
+            self._P,
+            self._K,
+            f(q, np.float64),
+            f(qd, np.float64),
+            f(ref.x_d, np.float64),
+            f(ref.xd_d, np.float64),
+            f(ref.xdd_d, np.float64),
+            f(ref.p_tr, np.float64),
+            self._X,
+            tau,
+        )
+        if not D >= 0.0:
+            self._fail(D, q, qd, ref)
+        ws = self.workspace
+        return ControlOutput(
+            tau.copy(), ws.tau_unsaturated.copy(), ws.n_saturated, ws.tip.copy(), D
+        )
+
+    # -- fast entry points ---------------------------------------------------------------------
+    def compute_into(self, q, qd, x_d, xd_d, xdd_d, p_tr, tau_out) -> float:
+        """Torque into ``tau_out`` (nq,) [N, N·m], saturated; returns D [m].
+
+        All arguments float64, C-contiguous: ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,); ``x_d``
+        [m], ``xd_d`` [m/s], ``xdd_d`` [m/s²], ``p_tr`` [m] (3,). Errors as ``compute``.
+        """
+        D = self._step(self._P, self._K, q, qd, x_d, xd_d, xdd_d, p_tr, self._X, tau_out)
+        if not D >= 0.0:
+            self._fail(D, q, qd, Reference(x_d, xd_d, xdd_d, p_tr))
+        return D
+
+    def step(self) -> float:
+        """Torque of the state in ``self.state`` into ``self.tau``; returns D [m]. Allocates
+        nothing."""
+        D = self._step_at(self._address, self.nq, self._nk)
+        if not D >= 0.0:
+            self._fail(D, self.q, self.qd, Reference(self.x_d, self.xd_d, self.xdd_d, self.p_tr))
+        return D
+
+    @property
+    def n_saturated(self) -> int:
+        """Joints clipped at the last step."""
+        return self.workspace.n_saturated
+
+    # -- errors (off the fast path) ------------------------------------------------------------
+    def _fail(self, D, q, qd, ref) -> None:
+        k = self._kernels
+        code = -int(D) if D == D else k.NONFINITE
+        if code in (k.BAD_SHAPE, k.BAD_INPUT):
+            check = getattr(self.reference, "check_inputs", None)
+            if check is not None:
+                check(q, qd, ref)  # the straightforward law's checks name the bad input
+            raise ConfigurationError(
+                f"{self.name}: inputs must be finite float64 arrays of shapes q, qd ({self.nq},), "
+                f"x_d, xd_d, xdd_d, p_tr (3,) and tau_out ({self.nq},)"
+            )
+        if code == k.NOT_PD:
+            raise TrocarError(
+                f"the joint-space inertia A(q) (or the task mobility) is not positive definite at "
+                f"q = {np.asarray(q).tolist()}; the inertial parameters are not usable there "
+                "(see `trocar robot show`, or repair them)"
+            )
+        raise TrocarError(
+            f"{self.name}: non-finite torque at q = {np.asarray(q).tolist()}, "
+            f"qd = {np.asarray(qd).tolist()} (this is a bug: please report it with this state)"
+        )
