@@ -49,14 +49,22 @@ class RunConfig:
     """Velocity filter cut-off [Hz], used by the 'noisy+filter' condition."""
     seed: int = 0
     """Seed of the measurement noise."""
-    mass_scale: float = 1.0
-    """Plant link masses (and first moments) = controller's × this (model mismatch)."""
-    inertia_scale: float = 1.0
-    """Plant link inertias = controller's × this (model mismatch)."""
+    mass_scale: float | tuple[float, ...] = 1.0
+    """Plant link masses (and first moments) = controller's × this (model mismatch) [-]: one
+    factor for all links, or a tuple of one factor per link."""
+    inertia_scale: float | tuple[float, ...] = 1.0
+    """Plant link inertias = controller's × this (model mismatch) [-]: scalar or one per link."""
+    noise_sigma_scale: float = 1.0
+    """Position-noise standard deviation of the noisy conditions = SPEC §7's (1e-4 rad revolute,
+    1e-5 m prismatic) × this [-] (0: quantization only)."""
     controller_robot: str | None = None
     """The controller's robot file when it differs from the plant's (None: the same)."""
     trocar: tuple[float, float, float] | None = None
-    """Trocar point [m] overriding the scenario's."""
+    """Trocar point [m] overriding the scenario's (the paths, placed relative to the trocar,
+    move with it)."""
+    trocar_depth: float = 0.0
+    """Extra insertion depth [m]: the trocar is raised by this along +z of the base frame while
+    the paths stay where they are in the base frame (< 0: shallower)."""
     trocar_motion: str = "fixed"
     """'fixed', 'breathing' (5 mm, 0.25 Hz, vertical) or 'step' (5 mm sideways at t = 1 s,
     100 ms ramp)."""
@@ -76,10 +84,24 @@ class RunConfig:
             raise ConfigurationError(
                 f"trocar_motion must be one of {TROCAR_MOTIONS}, got {self.trocar_motion!r}"
             )
-        for name in ("mass_scale", "inertia_scale", "plant_dt", "control_dt", "filter_cutoff_hz"):
+        for name in ("plant_dt", "control_dt", "filter_cutoff_hz"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigurationError(f"{name} must be finite and > 0, got {v!r}")
+        for name in ("mass_scale", "inertia_scale"):
+            v = getattr(self, name)
+            if isinstance(v, list | tuple | np.ndarray):
+                v = tuple(float(x) for x in v)
+                object.__setattr__(self, name, v)  # hashable, JSON-able as a list
+            arr = np.asarray(v, dtype=float)
+            if arr.ndim > 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+                raise ConfigurationError(
+                    f"{name} must be finite and > 0 (a scalar or one factor per link), got {v!r}"
+                )
+        for name in ("noise_sigma_scale", "trocar_depth"):
+            v = getattr(self, name)
+            if not np.isfinite(v) or (name == "noise_sigma_scale" and v < 0):
+                raise ConfigurationError(f"{name} must be finite (and >= 0 for σ), got {v!r}")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -93,7 +115,11 @@ class RunConfig:
         """A short file-name-safe label: path, law, noise, mismatch."""
         parts = [Path(self.path).stem, self.law, self.noise.replace("+", "-")]
         if self.mass_scale != 1.0 or self.inertia_scale != 1.0:
-            parts.append(f"m{self.mass_scale:g}-i{self.inertia_scale:g}")
+
+            def fmt(v):
+                return "x".join(f"{x:g}" for x in v) if isinstance(v, tuple) else f"{v:g}"
+
+            parts.append(f"m{fmt(self.mass_scale)}-i{fmt(self.inertia_scale)}")
         if self.trocar_motion != "fixed":
             parts.append(self.trocar_motion)
         if self.plant != "pinocchio":
@@ -119,8 +145,14 @@ def build_sensor(config: RunConfig, robot):
 
     if config.noise == "ideal":
         return IdealSensor()
+    from trocar.sim.sensors import PRISMATIC_SIGMA, REVOLUTE_SIGMA
+
     cutoff = config.filter_cutoff_hz if config.noise == "noisy+filter" else None
-    return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff)
+    sigma = None
+    if config.noise_sigma_scale != 1.0:
+        prismatic = np.array([j.is_prismatic for j in robot.description.joints])
+        sigma = np.where(prismatic, PRISMATIC_SIGMA, REVOLUTE_SIGMA) * config.noise_sigma_scale
+    return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff, sigma=sigma)
 
 
 def build_plant(config: RunConfig, plant_robot):
@@ -169,6 +201,15 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
     scenario = reference_scenario(controller)
     if config.trocar is not None:
         scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
+    if config.trocar_depth != 0.0:  # raise the trocar, keep the paths where they are in the base
+        up = np.array([0.0, 0.0, config.trocar_depth])
+        scenario = replace(
+            scenario,
+            p_tr=scenario.p_tr + up,
+            line_start_from_trocar=scenario.line_start_from_trocar - up,
+            circle_center_from_trocar=scenario.circle_center_from_trocar - up,
+            helix_center_from_trocar=scenario.helix_center_from_trocar - up,
+        )
     path = scenario.path(config.path)
     trocar = build_trocar_motion(config.trocar_motion, scenario.p_tr)
     law = build_law(config, controller)
