@@ -33,3 +33,21 @@ def test_recorded_master_reads_a_sim_log_and_refuses_bad_files(tmp_path):
         RecordedMaster(g)
     with pytest.raises(ConfigurationError):
         RecordedMaster(tmp_path / "missing.npz")
+
+
+def test_ping_pong_is_continuous_and_reverses_velocity():
+    from trocar.teleop.master import MasterSample, PingPong
+
+    class Ramp:
+        total_duration = 2.0
+
+        def sample(self, t):
+            t = min(max(t, 0.0), 2.0)
+            return MasterSample(np.array([t, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+
+    pp = PingPong(Ramp())
+    assert np.allclose(pp.sample(1.5).position, [1.5, 0, 0])
+    assert np.allclose(pp.sample(2.5).position, [1.5, 0, 0])  # on the way back
+    assert pp.sample(2.5).velocity[0] == -1.0
+    assert np.allclose(pp.sample(4.25).position, [0.25, 0, 0])
+    assert pp.total_duration == float("inf")

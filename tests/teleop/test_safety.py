@@ -234,3 +234,21 @@ def test_disable_holds_and_rising_edge_resumes():
 def test_bad_safety_config():
     with pytest.raises(ConfigurationError):
         SafetyConfig(watchdog_s=0)
+
+
+def test_step_over_skipped_periods_advances_the_smoother_within_limits():
+    a = Session()
+    b = Session()
+    for s in (a, b):
+        s.settle([0, 0, 0], n=1)
+    for _ in range(50):
+        ra = a.tick([0.01, 0, 0])
+    # b: same commands, but the loop ran every other tick (periods=2)
+    for _ in range(25):
+        b.t += DT
+        b.seq += 1
+        b.safety.on_command(cmd(b.seq, [0.01, 0, 0]), b.t)
+        b.t += DT
+        rb = b.safety.step(b.t, periods=2)
+    assert np.allclose(ra.position, rb.position, atol=1e-4)
+    assert np.linalg.norm(rb.velocity) <= 0.25

@@ -45,6 +45,9 @@ def register(sub) -> None:
     p.add_argument(
         "--wait", type=float, default=10.0, help="wait this long for the robot [s] (default 10)"
     )
+    p.add_argument(
+        "--repeat", action="store_true", help="play the path forward and back until --duration"
+    )
     p.add_argument("--record", metavar="FILE.npz", help="record what was sent (a master log)")
     p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
     p.add_argument("-v", "--verbose", action="store_true", help="print the feedback once a second")
@@ -67,6 +70,13 @@ def _master(args) -> int:
         from trocar.scenario import reference_scenario
 
         source = reference_scenario(load_robot(args.robot)).path(args.source)
+    if args.repeat:
+        from trocar.errors import ConfigurationError
+        from trocar.teleop.master import PingPong
+
+        if args.duration is None:
+            raise ConfigurationError("--repeat needs --duration")
+        source = PingPong(source)
     faults = FaultConfig(
         delay_s=args.delay_ms * 1e-3,
         jitter_s=args.jitter_ms * 1e-3,

@@ -49,6 +49,12 @@ def register(sub) -> None:
         type=float,
         help="clamp the target to a sphere of this radius [m] around the start tip",
     )
+    p.add_argument(
+        "--hold-through-overruns",
+        action="store_true",
+        help="integrate the held torque over skipped late ticks (as a real robot) instead of "
+        "pausing the simulated world",
+    )
     p.add_argument("--log", metavar="FILE.npz", help="write the session log here")
     p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
     p.set_defaults(func=_serve)
@@ -89,6 +95,7 @@ def _serve(args) -> int:
         max_age_s=args.max_age_ms * 1e-3,
         rate_mode=args.rate_mode,
         log_path=args.log,
+        hold_through_overruns=args.hold_through_overruns,
     )
     print(stats.summary())
     if args.json:

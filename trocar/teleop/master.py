@@ -97,6 +97,24 @@ class RecordedMaster:
         return {"recorded_master": self.name, "duration_s": self.total_duration}
 
 
+class PingPong:
+    """Plays ``source`` forward then backward, forever: continuous for a path that starts and ends
+    at rest (the paths of ``trocar.paths``), for long sessions. ``total_duration`` is infinite;
+    give the streaming a duration."""
+
+    def __init__(self, source) -> None:
+        self.source = source
+        self.period_s = source_duration(source)
+        self.total_duration = float("inf")
+
+    def sample(self, t: float) -> MasterSample:
+        T = self.period_s
+        k, r = divmod(t, T)
+        s = self.source.sample(r if int(k) % 2 == 0 else T - r)
+        v = getattr(s, "velocity", np.zeros(3))
+        return MasterSample(np.asarray(s.position), np.asarray(v) * (1 if int(k) % 2 == 0 else -1))
+
+
 def source_duration(source) -> float:
     for name in ("total_duration", "duration"):
         if hasattr(source, name):
@@ -270,6 +288,8 @@ def stream_master(
 
     codec = Codec(key, DEFAULT_TAG_SIZE if tag_size is None else tag_size)
     duration_s = source_duration(source) if duration_s is None else float(duration_s)
+    if not np.isfinite(duration_s):
+        raise ConfigurationError("the source never ends: give duration_s")
     if not np.isfinite(duration_s) or duration_s <= 0:
         raise ConfigurationError(f"duration_s must be > 0, got {duration_s}")
     injector = FaultInjector(faults) if faults is not None and faults.active else None

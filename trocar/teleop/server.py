@@ -201,7 +201,8 @@ class SessionStats:
         for ev in self.hold_events:
             lines.append(
                 f"  hold at t={ev['t_s']:.3f} s, {ev['since_last_command_s'] * ms:.1f} ms after "
-                f"the last command; tip motion after: {ev['tip_motion_after_m'] * mm:.3f} mm"
+                f"the last command, held {ev['hold_length_s']:.3f} s; tip motion during the hold: "
+                f"{ev['tip_motion_after_m'] * mm:.3f} mm"
             )
         if self.log_path:
             lines.append(f"  log: {self.log_path}")
@@ -266,13 +267,21 @@ def run_session(
     log_path=None,
     metadata: dict | None = None,
     max_datagrams_per_tick: int = 64,
+    hold_through_overruns: bool = False,
     ready=None,
 ) -> SessionStats:
     """Run the real-time loop for ``duration_s`` [s] at ``1 / backend.period_s``.
 
     ``p_tr``: the trocar point [m] (fixed). ``feedback_every``: send feedback every this many ticks.
     ``k_wall``: stiffness of the virtual abdominal wall for the feedback force [N/m]. ``ready``:
-    called once, just before the first tick (tests start their master from it). Never raises on
+    called once, just before the first tick (tests start their master from it).
+
+    Overruns: when a tick starts so late that whole periods were skipped (``RateStats.skipped_ticks``),
+    by default the simulated robot and the smoother advance one period per executed tick
+    (lockstep: the simulated world pauses during the overrun, and the statistics say how often).
+    ``hold_through_overruns=True`` instead integrates the held torque over the skipped periods, as
+    a real robot would experience them; on an overloaded machine that destabilises the loop,
+    which is the honest answer for a real robot, but not a useful simulation. Never raises on
     bad packets; a non-finite torque stops the session (state ``fault``), writes the log and raises
     ``SimulationDiverged``.
     """
@@ -295,8 +304,9 @@ def run_session(
         "safety": _safety_record(safety.config),
         "p_tr": p_tr.tolist(),
         "rate_mode": rate_mode,
-        "time_note": "t is the robot (plant) time: k·control_dt plus the periods of skipped late "
-        "ticks, over which the previous torque was held",
+        "hold_through_overruns": hold_through_overruns,
+        "time_note": "t is the robot (plant) time: k·control_dt, plus the periods of skipped late "
+        "ticks when hold_through_overruns (the previous torque held over them)",
     }
     meta.update(metadata or {})
     log = Log.allocate(n, nq, meta)
@@ -360,7 +370,9 @@ def run_session(
             # -- safety → reference → law → torque ----------------------------------------
             skipped = rk.skipped_ticks - skipped_before
             skipped_before = rk.skipped_ticks
-            if skipped and tau_prev is not None:
+            if not hold_through_overruns:
+                skipped = 0  # lockstep: the simulated world pauses during an overrun
+            elif skipped and tau_prev is not None:
                 # late tick: the held torque acted over the missed periods too (ZOH, as on a robot)
                 backend.step(tau_prev, skipped)
             trips = safety.watchdog_trips
@@ -456,7 +468,7 @@ def run_session(
     stats = _session_stats(
         used, ext, done, rk, validator, received, safety, dtau_max, feedback_sent
     )
-    stats.hold_events = _hold_events(used, hold_marks, period)
+    stats.hold_events = _hold_events(used, hold_marks, ext["state"][:done])
     stats.log_path = None if written is None else str(written)
     if failure is not None:
         raise SimulationDiverged(failure, step=done, log_path=stats.log_path)
@@ -503,15 +515,26 @@ def _safety_record(c: SafetyConfig) -> dict:
     }
 
 
-def _hold_events(log, marks, period) -> list:
+def _hold_events(log, marks, state) -> list:
+    """Per watchdog trip: when, how long after the last command, and how far the true tip moved
+    from the trip until the hold ended (re-enable) or the session did [m]."""
     events = []
+    holding = int(RobotState.HOLDING)
     for k, since in marks:
         if k >= log.n:
             continue
-        after = log.x[k:]
-        motion = float(np.max(np.linalg.norm(after - after[0], axis=1))) if after.size else 0.0
+        end = k
+        while end < log.n and state[end] == holding:
+            end += 1
+        seg = log.x[k : max(end, k + 1)]
+        motion = float(np.max(np.linalg.norm(seg - seg[0], axis=1)))
         events.append(
-            {"t_s": k * period, "since_last_command_s": since, "tip_motion_after_m": motion}
+            {
+                "t_s": float(log.t[k]),
+                "since_last_command_s": since,
+                "tip_motion_after_m": motion,
+                "hold_length_s": float(log.t[end - 1] - log.t[k]) if end > k else 0.0,
+            }
         )
     return events
 
@@ -578,6 +601,7 @@ def serve(
     rate_mode: str = "hybrid",
     k_wall: float = 500.0,
     log_path=None,
+    hold_through_overruns: bool = False,
     sock=None,
     ready=None,
     announce=print,
@@ -592,7 +616,8 @@ def serve(
     this scenario path (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the
     chain's options (its ``dt`` is set to the period). ``workspace_radius``: clamp the target to
     a sphere of this radius [m] around the start tip (overrides ``safety.workspace``). ``max_age_s``: stale-packet threshold [s].
-    ``sock``: an already bound socket (tests), else one bound to ``host:port``.
+    ``hold_through_overruns``: see ``run_session``. ``sock``: an already bound socket (tests),
+    else one bound to ``host:port``.
     """
     from dataclasses import replace
 
@@ -657,6 +682,7 @@ def serve(
             rate_mode=rate_mode,
             log_path=log_path,
             metadata=meta,
+            hold_through_overruns=hold_through_overruns,
             ready=ready,
         )
     finally:
