@@ -55,6 +55,12 @@ def register(sub) -> None:
         help="integrate the held torque over skipped late ticks (as a real robot) instead of "
         "pausing the simulated world",
     )
+    p.add_argument(
+        "--torque-step",
+        type=float,
+        default=0.05,
+        help="torque slew limit per tick, as a fraction of tau_max (default 0.05; 0: none)",
+    )
     p.add_argument("--log", metavar="FILE.npz", help="write the session log here")
     p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
     p.set_defaults(func=_serve)
@@ -96,6 +102,7 @@ def _serve(args) -> int:
         rate_mode=args.rate_mode,
         log_path=args.log,
         hold_through_overruns=args.hold_through_overruns,
+        torque_step_fraction=args.torque_step or None,
     )
     print(stats.summary())
     if args.json:

@@ -167,6 +167,8 @@ class SessionStats:
     clamped_commands: int
     feedback_sent: int
     final_state: str
+    torque_limited_ticks: int = 0
+    """Ticks where the torque slew limit clipped the law's torque."""
     hold_events: list = field(default_factory=list)
     """Per watchdog trip: ``{"t_s", "since_last_command_s", "tip_motion_after_m"}``."""
     log_path: str | None = None
@@ -194,7 +196,8 @@ class SessionStats:
             f"{self.trocar_distance_rms_m * mm:.3f} mm",
             "  max torque step per tick: "
             + ", ".join(f"{x:.2f}" for x in self.torque_step_max)
-            + f"; saturated ticks {self.saturated_ticks}",
+            + f"; saturated ticks {self.saturated_ticks}, slew-limited ticks "
+            f"{self.torque_limited_ticks}",
             f"  safety: engagements {self.engagements}, watchdog trips {self.watchdog_trips}, "
             f"clamped commands {self.clamped_commands}; feedback sent {self.feedback_sent}",
         ]
@@ -268,12 +271,15 @@ def run_session(
     metadata: dict | None = None,
     max_datagrams_per_tick: int = 64,
     hold_through_overruns: bool = False,
+    torque_step_limit=None,
     ready=None,
 ) -> SessionStats:
     """Run the real-time loop for ``duration_s`` [s] at ``1 / backend.period_s``.
 
     ``p_tr``: the trocar point [m] (fixed). ``feedback_every``: send feedback every this many ticks.
-    ``k_wall``: stiffness of the virtual abdominal wall for the feedback force [N/m]. ``ready``:
+    ``k_wall``: stiffness of the virtual abdominal wall for the feedback force [N/m].
+    ``torque_step_limit``: largest change of each joint torque per tick [N, N·m] (nq,) or None;
+    steps beyond it are clipped and counted (``torque_limited_ticks``). ``ready``:
     called once, just before the first tick (tests start their master from it).
 
     Overruns: when a tick starts so late that whole periods were skipped (``RateStats.skipped_ticks``),
@@ -336,6 +342,11 @@ def run_session(
     hold_marks = []  # (tick index, since last command)
     skipped_before = 0
     sim_time = 0.0
+    torque_limited_ticks = 0
+    if torque_step_limit is not None:
+        torque_step_limit = np.broadcast_to(np.asarray(torque_step_limit, float), (nq,)).copy()
+        if not np.all(torque_step_limit > 0):
+            raise ConfigurationError(f"torque_step_limit must be > 0, got {torque_step_limit}")
     mono = time.monotonic_ns
     if ready is not None:
         ready()
@@ -395,6 +406,13 @@ def run_session(
                 )
                 safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
                 break
+            if torque_step_limit is not None and tau_prev is not None:
+                # last line of defence: the torque slews at most torque_step_limit per tick
+                dtau = tau - tau_prev
+                limited = np.clip(dtau, -torque_step_limit, torque_step_limit)
+                if np.any(limited != dtau):
+                    torque_limited_ticks += 1
+                    tau = tau_prev + limited
             backend.step(tau)
             sim_time_next = sim_time + period
             # -- log ------------------------------------------------------------------------
@@ -468,6 +486,7 @@ def run_session(
     stats = _session_stats(
         used, ext, done, rk, validator, received, safety, dtau_max, feedback_sent
     )
+    stats.torque_limited_ticks = torque_limited_ticks
     stats.hold_events = _hold_events(used, hold_marks, ext["state"][:done])
     stats.log_path = None if written is None else str(written)
     if failure is not None:
@@ -602,6 +621,7 @@ def serve(
     k_wall: float = 500.0,
     log_path=None,
     hold_through_overruns: bool = False,
+    torque_step_fraction: float | None = 0.05,
     sock=None,
     ready=None,
     announce=print,
@@ -616,7 +636,8 @@ def serve(
     this scenario path (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the
     chain's options (its ``dt`` is set to the period). ``workspace_radius``: clamp the target to
     a sphere of this radius [m] around the start tip (overrides ``safety.workspace``). ``max_age_s``: stale-packet threshold [s].
-    ``hold_through_overruns``: see ``run_session``. ``sock``: an already bound socket (tests),
+    ``hold_through_overruns``: see ``run_session``. ``torque_step_fraction``: the torque slew
+    limit per tick as a fraction of the robot file's ``tau_max`` (None or 0: none). ``sock``: an already bound socket (tests),
     else one bound to ``host:port``.
     """
     from dataclasses import replace
@@ -666,7 +687,12 @@ def serve(
         "start_path": start_path,
         "q0": q0.tolist(),
         "robot": rob.name,
-        "teleop": {"port": bound[1], "feedback_hz": feedback_hz, "max_age_s": max_age_s},
+        "teleop": {
+            "port": bound[1],
+            "feedback_hz": feedback_hz,
+            "max_age_s": max_age_s,
+            "torque_step_fraction": torque_step_fraction,
+        },
     }
     try:
         return run_session(
@@ -683,6 +709,11 @@ def serve(
             log_path=log_path,
             metadata=meta,
             hold_through_overruns=hold_through_overruns,
+            torque_step_limit=(
+                torque_step_fraction * np.asarray(rob.tau_max, float)
+                if torque_step_fraction
+                else None
+            ),
             ready=ready,
         )
     finally:
