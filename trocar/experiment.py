@@ -72,6 +72,9 @@ class RunConfig:
     """Saturate torques at the robot file's limits (saturations are counted)."""
     guard_d_limit: float | None = None
     """Trocar guard limit [m] (None: no guard)."""
+    observer: float | None = None
+    """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
+    the value is its disturbance rate σ_d [joint unit/s²/√s] (None: no observer)."""
     duration: float | None = None
     """Cap on the simulated time [s] (None: the whole path and its hold)."""
 
@@ -124,6 +127,8 @@ class RunConfig:
             parts.append(self.trocar_motion)
         if self.plant != "pinocchio":
             parts.append(self.plant)
+        if self.observer is not None:
+            parts.append("observer")
         return "_".join(parts)
 
 
@@ -175,6 +180,11 @@ def build_law(config: RunConfig, robot):
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
     law = make_law(config.law, robot, **options)
+    if config.observer is not None:
+        from trocar.control.observer import ModelObserver, ObservedLaw
+
+        observer = ModelObserver(robot, config.control_dt, sigma_disturbance=config.observer)
+        law = ObservedLaw(law, observer)
     if config.guard_d_limit is not None:
         law = TrocarGuard(law, d_limit=config.guard_d_limit)
     return law

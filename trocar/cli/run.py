@@ -28,6 +28,14 @@ def add_run_options(p) -> None:
     p.add_argument("--no-tau-limit", action="store_true", help="do not saturate torques")
     p.add_argument("--guard", type=float, metavar="MM", help="safe hold when D exceeds MM mm")
     p.add_argument("--duration", type=float, help="stop after this simulated time [s]")
+    p.add_argument(
+        "--observer",
+        type=float,
+        nargs="?",
+        const=30.0,
+        metavar="SIGMA_D",
+        help="run the law on a model-based Kalman observer (disturbance rate, default 30)",
+    )
 
 
 def register(sub) -> None:
@@ -75,6 +83,7 @@ def config_from_args(args, path: str | None = None):
         tau_limit=not args.no_tau_limit,
         guard_d_limit=None if args.guard is None else args.guard * 1e-3,
         duration=args.duration,
+        observer=args.observer,
     )
     if args.filter is not None:
         kwargs["filter_cutoff_hz"] = args.filter

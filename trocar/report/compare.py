@@ -186,7 +186,7 @@ def render_markdown(rows, summary) -> str:
     for law, per in summary.items():
         inc = per.get("increment_not_above_eq15")
         lines.append(
-            f"- **{law}**: all targets {'MET' if per['all_targets_met'] else 'not met'}"
+            f"- **{law}**: {'all targets MET' if per['all_targets_met'] else 'not all targets met'}"
             f" (torque increment under noise+filter "
             f"{'not above' if inc else 'ABOVE' if inc is not None else '?'} eq. (15) compensated)."
         )

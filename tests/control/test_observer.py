@@ -1,0 +1,100 @@
+"""The model-based observer: its gain, its estimates on a real plant, and the wrapped law."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import trocar
+from trocar.control.observer import ModelObserver, ObservedLaw, steady_state_gain
+from trocar.control.registry import make_law
+from trocar.sim.pinocchio_plant import PinocchioPlant
+from trocar.sim.sensors import Sensor
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return trocar.load_robot("d2m2")
+
+
+def test_gain_is_the_limit_of_the_kalman_recursion():
+    """Iterate the Riccati recursion by hand (no DARE) and compare the converged gain."""
+    T, sm, sd = 1e-3, 1e-4, 30.0
+    F = np.array([[1, T, T * T / 2], [0, 1, T], [0, 0, 1]])
+    Q = sd**2 * np.array(
+        [[T**5 / 20, T**4 / 8, T**3 / 6], [T**4 / 8, T**3 / 3, T**2 / 2], [T**3 / 6, T**2 / 2, T]]
+    )
+    P = np.eye(3)
+    for _ in range(200000):
+        K = P[:, 0] / (P[0, 0] + sm**2)
+        P_post = P - np.outer(K, P[0, :])
+        P_next = F @ P_post @ F.T + Q
+        if np.allclose(P_next, P, rtol=1e-13, atol=0):
+            break
+        P = P_next
+    K = P[:, 0] / (P[0, 0] + sm**2)
+    np.testing.assert_allclose(steady_state_gain(T, sm, sd), K, rtol=1e-6)
+    assert 0 < K[0] < 1 and K[1] > 0 and K[2] > 0
+
+
+def _open_loop(robot, plant_robot, observer, sensor, n=600):
+    """Drive the plant with gravity compensation plus a sinusoid; return true and estimated qd,
+    and the finite-difference velocity of the sensor."""
+    dt = 1e-3
+    plant = PinocchioPlant(plant_robot, dt=1e-4)
+    q0 = np.array([0.0, np.pi / 4, -np.pi / 2, 0.0, 0.0])
+    plant.reset(q0, np.zeros(5))
+    sensor.reset(dt, q0, np.zeros(5))
+    tau = None
+    err_obs, err_fd = [], []
+    for k in range(n):
+        q, qd = plant.state()
+        meas = sensor.measure(q, qd)
+        _, qd_hat = observer.update(meas.q, tau, qd_initial=np.zeros(5))
+        if k > 200:
+            err_obs.append(qd_hat - qd)
+            err_fd.append(meas.qd - qd)
+        t = k * dt
+        tau = robot.gravity(q) + np.array([20.0, 2.0, 0.5, 0.05, 0.02]) * np.sin(2 * np.pi * 2 * t)
+        plant.step(tau, dt)
+    return np.array(err_obs), np.array(err_fd)
+
+
+def test_observer_velocity_beats_finite_differences_under_noise(robot):
+    sensor = Sensor(robot, seed=3)
+    observer = ModelObserver(robot, 1e-3, sigma_disturbance=5.0)
+    err_obs, err_fd = _open_loop(robot, robot, observer, sensor)
+    rms_obs = np.sqrt(np.mean(err_obs**2, axis=0))
+    rms_fd = np.sqrt(np.mean(err_fd**2, axis=0))
+    assert np.all(rms_obs < 0.2 * rms_fd), (rms_obs, rms_fd)
+
+
+def test_disturbance_state_removes_the_bias_of_a_wrong_model(robot):
+    """Plant 20 % heavier than the model: the estimate stays unbiased thanks to d."""
+    plant_robot = robot.scaled(1.2, 1.2)
+    sensor = Sensor(robot, sigma=0.0, quantization=0.0, seed=0)
+    observer = ModelObserver(robot, 1e-3, sigma_disturbance=30.0)
+    err_obs, _ = _open_loop(robot, plant_robot, observer, sensor, n=800)
+    assert np.abs(err_obs[-100:].mean(axis=0)).max() < 2e-3
+    assert np.abs(observer.d[0]) > 0.1  # the carriage's model error was seen (m/s²)
+
+
+def test_observed_law_matches_inner_law_on_exact_noise_free_state(robot):
+    inner = make_law("hierarchical", robot)
+    law = ObservedLaw(make_law("hierarchical", robot), ModelObserver(robot, 1e-3))
+    q = np.array([0.0, np.pi / 4, -np.pi / 2, 0.0, 0.0])
+    ref = trocar.control.Reference.fixed(
+        robot.tip_position(q) + 0.001, robot.tip_position(q) + [0, 0, 0.12]
+    )
+    out_a = law.compute(q, np.zeros(5), ref)
+    out_b = inner.compute(q, np.zeros(5), ref)
+    np.testing.assert_allclose(out_a.tau, out_b.tau, rtol=1e-12)
+    assert law.name == "hierarchical+observer"
+    assert law.parameters()["observer"]["sigma_disturbance"] == 30.0
+
+
+def test_bad_observer_options_are_clear(robot):
+    with pytest.raises(trocar.ConfigurationError, match="sigma_disturbance"):
+        ModelObserver(robot, 1e-3, sigma_disturbance=0.0)
+    with pytest.raises(trocar.ConfigurationError, match="period"):
+        ModelObserver(robot, -1.0)

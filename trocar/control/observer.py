@@ -1,0 +1,159 @@
+"""A model-based state observer, and a wrapper that runs any law on its estimates.
+
+Finite differences of quantized, noisy encoder positions give velocities with σ ≈ √2·σ_q/T
+(0.14 rad/s for SPEC §7's σ_q = 1e-4 rad at 1 kHz); a low-pass filter trades that noise for phase
+lag at the control bandwidth. An observer that knows the dynamics and the torque it applied has no
+such trade-off: it predicts the motion with the model and corrects it gently with the encoders.
+
+Per joint j, the state is ``(q_j, q̇_j, d_j)``, ``d_j`` an unknown acceleration that absorbs model
+errors (masses off by 20 %, unmodelled friction), modelled as a random walk. Prediction over one
+control period T with the model acceleration ``a = A⁻¹(τ − b − g − friction)`` (Pinocchio's ABA
+at the estimate, the torque applied during the period):
+
+    q⁻ = q + T q̇ + ½T² (a + d),   q̇⁻ = q̇ + T (a + d),   d⁻ = d
+
+and correction with the innovation ``ν = q_measured − q⁻``: ``x = x⁻ + K_j ν``, ``K_j`` the
+steady-state Kalman gain of that linear per-joint model (``scipy.linalg.solve_discrete_are``), for
+measurement noise ``σ_m`` (the encoder σ and quantization) and disturbance rate ``σ_d``. The
+disturbance state makes the estimate unbiased under a constant model error (a plain α-β filter is
+not). This is a standard design — a Kalman filter on a double integrator with a disturbance state,
+driven by the rigid-body model (see e.g. Simon, *Optimal State Estimation*, 2006, ch. 7).
+
+``ObservedLaw(law, observer)`` feeds the inner law the estimates instead of the measurements; it
+is a ``ControlLaw`` like any other, so it drives a simulated plant or a real robot the same way.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.linalg import solve_discrete_are
+
+from trocar.control.law import ControlLaw, ControlOutput, Reference
+from trocar.errors import ConfigurationError
+
+REVOLUTE_SIGMA = 1.04e-4
+"""Default measurement noise on a revolute joint [rad]: σ = 1e-4 plus 16-bit quantization."""
+PRISMATIC_SIGMA = 1.0e-5
+"""Default measurement noise on a prismatic joint [m]."""
+
+
+def steady_state_gain(period: float, sigma_measurement: float, sigma_disturbance: float):
+    """Kalman gain (3,) of the per-joint model (q, q̇, d) with measurement noise σ_m [joint unit]
+    and disturbance random walk σ_d [joint unit/s²/√s]."""
+    T = float(period)
+    F = np.array([[1.0, T, 0.5 * T * T], [0.0, 1.0, T], [0.0, 0.0, 1.0]])
+    H = np.array([[1.0, 0.0, 0.0]])
+    # the disturbance random walk enters d, and through it q and q̇ (discretised white jerk)
+    Q = sigma_disturbance**2 * np.array(
+        [[T**5 / 20, T**4 / 8, T**3 / 6], [T**4 / 8, T**3 / 3, T**2 / 2], [T**3 / 6, T**2 / 2, T]]
+    )
+    R = np.array([[sigma_measurement**2]])
+    P = solve_discrete_are(F.T, H.T, Q, R)  # prior covariance
+    return (P @ H.T / (H @ P @ H.T + R)).ravel()
+
+
+class ModelObserver:
+    """Per-joint Kalman observer driven by the rigid-body model (module docstring).
+
+    ``robot``: the controller's model. ``period`` [s]: the control period. ``sigma_measurement``
+    [m, rad] per joint or scalar (None: SPEC §7 encoders). ``sigma_disturbance`` [joint unit/s²
+    per √s]: how fast the model error may change (larger: trusts the encoders more).
+    ``friction``: include the model's friction in the prediction.
+    """
+
+    def __init__(
+        self,
+        robot,
+        period: float = 1e-3,
+        sigma_measurement=None,
+        sigma_disturbance: float = 30.0,
+        friction: bool = True,
+    ) -> None:
+        if not (np.isfinite(period) and period > 0):
+            raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
+        if not (np.isfinite(sigma_disturbance) and sigma_disturbance > 0):
+            raise ConfigurationError(f"sigma_disturbance must be > 0, got {sigma_disturbance!r}")
+        self.robot = robot
+        self.period = float(period)
+        prismatic = np.array([j.is_prismatic for j in robot.description.joints])
+        if sigma_measurement is None:
+            sm = np.where(prismatic, PRISMATIC_SIGMA, REVOLUTE_SIGMA)
+        else:
+            sm = np.broadcast_to(np.asarray(sigma_measurement, dtype=float), (robot.nq,)).copy()
+        if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
+            raise ConfigurationError(f"sigma_measurement must be > 0 per joint, got {sm}")
+        self.sigma_measurement = sm
+        self.sigma_disturbance = float(sigma_disturbance)
+        self.friction = bool(friction)
+        self.gain = np.array(
+            [steady_state_gain(self.period, s, self.sigma_disturbance) for s in sm]
+        )  # (nq, 3)
+        self.reset()
+
+    def reset(self) -> None:
+        self.q: np.ndarray | None = None
+        self.qd = np.zeros(self.robot.nq)
+        self.d = np.zeros(self.robot.nq)
+
+    def describe(self) -> dict:
+        return {
+            "type": "ModelObserver",
+            "period_s": self.period,
+            "sigma_measurement": self.sigma_measurement.tolist(),
+            "sigma_disturbance": self.sigma_disturbance,
+            "friction": self.friction,
+            "gain": self.gain.tolist(),
+        }
+
+    def update(self, q_measured, tau_applied, qd_initial=None) -> tuple[np.ndarray, np.ndarray]:
+        """One period: predict with ``tau_applied`` (held during the period that just ended),
+        correct with ``q_measured``; returns the estimates (q̂, q̂d). The first call initialises
+        the estimate at the measurement (velocity ``qd_initial``, zero when None)."""
+        q_m = np.asarray(q_measured, dtype=float)
+        if self.q is None:
+            self.q = q_m.copy()
+            self.qd = np.zeros_like(q_m) if qd_initial is None else np.array(qd_initial, float)
+            return self.q.copy(), self.qd.copy()
+        T = self.period
+        acc = self.robot.forward_dynamics(self.q, self.qd, tau_applied, with_friction=self.friction)
+        a = acc + self.d
+        q_pred = self.q + T * self.qd + 0.5 * T * T * a
+        qd_pred = self.qd + T * a
+        nu = q_m - q_pred
+        K = self.gain
+        self.q = q_pred + K[:, 0] * nu
+        self.qd = qd_pred + K[:, 1] * nu
+        self.d = self.d + K[:, 2] * nu
+        return self.q.copy(), self.qd.copy()
+
+
+class ObservedLaw(ControlLaw):
+    """Run ``law`` on the estimates of ``observer`` instead of the raw measurements."""
+
+    def __init__(self, law: ControlLaw, observer: ModelObserver) -> None:
+        super().__init__(law.robot, law.tau_limit)
+        self.law = law
+        self.observer = observer
+        self.name = f"{law.name}+observer"
+        self._tau_prev = None
+
+    def reset(self) -> None:
+        self.law.reset()
+        self.observer.reset()
+        self._tau_prev = None
+
+    def parameters(self) -> dict:
+        return {
+            "name": self.name,
+            "inner": self.law.parameters(),
+            "observer": self.observer.describe(),
+        }
+
+    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+        if self._tau_prev is None:
+            q_hat, qd_hat = self.observer.update(q, None, qd_initial=qd)
+        else:
+            q_hat, qd_hat = self.observer.update(q, self._tau_prev)
+        out = self.law.compute(q_hat, qd_hat, ref)
+        self._tau_prev = out.tau.copy()
+        return out
