@@ -176,7 +176,7 @@ print(a1 - a0, m1 - m0, peak - m0, a2.alloc - a1, a2.alloc - a2.free)
 
 def test_no_allocation_in_the_loop():
     """``step()``: no numba (NRT) allocation and no lasting Python allocation over 4000 calls.
-    ``compute_into``: numba's dispatcher makes one record per array argument (7 here) and frees
+    ``compute_into``: numba's dispatcher makes one record per array argument (11) and frees
     each one at return: nothing outstanding."""
     env = dict(os.environ, NUMBA_NRT_STATS="1")
     out = subprocess.run(
@@ -186,7 +186,7 @@ def test_no_allocation_in_the_loop():
     assert nrt == 0, f"step(): {nrt} NRT allocations in 4000 calls"
     # a leak of one object per call would keep >= 4000 x 16 B; a few interpreter bytes are noise
     assert kept < 256 and peak < 1024, f"step(): Python memory kept {kept} B, peak {peak} B"
-    assert nrt_into <= 10 * 1000, f"compute_into: {nrt_into} NRT allocations in 1000 calls"
+    assert nrt_into <= 11 * 1000, f"compute_into: {nrt_into} NRT allocations in 1000 calls"
     assert outstanding == 0, f"{outstanding} NRT allocations never freed"
 
 

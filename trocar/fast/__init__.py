@@ -6,6 +6,7 @@ build in a fresh environment compiles the kernels (tens of seconds, once); later
 them from the on-disk cache.
 
 - ``FastDecouplingLaw(robot, reading="compensated"|"literal", kp=..., kd=..., alpha=...)``: eq. (15)
+- ``FastHierarchicalLaw``, ``FastAugmentedLaw``, ``FastDampedPostureLaw``: the laws of issue 4
 - ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name
 - ``pack_robot(robot)``: the robot as the kernels read it (``trocar.fast.chain``)
 """
@@ -15,7 +16,10 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 __all__ = [
+    "FastAugmentedLaw",
+    "FastDampedPostureLaw",
     "FastDecouplingLaw",
+    "FastHierarchicalLaw",
     "fast_law_names",
     "make_fast_law",
     "pack_robot",
@@ -23,6 +27,9 @@ __all__ = [
 
 _LAZY = {
     "FastDecouplingLaw": "trocar.fast.decoupling",
+    "FastHierarchicalLaw": "trocar.fast.trocar_laws",
+    "FastAugmentedLaw": "trocar.fast.trocar_laws",
+    "FastDampedPostureLaw": "trocar.fast.trocar_laws",
     "fast_law_names": "trocar.fast.registry",
     "make_fast_law": "trocar.fast.registry",
     "pack_robot": "trocar.fast.chain",
@@ -32,6 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from trocar.fast.chain import pack_robot
     from trocar.fast.decoupling import FastDecouplingLaw
     from trocar.fast.registry import fast_law_names, make_fast_law
+    from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
 
 def __getattr__(name: str):

@@ -1,16 +1,16 @@
 """The common frame of the fast laws: one float64 buffer per law object, three entry points.
 
 The buffer holds, at fixed offsets (``trocar.fast.kernels.buffer_layout``): the packed robot, the
-law's constants, the packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr]``, the output torque and the
-kernel workspace. Entry points, from the most convenient to the fastest:
+law's constants, the packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]``, the output torque
+and the kernel workspace. Entry points, from the most convenient to the fastest:
 
 - ``compute(q, qd, ref) -> ControlOutput``: the ``ControlLaw`` interface; accepts anything array-
   like and returns new arrays (as the interface requires);
-- ``compute_into(q, qd, x_d, xd_d, xdd_d, p_tr, tau_out) -> D``: float64 C-contiguous arrays of
-  the caller, the torque written into ``tau_out``; no NumPy allocation (numba's dispatcher makes
+- ``compute_into(q, qd, x_d, xd_d, xdd_d, p_tr, tau_out, pd_tr=None) -> D``: float64
+  C-contiguous arrays of the caller, the torque written into ``tau_out``; no NumPy allocation (numba's dispatcher makes
   one small bookkeeping record per array argument, freed at return);
 - ``step() -> D``: reads ``self.q``, ``self.qd``, ``self.x_d``, ``self.xd_d``, ``self.xdd_d``,
-  ``self.p_tr`` (views into the buffer: write into them, e.g. ``plant.read_state(law.q,
+  ``self.p_tr``, ``self.pd_tr`` (views into the buffer: write into them, e.g. ``plant.read_state(law.q,
   law.qd)``) and writes ``self.tau``; the kernel gets only the buffer's address, so nothing at all
   is allocated.
 
@@ -52,11 +52,14 @@ class FastLaw(ControlLaw):
         self._K = buf[o_k:o_s]
         self._K[:] = constants
         self.state = buf[o_s:o_t]
-        """Packed input of ``step()``: [q, q̇, x_d, ẋ_d, ẍ_d, p_tr] (2 nq + 12,)."""
+        """Packed input of ``step()``: [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] (2 nq + 15,)."""
         s = self.state
         self.q, self.qd = s[:n], s[n : 2 * n]
         self.x_d, self.xd_d = s[2 * n : 2 * n + 3], s[2 * n + 3 : 2 * n + 6]
-        self.xdd_d, self.p_tr = s[2 * n + 6 : 2 * n + 9], s[2 * n + 9 :]
+        self.xdd_d, self.p_tr = s[2 * n + 6 : 2 * n + 9], s[2 * n + 9 : 2 * n + 12]
+        self.pd_tr = s[2 * n + 12 :]
+        """Trocar velocity [m/s] (zero: fixed trocar); used by the laws with a trocar task."""
+        self._zero3 = np.zeros(3)
         self.tau = buf[o_t:o_w]
         """Output of ``step()``: saturated torque (nq,) [N, N·m]."""
         self._X = buf[o_w:].reshape(kernels.workspace_shape(n))
@@ -90,6 +93,7 @@ class FastLaw(ControlLaw):
             f(ref.xd_d, np.float64),
             f(ref.xdd_d, np.float64),
             f(ref.p_tr, np.float64),
+            self._zero3 if ref.pd_tr is None else f(ref.pd_tr, np.float64),
             self._X,
             tau,
         )
@@ -101,15 +105,18 @@ class FastLaw(ControlLaw):
         )
 
     # -- fast entry points ---------------------------------------------------------------------
-    def compute_into(self, q, qd, x_d, xd_d, xdd_d, p_tr, tau_out) -> float:
+    def compute_into(self, q, qd, x_d, xd_d, xdd_d, p_tr, tau_out, pd_tr=None) -> float:
         """Torque into ``tau_out`` (nq,) [N, N·m], saturated; returns D [m].
 
         All arguments float64, C-contiguous: ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,); ``x_d``
-        [m], ``xd_d`` [m/s], ``xdd_d`` [m/s²], ``p_tr`` [m] (3,). Errors as ``compute``.
+        [m], ``xd_d`` [m/s], ``xdd_d`` [m/s²], ``p_tr`` [m], ``pd_tr`` [m/s] (3,; None: fixed
+        trocar). Errors as ``compute``.
         """
-        D = self._step(self._P, self._K, q, qd, x_d, xd_d, xdd_d, p_tr, self._X, tau_out)
+        if pd_tr is None:
+            pd_tr = self._zero3
+        D = self._step(self._P, self._K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, self._X, tau_out)
         if not D >= 0.0:
-            self._fail(D, q, qd, Reference(x_d, xd_d, xdd_d, p_tr))
+            self._fail(D, q, qd, Reference(x_d, xd_d, xdd_d, p_tr, pd_tr))
         return D
 
     def step(self) -> float:
@@ -117,7 +124,8 @@ class FastLaw(ControlLaw):
         nothing."""
         D = self._step_at(self._address, self.nq, self._nk)
         if not D >= 0.0:
-            self._fail(D, self.q, self.qd, Reference(self.x_d, self.xd_d, self.xdd_d, self.p_tr))
+            ref = Reference(self.x_d, self.xd_d, self.xdd_d, self.p_tr, self.pd_tr)
+            self._fail(D, self.q, self.qd, ref)
         return D
 
     @property
@@ -130,9 +138,12 @@ class FastLaw(ControlLaw):
         k = self._kernels
         code = -int(D) if D == D else k.NONFINITE
         if code in (k.BAD_SHAPE, k.BAD_INPUT):
+            # the straightforward law's own checks name the bad input
             check = getattr(self.reference, "check_inputs", None)
             if check is not None:
-                check(q, qd, ref)  # the straightforward law's checks name the bad input
+                check(q, qd, ref)
+            else:
+                self.reference.compute(q, qd, ref)
             raise ConfigurationError(
                 f"{self.name}: inputs must be finite float64 arrays of shapes q, qd ({self.nq},), "
                 f"x_d, xd_d, xdd_d, p_tr (3,) and tau_out ({self.nq},)"

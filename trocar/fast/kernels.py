@@ -44,6 +44,8 @@ V_NLE, V_GRAV, V_GRAD, V_TAU_RAW, V_T0, V_T1, V_T2, V_T3, V_T4, V_T5, V_T6, V_T7
 # scalar row: 3-vectors then scalars (columns)
 S_TIP, S_JDQD, S_XDOT, S_PA, S_U, S_PL, S_E, S_W, S_VO, S_AW, S_AO = (3 * i for i in range(11))
 S_D, S_DEPTH, S_LEN, S_DAMPED, S_NSAT, S_STATUS = 33, 34, 35, 36, 37, 38
+# the 2-D trocar error task: e, ė, its bias acceleration (2 each), |e|, second task damping
+S_E2, S_ED2, S_BIAS2, S_D2, S_DAMPED2 = 40, 42, 44, 46, 47
 
 # status codes (returned as -code by the law kernels)
 OK, BAD_INPUT, NOT_PD, NONFINITE, BAD_SHAPE = 0, 1, 2, 3, 4
@@ -70,9 +72,20 @@ def rows(n):
     return ra, rl, rj, ry, rm, rmc, rv, rs, rt, total
 
 
+@njit(cache=True, inline="always")
+def rows2(n):
+    """First rows of the second task block (after ``rows(n)``): Jacobian (MT rows),
+    Y = A⁻¹ Jᵀ (n), mobility (MT), its factor (MT); and the total number of workspace rows."""
+    rj2 = rows(n)[-1]
+    ry2 = rj2 + MT
+    rm2 = ry2 + n
+    rmc2 = rm2 + MT
+    return rj2, ry2, rm2, rmc2, rmc2 + MT
+
+
 def workspace_shape(nq: int) -> tuple[int, int]:
     """Shape of the workspace of an ``nq``-joint chain."""
-    return (rows(nq)[-1], max(LK, nq))
+    return (rows2(nq)[-1], max(LK, nq))
 
 
 def workspace(nq: int) -> np.ndarray:
@@ -456,13 +469,14 @@ def min_eigenvalue(X, rm, m, rw):
 
 
 @njit(cache=True, inline="always")
-def task_factor(X, n, m, eps):
-    """For the m-row task Jacobian in the task block (rows ``rj``) and A's factor (rows ``rl``):
+def task_factor(X, n, m, eps, rj, ry, rm, rmc, rw):
+    """For the m-row task Jacobian at rows ``rj`` and A's factor (rows ``rows(n)[1]``):
     ``Y = A⁻¹ Jᵀ`` (rows ``ry``, n×m), the mobility ``M = J A⁻¹ Jᵀ`` (rows ``rm``, symmetrised)
     and the Cholesky factor (rows ``rmc``) of its damped version: when the smallest eigenvalue
-    λ_min of M is below ``eps`` [1/kg], ``eps − λ_min`` is added to its diagonal
-    (``trocar.control.decoupling.damped_task_inertia``). Returns λ² ≥ 0, or −1 on failure."""
-    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    λ_min of M is below ``eps`` [1/kg], ``eps − λ_min`` is added to its diagonal (as
+    ``trocar.control.decoupling.damped_task_inertia`` and ``trocar.control.opspace.task_inertia``);
+    rows ``rw``: m×m scratch. Returns λ² ≥ 0, or −1 on failure."""
+    rl = rows(n)[1]
     for k in range(m):
         for i in range(n):
             X[ry + i, k] = X[rj + k, i]
@@ -486,7 +500,7 @@ def task_factor(X, n, m, eps):
         X[rm + a, a] += eps
     lambda2 = 0.0
     if not ok:
-        lmin = min_eigenvalue(X, rm, m, rt + 4)
+        lmin = min_eigenvalue(X, rm, m, rw)
         if lmin < eps:
             lambda2 = eps - lmin
     for a in range(m):
@@ -507,7 +521,7 @@ K_KP, K_KD, K_ALPHA, K_EPS, K_COMP, K_FRIC, K_HASLIM, K_LIM = 0, 9, 18, 19, 20, 
 
 
 @njit(cache=True, inline="always")
-def _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
+def _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
     """Status of the inputs: shapes (the kernels do not bounds-check) and finiteness."""
     n = P.shape[0] - 1
     if (
@@ -518,7 +532,8 @@ def _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
         or xd_d.shape[0] != 3
         or xdd_d.shape[0] != 3
         or p_tr.shape[0] != 3
-        or ws.shape[0] < rows(n)[-1]
+        or pd_tr.shape[0] != 3
+        or ws.shape[0] < rows2(n)[-1]
         or ws.shape[1] < LK
         or ws.shape[1] < n
         or P.shape[1] < 32
@@ -528,7 +543,7 @@ def _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
     for i in range(n):
         s += q[i] * 0.0 + qd[i] * 0.0
     for i in range(3):
-        s += x_d[i] * 0.0 + xd_d[i] * 0.0 + xdd_d[i] * 0.0 + p_tr[i] * 0.0
+        s += x_d[i] * 0.0 + xd_d[i] * 0.0 + xdd_d[i] * 0.0 + p_tr[i] * 0.0 + pd_tr[i] * 0.0
     return OK if s == 0.0 else BAD_INPUT
 
 
@@ -563,16 +578,17 @@ def _finish(P, K, qd, tau, X, n):
 
 
 @njit(cache=True)
-def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
+def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
     """One step of eq. (15) (SPEC §4), both readings; torque into ``tau`` (nq,) [N, N·m].
 
     Literal (``K[K_COMP] = 0``): ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ (α∇φ − b − g)) + α∇φ``.
     Compensated: ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ α∇φ) + α∇φ + b + g``.
     ``Ẍ* = Ẍ_d + K_d (Ẋ_d − Ẋ) + K_p (X_d − X)``; ``J A⁻¹ = Yᵀ``, so no second solve.
-    Returns D [m] (≥ 0), or −status on failure (the workspace's status cell says the same).
+    ``pd_tr`` (the trocar velocity) is not used by eq. (15). Returns D [m] (≥ 0), or −status on
+    failure (the workspace's status cell says the same).
     """
     n = P.shape[0] - 1
-    status = _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau)
+    status = _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
     if status == BAD_SHAPE:
         return -float(BAD_SHAPE)
     X = ws
@@ -584,7 +600,7 @@ def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
     if not _cholesky(X, ra, rl, n):
         X[rs, S_STATUS] = NOT_PD
         return -float(NOT_PD)
-    lambda2 = task_factor(X, n, 3, K[K_EPS])
+    lambda2 = task_factor(X, n, 3, K[K_EPS], rj, ry, rm, rmc, rt + 4)
     if lambda2 < 0.0:
         X[rs, S_STATUS] = NOT_PD
         return -float(NOT_PD)
@@ -614,26 +630,6 @@ def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, ws, tau):
     return X[rs, S_D]
 
 
-@njit(cache=True)
-def decoupling_step_packed(P, K, s, ws, tau):
-    """``decoupling_step`` with the state packed as ``s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr]``."""
-    n = P.shape[0] - 1
-    if s.shape[0] != 2 * n + 12:
-        return -float(BAD_SHAPE)
-    return decoupling_step(
-        P,
-        K,
-        s[0:n],
-        s[n : 2 * n],
-        s[2 * n : 2 * n + 3],
-        s[2 * n + 3 : 2 * n + 6],
-        s[2 * n + 6 : 2 * n + 9],
-        s[2 * n + 9 : 2 * n + 12],
-        ws,
-        tau,
-    )
-
-
 # -- entry points over one buffer at a fixed address (no argument arrays: nothing to allocate) ---
 @intrinsic
 def _f64_pointer(typingctx, address):
@@ -649,14 +645,14 @@ def _f64_pointer(typingctx, address):
 @njit(cache=True, inline="always")
 def buffer_layout(n, nk):
     """Offsets (float64) in a law buffer for ``n`` joints and ``nk`` law constants:
-    parameters P, constants K, packed state s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr], torque τ,
+    parameters P, constants K, packed state s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr], torque τ,
     workspace; and the total size."""
     o_p = 0
     o_k = o_p + (n + 1) * C.ROW
     o_s = o_k + nk
-    o_t = o_s + 2 * n + 12
+    o_t = o_s + 2 * n + 15
     o_w = o_t + n
-    total = o_w + rows(n)[-1] * max(LK, n)
+    total = o_w + rows2(n)[-1] * max(LK, n)
     return o_p, o_k, o_s, o_t, o_w, total
 
 
@@ -665,15 +661,358 @@ def _buffer_views(address, n, nk):
     o_p, o_k, o_s, o_t, o_w, total = buffer_layout(n, nk)
     P = carray(_f64_pointer(address + 8 * o_p), (n + 1, C.ROW))
     K = carray(_f64_pointer(address + 8 * o_k), (nk,))
-    s = carray(_f64_pointer(address + 8 * o_s), (2 * n + 12,))
+    s = carray(_f64_pointer(address + 8 * o_s), (2 * n + 15,))
     tau = carray(_f64_pointer(address + 8 * o_t), (n,))
-    ws = carray(_f64_pointer(address + 8 * o_w), (rows(n)[-1], max(LK, n)))
+    ws = carray(_f64_pointer(address + 8 * o_w), (rows2(n)[-1], max(LK, n)))
     return P, K, s, tau, ws
+
+
+@njit(cache=True, inline="always")
+def _unpack(s, n):
+    return (
+        s[0:n],
+        s[n : 2 * n],
+        s[2 * n : 2 * n + 3],
+        s[2 * n + 3 : 2 * n + 6],
+        s[2 * n + 6 : 2 * n + 9],
+        s[2 * n + 9 : 2 * n + 12],
+        s[2 * n + 12 : 2 * n + 15],
+    )
 
 
 @njit(cache=True)
 def decoupling_step_at(address, n, nk):
-    """``decoupling_step_packed`` on the law buffer at ``address`` (``buffer_layout``): the
-    caller guarantees that ``address`` is a live, C-contiguous float64 buffer of that size."""
+    """``decoupling_step`` on the law buffer at ``address`` (``buffer_layout``): the caller
+    guarantees that ``address`` is a live, C-contiguous float64 buffer of that size."""
     P, K, s, tau, ws = _buffer_views(address, n, nk)
-    return decoupling_step_packed(P, K, s, ws, tau)
+    q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr = _unpack(s, n)
+    return decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+
+
+# -- the trocar as a 2-D operational task (trocar.instrument.trocar_error_2d) -----------------
+@njit(cache=True, inline="always")
+def trocar_task_terms(P, X, n, p_tr, pd_tr):
+    """The 2-D trocar error ``e = Bᵀ (x_Tr − p_a)`` (B: the first two columns of the instrument
+    basis, fixed to the last link), its Jacobian ``J_e = −Bᵀ J_Tr`` into task rows 3–4 (so task
+    rows 0–4 are the augmented Jacobian), ``ė = J_e q̇ + Bᵀ ẋ_Tr`` and its bias acceleration at
+    q̈ = 0 (zero trocar acceleration). Needs ``chain_terms`` first."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    k = n - 1
+    pa = _g3(X, k, L_P)
+    w = _g3(X, rs, S_W)
+    vo = _g3(X, rs, S_VO)
+    aw = _g3(X, rs, S_AW)
+    ao = _g3(X, rs, S_AO)
+    va = _add(vo, _cross(w, pa))  # velocity of the last frame's origin
+    a0 = _add(_add(ao, _cross(aw, pa)), _cross(w, va))  # its classical acceleration
+    pt = (p_tr[0], p_tr[1], p_tr[2])
+    r = _sub(pt, pa)
+    dv = _sub((pd_tr[0], pd_tr[1], pd_tr[2]), va)
+    norm2 = 0.0
+    for i in range(2):
+        o = C.BASIS
+        bl = (P[n, o + i], P[n, o + 3 + i], P[n, o + 6 + i])  # column i of the basis
+        b = (
+            X[k, L_R + 0] * bl[0] + X[k, L_R + 1] * bl[1] + X[k, L_R + 2] * bl[2],
+            X[k, L_R + 3] * bl[0] + X[k, L_R + 4] * bl[1] + X[k, L_R + 5] * bl[2],
+            X[k, L_R + 6] * bl[0] + X[k, L_R + 7] * bl[1] + X[k, L_R + 8] * bl[2],
+        )
+        wb = _cross(w, b)
+        e = _dot(b, r)
+        norm2 += e * e
+        X[rs, S_E2 + i] = e
+        X[rs, S_ED2 + i] = _dot(wb, r) + _dot(b, dv)
+        X[rs, S_BIAS2 + i] = (
+            _dot(_add(_cross(aw, b), _cross(w, wb)), r) + 2.0 * _dot(wb, dv) - _dot(b, a0)
+        )
+        for j in range(n):
+            sw = _g3(X, j, L_S)
+            sv = _g3(X, j, L_S + 3)
+            X[rj + 3 + i, j] = -_dot(b, _add(sv, _cross(sw, pt)))
+    X[rs, S_D2] = math.sqrt(norm2)
+
+
+# law constants of the trocar-task laws (float64):
+# [0:3] kp [1/s²], [3:6] kd [1/s], [6:8] kp_trocar, [8:10] kd_trocar, [10] singularity floor,
+# [11] friction compensation, [12] torque limit, [13] posture target, [14] alpha, [15] beta,
+# [16:16+n] tau_limit, [16+n:16+2n] posture damping, [16+2n:16+3n] kp_posture,
+# [16+3n:16+4n] q_posture
+T_KP, T_KD, T_KPT, T_KDT, T_EPS, T_FRIC, T_HASLIM, T_HASQP, T_ALPHA, T_BETA, T_LIM = (
+    0, 3, 6, 8, 10, 11, 12, 13, 14, 15, 16,
+)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+    """Checks, model terms, trocar task, A's factor, the tip PD ẍ₁* (task row rt, 0:3), the trocar
+    PD ë* (rt, 3:5) and the posture torque (vector row V_T1). Returns the status."""
+    n = P.shape[0] - 1
+    status = _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+    if status == BAD_SHAPE:
+        return BAD_SHAPE
+    X = ws
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    if status != OK:
+        return status
+    chain_terms(P, q, qd, p_tr, X)
+    trocar_task_terms(P, X, n, p_tr, pd_tr)
+    if not _cholesky(X, ra, rl, n):
+        return NOT_PD
+    for a in range(3):
+        X[rt, a] = (
+            xdd_d[a]
+            + K[T_KD + a] * (xd_d[a] - X[rs, S_XDOT + a])
+            + K[T_KP + a] * (x_d[a] - X[rs, S_TIP + a])
+        )
+    for i in range(2):
+        X[rt, 3 + i] = -K[T_KPT + i] * X[rs, S_E2 + i] - K[T_KDT + i] * X[rs, S_ED2 + i]
+    o_pd = T_LIM + n
+    o_kq = T_LIM + 2 * n
+    o_q0 = T_LIM + 3 * n
+    has_qp = K[T_HASQP] != 0.0
+    for j in range(n):
+        v = -K[o_pd + j] * qd[j]
+        if has_qp:
+            v += K[o_kq + j] * (K[o_q0 + j] - q[j])
+        X[rv + V_T1, j] = v
+    return OK
+
+
+@njit(cache=True, inline="always")
+def _trocar_law_finish(P, K, qd, tau, X, n):
+    """As ``_finish`` with the trocar-law constant layout; returns the status."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    if K[T_FRIC] != 0.0:
+        for i in range(n):
+            v = qd[i]
+            sg = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+            tau[i] += P[i, C.FV] * v + P[i, C.FS] * sg
+    bad = 0.0
+    for i in range(n):
+        bad += tau[i] * 0.0
+    if bad != 0.0:
+        return NONFINITE
+    nsat = 0
+    limited = K[T_HASLIM] != 0.0
+    for i in range(n):
+        X[rv + V_TAU_RAW, i] = tau[i]
+        if limited:
+            lim = K[T_LIM + i]
+            if tau[i] > lim:
+                tau[i] = lim
+                nsat += 1
+            elif tau[i] < -lim:
+                tau[i] = -lim
+                nsat += 1
+    X[rs, S_NSAT] = nsat
+    return OK
+
+
+@njit(cache=True, inline="always")
+def _torque_from_qdd(X, n, rq, tau):
+    """τ = A q̈ + b + g, q̈ in vector row ``rq``."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    for i in range(n):
+        s = X[rv + V_NLE, i]
+        for j in range(n):
+            s += X[ra + i, j] * X[rq, j]
+        tau[i] = s
+
+
+@njit(cache=True, inline="always")
+def _end(X, n, status):
+    rs = rows(n)[7]
+    X[rs, S_STATUS] = status
+    if status != OK:
+        return -float(status)
+    return X[rs, S_D2]
+
+
+@njit(cache=True)
+def augmented_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+    """Tip (3) and trocar error (2) as one task (``trocar.control.augmented``):
+    ``q̈ = J̄_z (z̈* − J̇_z q̇) + N_z A⁻¹ Γ_posture``, ``Γ = A q̈ + b + g`` (+ friction);
+    computed as ``u = A⁻¹ Γ_posture``, ``q̈ = Y Λ_z (z̈* − J̇_z q̇ − J_z u) + u``. Returns D [m]."""
+    n = P.shape[0] - 1
+    status = _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+    if status == BAD_SHAPE:
+        return -float(BAD_SHAPE)
+    X = ws
+    if status != OK:
+        return _end(X, n, status)
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    lambda2 = task_factor(X, n, 5, K[T_EPS], rj, ry, rm, rmc, rt + 4)
+    if lambda2 < 0.0:
+        return _end(X, n, NOT_PD)
+    X[rs, S_DAMPED] = lambda2
+    ru = rv + V_T2
+    for j in range(n):
+        X[ru, j] = X[rv + V_T1, j]
+    _cho_solve(X, rl, n, ru, 0, 0, 1)
+    for a in range(5):
+        drift = X[rs, S_JDQD + a] if a < 3 else X[rs, S_BIAS2 + a - 3]
+        s = 0.0
+        for j in range(n):
+            s += X[rj + a, j] * X[ru, j]
+        X[rt + 1, a] = X[rt, a] - drift - s
+    _cho_solve(X, rmc, 5, rt + 1, 0, 0, 1)
+    rq = rv + V_T3
+    for j in range(n):
+        s = X[ru, j]
+        for a in range(5):
+            s += X[ry + j, a] * X[rt + 1, a]
+        X[rq, j] = s
+    _torque_from_qdd(X, n, rq, tau)
+    return _end(X, n, _trocar_law_finish(P, K, qd, tau, X, n))
+
+
+@njit(cache=True)
+def hierarchical_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+    """Tip first, trocar second, posture third (``trocar.control.hierarchical``):
+    ``q̈₁ = J̄₁ (ẍ₁* − J̇₁ q̇)``, ``J₂|₁ = J₂ N₁``,
+    ``q̈ = q̈₁ + J̄₂|₁ (ë* − J̇₂ q̇ − J₂ q̈₁) + (N₁ − J̄₂|₁ J₂|₁) A⁻¹ Γ_posture``,
+    ``Γ = A q̈ + b + g`` (+ friction). Returns D [m]."""
+    n = P.shape[0] - 1
+    status = _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+    if status == BAD_SHAPE:
+        return -float(BAD_SHAPE)
+    X = ws
+    if status != OK:
+        return _end(X, n, status)
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    rj2, ry2, rm2, rmc2, total2 = rows2(n)
+    eps = K[T_EPS]
+    l1 = task_factor(X, n, 3, eps, rj, ry, rm, rmc, rt + 4)
+    if l1 < 0.0:
+        return _end(X, n, NOT_PD)
+    # q̈₁ = Y₁ Λ₁ (ẍ₁* − J̇₁ q̇)
+    for a in range(3):
+        X[rt + 1, a] = X[rt, a] - X[rs, S_JDQD + a]
+    _cho_solve(X, rmc, 3, rt + 1, 0, 0, 1)
+    rq = rv + V_T3
+    for j in range(n):
+        X[rq, j] = (
+            X[ry + j, 0] * X[rt + 1, 0] + X[ry + j, 1] * X[rt + 1, 1] + X[ry + j, 2] * X[rt + 1, 2]
+        )
+    # J₂|₁ = J₂ − (J₂ Y₁) Λ₁ J₁ into the second task block
+    for i in range(2):
+        for a in range(3):
+            s = 0.0
+            for j in range(n):
+                s += X[rj + 3 + i, j] * X[ry + j, a]
+            X[rt + 2, a] = s
+        _cho_solve(X, rmc, 3, rt + 2, 0, 0, 1)
+        for j in range(n):
+            X[rj2 + i, j] = X[rj + 3 + i, j] - (
+                X[rt + 2, 0] * X[rj, j] + X[rt + 2, 1] * X[rj + 1, j] + X[rt + 2, 2] * X[rj + 2, j]
+            )
+    l2 = task_factor(X, n, 2, eps, rj2, ry2, rm2, rmc2, rt + 4)
+    if l2 < 0.0:
+        return _end(X, n, NOT_PD)
+    X[rs, S_DAMPED] = l1
+    X[rs, S_DAMPED2] = l2
+    # q̈ += Y₂ Λ₂ (ë* − J̇₂ q̇ − J₂ q̈₁)
+    for i in range(2):
+        s = 0.0
+        for j in range(n):
+            s += X[rj + 3 + i, j] * X[rq, j]
+        X[rt + 1, i] = X[rt, 3 + i] - X[rs, S_BIAS2 + i] - s
+    _cho_solve(X, rmc2, 2, rt + 1, 0, 0, 1)
+    for j in range(n):
+        X[rq, j] += X[ry2 + j, 0] * X[rt + 1, 0] + X[ry2 + j, 1] * X[rt + 1, 1]
+    # posture: u = A⁻¹ Γ_posture; q̈ += u − Y₁ Λ₁ J₁ u − Y₂ Λ₂ J₂|₁ u
+    ru = rv + V_T2
+    for j in range(n):
+        X[ru, j] = X[rv + V_T1, j]
+    _cho_solve(X, rl, n, ru, 0, 0, 1)
+    for a in range(3):
+        s = 0.0
+        for j in range(n):
+            s += X[rj + a, j] * X[ru, j]
+        X[rt + 1, a] = s
+    _cho_solve(X, rmc, 3, rt + 1, 0, 0, 1)
+    for i in range(2):
+        s = 0.0
+        for j in range(n):
+            s += X[rj2 + i, j] * X[ru, j]
+        X[rt + 2, i] = s
+    _cho_solve(X, rmc2, 2, rt + 2, 0, 0, 1)
+    for j in range(n):
+        X[rq, j] += (
+            X[ru, j]
+            - (
+                X[ry + j, 0] * X[rt + 1, 0]
+                + X[ry + j, 1] * X[rt + 1, 1]
+                + X[ry + j, 2] * X[rt + 1, 2]
+            )
+            - (X[ry2 + j, 0] * X[rt + 2, 0] + X[ry2 + j, 1] * X[rt + 2, 1])
+        )
+    _torque_from_qdd(X, n, rq, tau)
+    return _end(X, n, _trocar_law_finish(P, K, qd, tau, X, n))
+
+
+@njit(cache=True)
+def damped_posture_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+    """Eq. (15), compensated, with trocar-error-rate damping (``trocar.control.damped_posture``):
+    ``Γ_null = 2α J_eᵀ e − β J_eᵀ ė − D_q q̇ + b + g``,
+    ``Γ = J₁ᵀ Λ₁ (ẍ₁* − J̇₁ q̇ + Y₁ᵀ (b + g) − Y₁ᵀ Γ_null) + Γ_null`` (+ friction). Returns D [m]."""
+    n = P.shape[0] - 1
+    status = _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+    if status == BAD_SHAPE:
+        return -float(BAD_SHAPE)
+    X = ws
+    if status != OK:
+        return _end(X, n, status)
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    l1 = task_factor(X, n, 3, K[T_EPS], rj, ry, rm, rmc, rt + 4)
+    if l1 < 0.0:
+        return _end(X, n, NOT_PD)
+    X[rs, S_DAMPED] = l1
+    alpha = K[T_ALPHA]
+    beta = K[T_BETA]
+    rg = rv + V_T2
+    e0, e1 = X[rs, S_E2], X[rs, S_E2 + 1]
+    v0, v1 = X[rs, S_ED2], X[rs, S_ED2 + 1]
+    for j in range(n):
+        je0 = X[rj + 3, j]
+        je1 = X[rj + 4, j]
+        X[rg, j] = (
+            alpha * 2.0 * (je0 * e0 + je1 * e1)
+            - beta * (je0 * v0 + je1 * v1)
+            - K[T_LIM + n + j] * qd[j]
+            + X[rv + V_NLE, j]
+        )
+    for a in range(3):
+        s = 0.0
+        for j in range(n):
+            s += X[ry + j, a] * (X[rv + V_NLE, j] - X[rg, j])
+        X[rt + 1, a] = X[rt, a] - X[rs, S_JDQD + a] + s
+    _cho_solve(X, rmc, 3, rt + 1, 0, 0, 1)
+    f0, f1, f2 = X[rt + 1, 0], X[rt + 1, 1], X[rt + 1, 2]
+    for j in range(n):
+        tau[j] = X[rj, j] * f0 + X[rj + 1, j] * f1 + X[rj + 2, j] * f2 + X[rg, j]
+    return _end(X, n, _trocar_law_finish(P, K, qd, tau, X, n))
+
+
+@njit(cache=True)
+def augmented_step_at(address, n, nk):
+    """``augmented_step`` on the law buffer at ``address``."""
+    P, K, s, tau, ws = _buffer_views(address, n, nk)
+    q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr = _unpack(s, n)
+    return augmented_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+
+
+@njit(cache=True)
+def hierarchical_step_at(address, n, nk):
+    """``hierarchical_step`` on the law buffer at ``address``."""
+    P, K, s, tau, ws = _buffer_views(address, n, nk)
+    q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr = _unpack(s, n)
+    return hierarchical_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)
+
+
+@njit(cache=True)
+def damped_posture_step_at(address, n, nk):
+    """``damped_posture_step`` on the law buffer at ``address``."""
+    P, K, s, tau, ws = _buffer_views(address, n, nk)
+    q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr = _unpack(s, n)
+    return damped_posture_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau)

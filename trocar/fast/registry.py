@@ -8,12 +8,16 @@ from functools import partial
 from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
 from trocar.fast.decoupling import FastDecouplingLaw
+from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
 __all__ = ["FAST_LAWS", "fast_law_names", "make_fast_law"]
 
 FAST_LAWS: dict[str, Callable[..., ControlLaw]] = {
     "decoupling-literal": partial(FastDecouplingLaw, reading="literal"),
     "decoupling-compensated": partial(FastDecouplingLaw, reading="compensated"),
+    "damped-posture": FastDampedPostureLaw,
+    "hierarchical": FastHierarchicalLaw,
+    "augmented": FastAugmentedLaw,
 }
 """Name → factory ``(robot, **options) -> ControlLaw``; the same names and options as the
 straightforward laws."""
