@@ -75,6 +75,8 @@ class RunConfig:
     observer: float | None = None
     """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
     the value is its disturbance rate σ_d [joint unit/s²/√s] (None: no observer)."""
+    observer_compensation: bool = False
+    """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None
     """Cap on the simulated time [s] (None: the whole path and its hold)."""
 
@@ -128,8 +130,27 @@ class RunConfig:
         if self.plant != "pinocchio":
             parts.append(self.plant)
         if self.observer is not None:
-            parts.append("observer")
+            parts.append("dob" if self.observer_compensation else "observer")
         return "_".join(parts)
+
+
+DEFAULT_OBSERVER_SIGMA_D = 10.0
+"""Disturbance rate of the observer used by the ``+observer`` / ``+dob`` law variants [joint
+unit/s²/√s], chosen on measurement (``docs/laws.md``)."""
+
+
+def law_variant(spec: str) -> dict:
+    """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
+    on a model-based observer's estimates) or ``"hierarchical+dob"`` (observer and disturbance
+    compensation)."""
+    name, _, suffix = spec.partition("+")
+    if suffix == "":
+        return {"law": name, "observer": None, "observer_compensation": False}
+    if suffix == "observer":
+        return {"law": name, "observer": DEFAULT_OBSERVER_SIGMA_D, "observer_compensation": False}
+    if suffix == "dob":
+        return {"law": name, "observer": DEFAULT_OBSERVER_SIGMA_D, "observer_compensation": True}
+    raise ConfigurationError(f"unknown law variant {spec!r}: use NAME, NAME+observer or NAME+dob")
 
 
 def build_trocar_motion(kind: str, p0):
@@ -184,7 +205,7 @@ def build_law(config: RunConfig, robot):
         from trocar.control.observer import ModelObserver, ObservedLaw
 
         observer = ModelObserver(robot, config.control_dt, sigma_disturbance=config.observer)
-        law = ObservedLaw(law, observer)
+        law = ObservedLaw(law, observer, compensate_disturbance=config.observer_compensation)
     if config.guard_d_limit is not None:
         law = TrocarGuard(law, d_limit=config.guard_d_limit)
     return law

@@ -6,7 +6,12 @@ from __future__ import annotations
 def register(sub) -> None:
     p = sub.add_parser("compare", help="compare the control laws side by side (table + figure)")
     p.add_argument("--out", default="compare", help="output folder (default: ./compare)")
-    p.add_argument("--laws", nargs="+", help="laws to compare (default: all registered)")
+    p.add_argument(
+        "--laws",
+        nargs="+",
+        help="law specs: NAME, NAME+observer or NAME+dob (default: the paper's two readings, "
+        "every law beyond it, and the observer variants)",
+    )
     p.add_argument("--paths", nargs="+", default=["line", "circle", "helix"])
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
     p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
@@ -15,10 +20,9 @@ def register(sub) -> None:
 
 
 def _compare(args) -> int:
-    from trocar.control.registry import law_names
-    from trocar.report.compare import compare, render_markdown
+    from trocar.report.compare import DEFAULT_LAWS, compare, render_markdown
 
-    laws = tuple(args.laws) if args.laws else law_names()
+    laws = tuple(args.laws) if args.laws else DEFAULT_LAWS
     result = compare(
         args.out,
         laws=laws,

@@ -21,6 +21,11 @@ driven by the rigid-body model (see e.g. Simon, *Optimal State Estimation*, 2006
 
 ``ObservedLaw(law, observer)`` feeds the inner law the estimates instead of the measurements; it
 is a ``ControlLaw`` like any other, so it drives a simulated plant or a real robot the same way.
+With ``compensate_disturbance=True`` it also cancels the estimated model error, adding
+``−A(q̂) d̄`` to the torque, ``d̄`` the estimated model error low-passed at
+``compensation_cutoff_hz`` (a disturbance observer: the robot then accelerates as the model says
+even when its masses are off, which removes most of the tracking error of a wrong gravity model;
+the low-pass keeps the estimate's noise out of the torque).
 """
 
 from __future__ import annotations
@@ -130,17 +135,33 @@ class ModelObserver:
 class ObservedLaw(ControlLaw):
     """Run ``law`` on the estimates of ``observer`` instead of the raw measurements."""
 
-    def __init__(self, law: ControlLaw, observer: ModelObserver) -> None:
+    def __init__(
+        self,
+        law: ControlLaw,
+        observer: ModelObserver,
+        compensate_disturbance: bool = False,
+        compensation_cutoff_hz: float = 2.0,
+    ) -> None:
         super().__init__(law.robot, law.tau_limit)
+        if not (np.isfinite(compensation_cutoff_hz) and compensation_cutoff_hz > 0):
+            raise ConfigurationError(
+                f"compensation_cutoff_hz must be > 0 Hz, got {compensation_cutoff_hz!r}"
+            )
         self.law = law
         self.observer = observer
-        self.name = f"{law.name}+observer"
+        self.compensate_disturbance = bool(compensate_disturbance)
+        self.compensation_cutoff_hz = float(compensation_cutoff_hz)
+        tc = 1.0 / (2.0 * np.pi * self.compensation_cutoff_hz)
+        self._blend = observer.period / (tc + observer.period)
+        self._d_filtered = np.zeros(law.robot.nq)
+        self.name = f"{law.name}+{'dob' if compensate_disturbance else 'observer'}"
         self._tau_prev = None
 
     def reset(self) -> None:
         self.law.reset()
         self.observer.reset()
         self._tau_prev = None
+        self._d_filtered = np.zeros(self.robot.nq)
 
     def parameters(self) -> dict:
         return {
@@ -155,5 +176,10 @@ class ObservedLaw(ControlLaw):
         else:
             q_hat, qd_hat = self.observer.update(q, self._tau_prev)
         out = self.law.compute(q_hat, qd_hat, ref)
+        if self.compensate_disturbance:
+            self._d_filtered += self._blend * (self.observer.d - self._d_filtered)
+            tau = out.tau_unsaturated - self.robot.mass_matrix(q_hat) @ self._d_filtered
+            tau_sat, n = self.saturate(tau)
+            out = out._replace(tau=tau_sat, tau_unsaturated=tau, n_saturated=n)
         self._tau_prev = out.tau.copy()
         return out

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trocar.experiment import RunConfig
+from trocar.experiment import RunConfig, law_variant
 from trocar.report.batch import run_batch
 
 PATHS = ("line", "circle", "helix")
@@ -44,7 +44,13 @@ DEFAULT_LAWS = (
     "damped-posture",
     "hierarchical",
     "augmented",
+    "decoupling-compensated+observer",
+    "hierarchical+observer",
+    "hierarchical+dob",
 )
+"""Law specs: a registered law, optionally ``+observer`` (run on the model-based observer's
+estimates) or ``+dob`` (observer and disturbance compensation); see
+``trocar.experiment.law_variant``."""
 TARGETS = {
     "noisy+filter": (0.1e-3, 0.1e-3),
     "mass+20%": (1e-3, 1e-3),
@@ -57,18 +63,19 @@ def plan(laws=DEFAULT_LAWS, paths=PATHS, duration=None, base: RunConfig | None =
     """(condition name, RunConfig) for every run of the comparison."""
     base = RunConfig(duration=duration) if base is None else base
     runs = []
-    for law in laws:
+    for spec in laws:
+        variant = law_variant(spec)
         for path in paths:
             for cond, opts in CONDITIONS.items():
-                c = replace(base, law=law, path=path, **opts).with_options(
+                c = replace(base, path=path, **variant, **opts).with_options(
                     friction_compensation=True
                 )
-                runs.append((cond, c))
+                runs.append((spec, cond, c))
         for cond, opts in MOVING.items():
-            c = replace(base, law=law, path="circle", **opts).with_options(
+            c = replace(base, path="circle", **variant, **opts).with_options(
                 friction_compensation=True
             )
-            runs.append((cond, c))
+            runs.append((spec, cond, c))
     return runs
 
 
@@ -78,11 +85,13 @@ def compare(out, laws=DEFAULT_LAWS, paths=PATHS, workers=None, progress=True, du
     (out / "logs").mkdir(parents=True, exist_ok=True)
     runs = plan(laws, paths, duration)
     logs = [
-        str(out / "logs" / f"{c.path}_{c.law}_{cond.replace('%', 'pct')}.npz") for cond, c in runs
+        str(out / "logs" / f"{c.path}_{spec.replace('+', '-')}_{cond.replace('%', 'pct')}.npz")
+        for spec, cond, c in runs
     ]
-    rows = run_batch([c for _, c in runs], workers=workers, progress=progress, log_paths=logs)
-    for (cond, _), row in zip(runs, rows, strict=True):
+    rows = run_batch([c for _, _, c in runs], workers=workers, progress=progress, log_paths=logs)
+    for (spec, cond, _), row in zip(runs, rows, strict=True):
         row["condition"] = cond
+        row["law"] = spec
     table = summarise(rows)
     (out / "compare.json").write_text(json.dumps({"rows": rows, "summary": table}, indent=1))
     (out / "compare.md").write_text(render_markdown(rows, table))
@@ -98,14 +107,14 @@ def _metric(row, key):
 def summarise(rows) -> dict:
     """Per law: worst over the paths of each metric per condition, and the targets met."""
     laws = sorted(
-        {r["config"]["law"] for r in rows},
+        {r["law"] for r in rows},
         key=lambda n: DEFAULT_LAWS.index(n) if n in DEFAULT_LAWS else 99,
     )
     out = {}
     for law in laws:
         per = {}
         for cond in [*CONDITIONS, *MOVING]:
-            sel = [r for r in rows if r["config"]["law"] == law and r["condition"] == cond]
+            sel = [r for r in rows if r["law"] == law and r["condition"] == cond]
             if not sel:
                 continue
             ok = all(r["status"] == "ok" for r in sel)
@@ -156,7 +165,7 @@ def render_markdown(rows, summary) -> str:
         c = r["config"]
         m = r.get("metrics") or {}
         lines.append(
-            f"| {c['law']} | {c['path']} | {r['condition']} | "
+            f"| {r['law']} | {c['path']} | {r['condition']} | "
             f"{_mm(_metric(r, 'tracking_error_max_m'))} | {_mm(_metric(r, 'tracking_error_rms_m'))} | "
             f"{_mm(_metric(r, 'trocar_distance_max_m'))} | {_mm(_metric(r, 'trocar_distance_rms_m'))} | "
             f"{max(m['peak_torque']) if m else float('nan'):.4g} | "
@@ -198,8 +207,8 @@ def write_figure(rows, path) -> None:
     """Bar chart: worst D max and tracking max per law and condition (log scale)."""
     from matplotlib.figure import Figure
 
-    laws = [law for law in DEFAULT_LAWS if any(r["config"]["law"] == law for r in rows)]
-    laws += sorted({r["config"]["law"] for r in rows} - set(laws))
+    laws = [law for law in DEFAULT_LAWS if any(r["law"] == law for r in rows)]
+    laws += sorted({r["law"] for r in rows} - set(laws))
     conds = [c for c in [*CONDITIONS, *MOVING] if any(r["condition"] == c for r in rows)]
     fig = Figure(figsize=(13, 4.8), layout="constrained")
     axes = fig.subplots(1, 2)
@@ -212,7 +221,7 @@ def write_figure(rows, path) -> None:
         for i, law in enumerate(laws):
             vals = []
             for cond in conds:
-                sel = [r for r in rows if r["config"]["law"] == law and r["condition"] == cond]
+                sel = [r for r in rows if r["law"] == law and r["condition"] == cond]
                 v = [_metric(r, key) for r in sel if r.get("metrics")]
                 vals.append(max(v) * 1e3 if v else np.nan)
             ax.bar(x + (i - (len(laws) - 1) / 2) * width, vals, width, label=law)
