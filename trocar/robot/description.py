@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 
 from trocar.errors import ConfigurationError, RobotFileError
+from trocar.robot.dh import joint_placement
 
 INERTIA_KEYS: tuple[str, ...] = (
     "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FV", "FS",
@@ -186,6 +187,14 @@ class DHJoint:
     def is_prismatic(self) -> bool:
         return self.type == "P"
 
+    @property
+    def placement(self) -> np.ndarray:
+        """4×4 placement of joint frame j in frame j-1 at q = 0 (the DH row with its constant
+        offsets); the joint moves about (R) or along (P) the local z axis. The same accessor as
+        ``trocar.robot.urdf_robot.UrdfJoint.placement``, so that model builders need not know
+        which convention described the chain."""
+        return joint_placement(self.alpha, self.d, self.theta, self.r)
+
 
 @dataclass(frozen=True)
 class ToolFrame:
@@ -197,6 +206,11 @@ class ToolFrame:
     theta: float
     r: float
     notes: tuple[str, ...] = ()
+
+    @property
+    def placement(self) -> np.ndarray:
+        """4×4 placement of the tip frame in the last joint frame (the DH row) [m]."""
+        return joint_placement(self.alpha, self.d, self.theta, self.r)
 
 
 @dataclass(frozen=True)
@@ -417,6 +431,11 @@ def resolve_robot_path(name_or_path: str | Path) -> Path:
 def load_description(name_or_path: str | Path) -> RobotDescription:
     """Read and validate a robot file (TOML) or a built-in robot by name."""
     path = resolve_robot_path(name_or_path)
+    if path.suffix.lower() == ".urdf":
+        raise RobotFileError(
+            f"{path}: a URDF has no instrument: load it with trocar.load_robot(path, tool=Tool(...)) "
+            "or write a robot file with [urdf] and [tool] tables (docs/urdf_robots.md)"
+        )
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
@@ -426,4 +445,8 @@ def load_description(name_or_path: str | Path) -> RobotDescription:
         raise RobotFileError(f"{path}: not valid TOML (a TOML file is UTF-8 text): {exc}") from exc
     except OSError as exc:
         raise RobotFileError(f"{path}: cannot read the robot file: {exc}") from exc
+    if "urdf" in data:  # a robot file that points at a URDF
+        from trocar.robot.urdf_robot import parse_urdf_robot_dict
+
+        return parse_urdf_robot_dict(data, source=str(path))
     return parse_robot_dict(data, source=str(path))

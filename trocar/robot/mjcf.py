@@ -1,7 +1,9 @@
 """Build an MJCF model (MuJoCo) from a robot description.
 
-One nested body per link, placed by the modified-DH row with its constant offsets
-(``trocar.robot.dh.joint_placement``), with a slide (P) or hinge (R) joint about its local z axis:
+One nested body per link, placed by ``joint.placement``: the modified-DH row with its constant
+offsets (``trocar.robot.dh.joint_placement``) for a DH robot file, the normalised joint placement
+for a URDF robot (``trocar.robot.urdf_robot``: the chain to the instrument, locked links merged,
+every joint axis turned onto local z), with a slide (P) or hinge (R) joint about its local z axis:
 the MuJoCo generalized coordinates are exactly the robot file's q (q1 in [m], the others in [rad]).
 Per joint ``armature = IA``, ``damping = FV``, ``frictionloss = FS``; per body
 ``<inertial pos=c mass=M fullinertia=I_c>``. Contacts are disabled, gravity is the description's,
@@ -28,7 +30,6 @@ import numpy as np
 
 from trocar.errors import ConfigurationError, InconsistentInertiaError
 from trocar.robot.description import RobotDescription
-from trocar.robot.dh import joint_placement
 from trocar.robot.inertia import RepairReport, check_description, inertia_about_com, repair_inertias
 
 INTEGRATORS: tuple[str, ...] = ("Euler", "RK4", "implicit", "implicitfast")
@@ -117,7 +118,14 @@ def build_mjcf(
     if not all(c.consistent for c in check_description(description)):
         from trocar.robot.robot import RepairedParametersWarning
 
-        repair = repair_inertias(description, epsilon=epsilon, method=repair_method)
+        if hasattr(description, "build_model"):  # a URDF robot: per-body repair, measured there
+            from trocar.robot.urdf_robot import repair_urdf_inertias
+
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # warned below
+                repair = repair_urdf_inertias(description, epsilon=epsilon)
+        else:
+            repair = repair_inertias(description, epsilon=epsilon, method=repair_method)
         warnings.warn(
             f"MJCF of robot {description.name!r} built from REPAIRED inertial parameters "
             f"({repair.description.modifications[-1]}); MuJoCo refuses inconsistent bodies",
@@ -145,7 +153,7 @@ def build_mjcf(
     joint_names = []
     indent = "    "
     for joint in description.joints:
-        T = joint_placement(joint.alpha, joint.d, joint.theta, joint.r)
+        T = joint.placement  # DH row with its offsets, or the URDF joint's normalised placement
         link = joint.inertia
         ic = inertia_about_com(link)
         ic = 0.5 * (ic + ic.T)
@@ -163,7 +171,7 @@ def build_mjcf(
         ]
         indent += "  "
     tool = description.tool
-    T_tool = joint_placement(tool.alpha, tool.d, tool.theta, tool.r)
+    T_tool = tool.placement
     last = description.joints[-1].name
     origin_site = f"{last}_origin"
     lines += [

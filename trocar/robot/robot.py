@@ -77,15 +77,17 @@ class Robot:
             raise ConfigurationError(
                 f"model has nq={self.model.nq} ({self.model.njoints - 1} joints) but the "
                 f"description {self.description.name!r} has {self.description.nq} joints; build "
-                "the model with trocar.robot.pinocchio_model.build_pinocchio_model(description)"
+                "the model with trocar.robot.robot.build_model(description)"
             )
         if not self.model.existFrame(self.description.tool.name):
             raise ConfigurationError(
                 f"model has no frame {self.description.tool.name!r} (the tool of the description)"
             )
         object.__setattr__(self, "_data", self.model.createData())
-        object.__setattr__(self, "_tip_id", self.model.getFrameId(self.description.tool.name))
-        object.__setattr__(self, "_last_joint", self.model.njoints - 1)
+        tip_id = self.model.getFrameId(self.description.tool.name)
+        object.__setattr__(self, "_tip_id", tip_id)
+        # the joint that carries the instrument: the tip frame's parent (the last joint of a chain)
+        object.__setattr__(self, "_last_joint", int(self.model.frames[tip_id].parentJoint))
         tool_T = self.model.frames[self._tip_id].placement
         object.__setattr__(self, "_tip_in_last", np.array(tool_T.translation))
 
@@ -284,13 +286,22 @@ class Robot:
     def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
         """Model mismatch: a robot whose link masses and inertias are scaled (scalar or per link)."""
         description = self.description.scaled(mass_scale, inertia_scale)
-        return Robot(description, build_pinocchio_model(description), self.repair)
+        return Robot(description, build_model(description), self.repair)
 
     def mjcf(self, **kwargs) -> str:
         """MJCF text of this robot for MuJoCo (``trocar.robot.mjcf.build_mjcf``)."""
         from trocar.robot.mjcf import build_mjcf
 
         return build_mjcf(self.description, **kwargs)
+
+
+def build_model(description: RobotDescription) -> pin.Model:
+    """The Pinocchio model of a description: its own ``build_model()`` when it has one (URDF
+    robots, ``trocar.robot.urdf_robot``), else the modified-DH builder."""
+    builder = getattr(description, "build_model", None)
+    if builder is not None:
+        return builder()
+    return build_pinocchio_model(description)
 
 
 def _rnea_has_armature() -> bool:
@@ -312,19 +323,52 @@ def load_robot(
     repair: bool = False,
     epsilon: float = 1e-5,
     strict: bool = False,
+    tool=None,
 ) -> Robot:
-    """Load a robot: a built-in name (``"d2m2"``), a path to a robot file, or a description.
+    """Load a robot: a built-in name (``"d2m2"``, ``"panda"``), a path to a robot file (TOML:
+    modified DH, or a ``[urdf]`` table pointing at a URDF), a path to a ``.urdf`` file with its
+    instrument ``tool`` (a ``trocar.robot.tool.Tool``), or a description.
+
+    ``tool``: the instrument (mounting frame, axis, length); required for a ``.urdf`` path, and
+    replaces the instrument of a URDF-based robot file. DH robots carry their tool in the file.
 
     ``repair=False`` (default) keeps the published parameters as they are: Pinocchio accepts
     physically inconsistent links as long as A(q) stays positive definite. ``repair=True`` builds
     the model from the nearest consistent parameters and says so (``RepairedParametersWarning``,
     ``robot.repair``). ``strict=True`` refuses inconsistent links instead
-    (``InconsistentInertiaError``).
+    (``InconsistentInertiaError``). A URDF robot with inconsistent inertias is refused unless
+    ``repair=True`` (MuJoCo could not simulate it).
     """
     if isinstance(name_or_path, RobotDescription):
         description = name_or_path
+    elif str(name_or_path).lower().endswith(".urdf"):
+        from trocar.robot.urdf_robot import load_urdf_description
+
+        if tool is None:
+            raise ConfigurationError(
+                f"{name_or_path}: a URDF has no instrument: give it, e.g. load_robot(path, "
+                "tool=Tool(mount_frame='<link>', axis=(0, 0, 1), length=0.30)), or write a robot "
+                "file with [urdf] and [tool] tables (docs/urdf_robots.md)"
+            )
+        description = load_urdf_description(name_or_path, tool)
+        tool = None
     else:
         description = load_description(name_or_path)
+    if tool is not None:
+        if not hasattr(description, "with_tool"):
+            raise ConfigurationError(
+                f"robot {description.name!r} is a modified-DH robot: its tool is the [tool] row of "
+                "its file; tool= applies to URDF robots"
+            )
+        description = description.with_tool(tool)
+    if hasattr(description, "build_model"):
+        from trocar.robot.urdf_robot import check_urdf_consistency
+
+        published = description
+        description, report = check_urdf_consistency(description, repair, epsilon)
+        if report is None and repair:
+            report = RepairReport(published, (), epsilon, method="nearest")
+        return Robot(description, build_model(description), report)
     report = None
     if strict or repair:
         bad = [c for c in check_description(description) if not c.consistent]
