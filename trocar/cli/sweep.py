@@ -1,0 +1,117 @@
+"""``trocar sweep SPEC.toml``: run a sweep file (grids or samples over gains, noise, mismatch,
+trocar placement) on all local cores or a Dask cluster; one results table, a figure, the best."""
+
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser(
+        "sweep",
+        help="run a sweep file: many runs over gains, noise, mismatch, trocar (docs/sweeps.md)",
+    )
+    p.add_argument("spec", metavar="SPEC.toml", help="the sweep file")
+    p.add_argument("--out", metavar="DIR", help="results directory (default: from the file)")
+    p.add_argument("--dry-run", action="store_true", help="validate, count, estimate; run nothing")
+    p.add_argument("--workers", type=int, help="local processes (default: all cores; 1: serial)")
+    p.add_argument("--dask", metavar="ADDRESS", help="run on the Dask scheduler at ADDRESS")
+    p.add_argument("--retry-failed", action="store_true", help="re-run rows with status 'error'")
+    p.add_argument("--limit", type=int, metavar="N", help="run at most N pending runs, then stop")
+    p.add_argument("--no-csv", action="store_true", help="do not export results.csv")
+    p.add_argument("--no-figure", action="store_true", help="do not draw summary.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--x", metavar="AXIS", help="horizontal axis of the summary heat maps")
+    p.add_argument("--y", metavar="AXIS", help="vertical axis of the summary heat maps")
+    p.set_defaults(func=_sweep)
+
+
+def _minutes(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.1f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+def _sweep(args) -> int:
+    import os
+    from dataclasses import replace
+    from pathlib import Path
+
+    from trocar.errors import ConfigurationError
+    from trocar.sweep import (
+        ResultsStore,
+        calibrate,
+        default_out_dir,
+        estimate_time,
+        format_best,
+        load_sweep,
+        make_executor,
+        run_sweep,
+    )
+    from trocar.sweep.results import table_schema
+
+    if args.workers is not None and args.workers < 1:
+        raise ConfigurationError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.dask:
+        raise ConfigurationError("give --workers or --dask, not both")
+    spec = load_sweep(args.spec)
+    names = {a.name for a in spec.axes} | {"law", "path"}
+    for opt in ("x", "y"):
+        v = getattr(args, opt)
+        if v is not None and v not in names:
+            raise ConfigurationError(f"--{opt} {v}: not an axis of {args.spec} ({sorted(names)})")
+    if args.x or args.y:
+        spec = replace(
+            spec, report=spec.report._replace(x=args.x or spec.report.x, y=args.y or spec.report.y)
+        )
+    out = Path(args.out) if args.out else default_out_dir(spec)
+    print(f"sweep {spec.name} ({args.spec}): {spec.describe()}")
+    if args.dry_run:
+        runs = spec.runs()
+        existing = ResultsStore(out, table_schema(spec)).read()
+        done = set() if existing is None else set(existing.column("run_key").to_pylist())
+        pending = [r for r in runs if r.key not in done]
+        workers = args.workers or (os.cpu_count() or 1)
+        cal = calibrate(pending or runs)
+        est = estimate_time(pending, workers, cal)
+        print(
+            f"{len(runs) - len(pending)} already in {out}, {len(pending)} to run; "
+            f"estimated {_minutes(est)} on {workers} local worker(s) "
+            f"(calibration in this process: set-up {cal.overhead_s * 1e3:.0f} ms per run, "
+            f"{cal.wall_per_sim:.3g} s of wall time per simulated s; assumes perfect scaling)"
+        )
+        return 0
+    robots = sorted({spec.robot, spec.fixed.get("controller_robot") or spec.robot})
+    executor = make_executor(args.workers, args.dask, robot_names=robots)
+    where = f"Dask at {args.dask}" if args.dask else f"{executor.workers} local worker(s)"
+    print(f"results: {out}; running on {where}")
+    try:
+        with executor:
+            outcome = run_sweep(
+                spec,
+                out,
+                executor,
+                progress=not args.no_progress,
+                retry_failed=args.retry_failed,
+                limit=args.limit,
+                csv=not args.no_csv,
+                figure=not args.no_figure,
+            )
+    except KeyboardInterrupt:
+        print(
+            f"interrupted: the completed runs are stored in {out}; run the same command to resume"
+        )
+        raise
+    print(
+        f"{outcome.n_ran} run(s) in {_minutes(outcome.wall_time_s)}, {outcome.n_skipped} already "
+        f"done, {outcome.n_failed} failed row(s) in the table"
+    )
+    if outcome.table_path is None:
+        print(f"partial: {outcome.n_skipped + outcome.n_ran}/{outcome.n_runs} runs stored in {out}")
+    else:
+        print(f"table: {outcome.table_path}" + ("" if args.no_csv else " (and results.csv)"))
+    if outcome.figure_path:
+        print(f"figure: {outcome.figure_path}")
+    if outcome.table is not None and outcome.best is not None:
+        print(format_best(outcome.table, outcome.best, spec))
+    return 0
