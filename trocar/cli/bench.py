@@ -22,6 +22,17 @@ def register(sub) -> None:
     )
     p.add_argument("--calls", type=int, default=20000, help="timed calls of each fast entry point")
     p.add_argument("--baseline-calls", type=int, default=2000, help="timed calls of each baseline")
+    p.add_argument(
+        "--closed-loop",
+        action="store_true",
+        help="also time the closed loop on the reference helix (MuJoCo plant; takes minutes)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        help="cap on the simulated time of the closed-loop runs [s] (default: the whole helix)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
     p.set_defaults(func=_bench)
 
@@ -30,12 +41,21 @@ def _bench(args) -> int:
     import json
 
     from trocar.errors import ConfigurationError
-    from trocar.fast.bench import bench_control, format_table
+    from trocar.fast import bench
 
     if args.calls < 100 or args.baseline_calls < 100:
         raise ConfigurationError("--calls and --baseline-calls must be >= 100 (for a p99)")
-    report = bench_control(
-        args.robot, laws=args.law, calls=args.calls, baseline_calls=args.baseline_calls
-    )
-    print(json.dumps(report, indent=2) if args.json else format_table(report))
+    report = {
+        "control_step": bench.bench_control(
+            args.robot, laws=args.law, calls=args.calls, baseline_calls=args.baseline_calls
+        )
+    }
+    if not args.json:
+        print(bench.format_table(report["control_step"]), flush=True)
+    if args.closed_loop:
+        report["closed_loop"] = bench.bench_closed_loop(duration=args.duration)
+        if not args.json:
+            print("\n" + bench.format_closed_loop(report["closed_loop"]))
+    if args.json:
+        print(json.dumps(report, indent=2))
     return 0

@@ -302,3 +302,94 @@ def format_table(report: dict) -> str:
             f"(vs library {r['max_rel_torque_diff_vs_library']:.1e})"
         )
     return "\n".join(lines)
+
+
+def _helix_run(law_name: str, fast: bool, plant_dt: float, integrator: str, duration):
+    """One closed-loop run of the reference helix on the MuJoCo plant; (SimResult, law impl)."""
+    import warnings
+
+    import trocar
+    from trocar.control.registry import make_law
+    from trocar.experiment import build_trocar_motion
+    from trocar.fast.registry import make_fast_law
+    from trocar.scenario import reference_scenario
+    from trocar.sim.loop import simulate
+    from trocar.sim.mujoco_plant import MujocoPlant
+
+    robot = trocar.load_robot("d2m2")
+    scenario = reference_scenario(robot)
+    path = scenario.path("helix")
+    motion = build_trocar_motion("fixed", scenario.p_tr)
+    law = (make_fast_law if fast else make_law)(law_name, robot, tau_limit=robot.tau_max)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the MJCF repair is reported in the plant's describe()
+        plant = MujocoPlant(robot.description, dt=plant_dt, integrator=integrator)
+    max_steps = None if duration is None else int(round(duration / 1e-3)) + 1
+    return simulate(law, plant, path, motion, q_guess=scenario.q_nom, max_steps=max_steps)
+
+
+def bench_closed_loop(
+    law_name: str = "decoupling-compensated",
+    plant_dts=(1e-4, 1e-3),
+    integrator: str = "rk4",
+    duration: float | None = None,
+) -> dict:
+    """Real-time factor of the reference helix (1 kHz control, ideal sensor, torque limits) on
+    the MuJoCo plant, with the fast law and with the straightforward one, through
+    ``trocar.sim.simulate``; for each plant step, the same run at a ten times finer step and the
+    largest relative difference of the metrics (tracking error and D, max and RMS; peak torques).
+    ``duration``: cap on the simulated time [s] (None: the whole helix and its hold)."""
+    rows = []
+    for dt in plant_dts:
+        res_fast = _helix_run(law_name, True, dt, integrator, duration)
+        res_slow = _helix_run(law_name, False, dt, integrator, duration)
+        res_fine = _helix_run(law_name, True, dt / 10, integrator, duration)
+        m, f = res_fast.metrics, res_fine.metrics
+        keys = (
+            "tracking_error_max_m",
+            "tracking_error_rms_m",
+            "trocar_distance_max_m",
+            "trocar_distance_rms_m",
+        )
+        diffs = {k: abs(getattr(m, k) - getattr(f, k)) / abs(getattr(f, k)) for k in keys}
+        peak = np.abs(np.subtract(m.peak_torque, f.peak_torque)) / np.abs(f.peak_torque)
+        diffs["peak_torque"] = float(np.max(peak))
+        rows.append(
+            {
+                "plant_dt_s": dt,
+                "integrator": integrator,
+                "simulated_s": res_fast.simulated_time_s,
+                "real_time_factor_fast": res_fast.simulated_time_s / res_fast.wall_time_s,
+                "real_time_factor_straightforward": res_slow.simulated_time_s
+                / res_slow.wall_time_s,
+                "real_time_factor_fine_step": res_fine.simulated_time_s / res_fine.wall_time_s,
+                "metrics": m.as_dict(),
+                "metrics_fine_step": f.as_dict(),
+                "max_rel_metric_diff_vs_fine_step": max(diffs.values()),
+                "rel_metric_diff_vs_fine_step": diffs,
+                "diverged": res_fast.diverged is not None,
+            }
+        )
+    return {
+        "benchmark": "closed loop, reference helix, MuJoCo plant",
+        "law": law_name,
+        "rows": rows,
+    }
+
+
+def format_closed_loop(report: dict) -> str:
+    lines = [
+        f"closed loop: reference helix, MuJoCo plant, law {report['law']}, 1 kHz control",
+        f"{'plant dt':>9} {'integr.':>7} {'sim s':>6} {'RTF fast':>9} {'RTF straightf.':>15} "
+        f"{'RTF dt/10':>10} {'e_max mm':>9} {'D_max mm':>9} {'max metric diff vs dt/10':>25}",
+    ]
+    for r in report["rows"]:
+        lines.append(
+            f"{r['plant_dt_s']:>9.0e} {r['integrator']:>7} {r['simulated_s']:>6.2f} "
+            f"{r['real_time_factor_fast']:>9.1f} {r['real_time_factor_straightforward']:>15.1f} "
+            f"{r['real_time_factor_fine_step']:>10.1f} "
+            f"{r['metrics']['tracking_error_max_m'] * 1e3:>9.4f} "
+            f"{r['metrics']['trocar_distance_max_m'] * 1e3:>9.4f} "
+            f"{r['max_rel_metric_diff_vs_fine_step'] * 100:>24.3f}%"
+        )
+    return "\n".join(lines)
