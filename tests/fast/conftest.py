@@ -66,7 +66,16 @@ def chain7():
     return trocar.load_robot(parse_robot_dict(random_chain_dict(7, seed=3), source="<random7>"))
 
 
-@pytest.fixture(scope="session", params=["d2m2", "chain7"])
+@pytest.fixture(scope="session")
+def panda():
+    """The built-in 7-dof URDF robot (joints reduced onto z), when its URDF is installed."""
+    try:
+        return trocar.load_robot("panda")
+    except Exception as exc:  # example-robot-data missing: the DH robots still cover the kernel
+        pytest.skip(f"panda not loadable here: {exc}")
+
+
+@pytest.fixture(scope="session", params=["d2m2", "chain7", "panda"])
 def robot(request):
     return request.getfixturevalue(request.param)
 

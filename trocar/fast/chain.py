@@ -120,25 +120,31 @@ def pack_chain(
 
 
 def pack_robot(robot) -> ChainParameters:
-    """Pack a ``trocar.Robot`` (modified-DH description) for the kernels.
+    """Pack a ``trocar.Robot`` for the kernels.
 
-    Reads the description (the same source as the Pinocchio model): one placement per DH row with
-    its constant offsets, the SYMORO inertias, IA, FV, FS, the tool row and gravity.
+    Reads the description (the same source as the Pinocchio model): one placement per joint
+    (``joint.placement``: the DH row with its constant offsets, or a URDF joint reduced onto z),
+    the SYMORO inertias, IA, FV, FS, the tool placement and gravity.
     """
     desc = robot.description
     joints = desc.joints
-    placements = [joint_placement(j.alpha, j.d, j.theta, j.r) for j in joints]
     tool = desc.tool
+
+    def placement(item):
+        if hasattr(item, "placement"):
+            return np.asarray(item.placement, dtype=float)
+        return joint_placement(item.alpha, item.d, item.theta, item.r)
+
     return pack_chain(
-        placements=np.array(placements),
-        sigma=[j.sigma for j in joints],
+        placements=np.array([placement(j) for j in joints]),
+        sigma=[1 if j.is_prismatic else 0 for j in joints],
         mass=[j.inertia.M for j in joints],
         first_moment=[j.inertia.first_moment for j in joints],
         inertia_origin=[j.inertia.inertia_origin for j in joints],
         armature=desc.armature,
         fv=desc.fv,
         fs=desc.fs,
-        tool_placement=joint_placement(tool.alpha, tool.d, tool.theta, tool.r),
+        tool_placement=placement(tool),
         gravity=desc.gravity,
         name=desc.name,
     )
