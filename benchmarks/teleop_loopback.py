@@ -43,7 +43,7 @@ def run_pair(name, out: Path, key_file: Path, port: int, serve_args, master_args
     serve_cmd += ["--duration", str(serve_s), "--log", str(out / f"{name}.npz")]
     serve_cmd += ["--json", str(s_json), *serve_args]
     master_cmd = [PY, "-m", "trocar", "master", "--port", str(port), "--key-file", str(key_file)]
-    master_cmd += ["--json", str(m_json), *master_args]
+    master_cmd += ["--json", str(m_json), "--wait", "120", *master_args]
     with (
         open(out / f"{name}.serve.txt", "w") as s_out,
         open(out / f"{name}.master.txt", "w") as m_out,
@@ -196,7 +196,12 @@ def main(argv=None) -> int:
             + ")"
         )
         print(
-            f"  watchdog trips {s['watchdog_trips']}, deadline misses {100 * s['rate']['late_fraction']:.3f} %"
+            f"  slew-limited ticks {s['torque_limited_ticks']} (limit: 5 % of tau_max per tick); "
+            "the reference's |v| ≤ 0.25 m/s and |a| ≤ 3 m/s² hold by construction"
+        )
+        print(
+            f"  watchdog trips {s['watchdog_trips']} (the end of the stream makes one), "
+            f"deadline misses {100 * s['rate']['late_fraction']:.3f} %"
         )
 
     if "silence" in todo:

@@ -109,3 +109,14 @@ def test_non_finite_torque_stops_the_session(robot, tmp_path):
     with pytest.raises(SimulationDiverged, match="non-finite"):
         session(robot, StepLaw(np.nan), log_path=tmp_path / "bad.npz")
     assert (tmp_path / "bad.npz").exists()
+
+
+class RaisingLaw(StepLaw):
+    def compute(self, q, qd, ref):
+        raise ValueError("boom")
+
+
+def test_a_law_that_raises_stops_the_session_and_keeps_the_log(robot, tmp_path):
+    with pytest.raises(SimulationDiverged, match="boom"):
+        session(robot, RaisingLaw(0.0), log_path=tmp_path / "raised.npz")
+    assert (tmp_path / "raised.npz").exists()

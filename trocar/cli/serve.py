@@ -19,6 +19,12 @@ def register(sub) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="session length [s] (default 60)")
     p.add_argument("--robot", default="d2m2", help="robot name or file (default d2m2)")
     p.add_argument("--law", default="decoupling-compensated", help="control law name")
+    p.add_argument(
+        "--law-impl",
+        default="auto",
+        choices=("auto", "fast", "python"),
+        help="compiled kernels (trocar.fast, needs numba), plain Python, or auto (default)",
+    )
     p.add_argument("--kp", type=float, help="law gain K_p [1/s²]")
     p.add_argument("--kd", type=float, help="law gain K_d [1/s]")
     p.add_argument("--alpha", type=float, help="law null-space gain α")
@@ -91,6 +97,7 @@ def _serve(args) -> int:
         robot=args.robot,
         law=args.law,
         law_options=options,
+        law_impl=args.law_impl,
         plant=args.plant,
         plant_dt=args.plant_dt,
         rate_hz=args.rate,

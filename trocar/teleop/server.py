@@ -393,7 +393,12 @@ def run_session(
             obs = backend.observe()
             reference = Reference(ref.position, ref.velocity, ref.acceleration, p_tr)
             c0 = time.perf_counter()
-            out = law.compute(obs.q_measured, obs.qd_measured, reference)
+            try:
+                out = law.compute(obs.q_measured, obs.qd_measured, reference)
+            except Exception as exc:  # noqa: BLE001 — stop safely, write the log, then raise
+                failure = f"the law raised at tick {k}: {type(exc).__name__}: {exc}"
+                safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
+                break
             c1 = time.perf_counter()
             tau = out.tau
             tau_ns = mono()
@@ -514,6 +519,39 @@ def _send_fault(codec, sock, addr, seq, safety) -> None:
         pass
 
 
+LAW_IMPLS = ("auto", "fast", "python")
+
+
+def _build_law(config, robot, impl: str):
+    """The law of ``config`` and the implementation used (``"fast"`` or ``"python"``)."""
+    from trocar.experiment import build_law
+
+    if impl not in LAW_IMPLS:
+        raise ConfigurationError(f"law_impl must be one of {LAW_IMPLS}, got {impl!r}")
+    if impl in ("auto", "fast"):
+        try:
+            import numba  # noqa: F401
+
+            from trocar.fast import fast_law_names, make_fast_law
+        except ImportError as exc:
+            if impl == "fast":
+                raise ConfigurationError(
+                    f"law_impl='fast' needs numba ({exc}): pip install numba, or use 'python'"
+                ) from exc
+        else:
+            if config.law in fast_law_names():
+                options = dict(config.law_options)
+                if config.tau_limit and "tau_limit" not in options:
+                    options["tau_limit"] = robot.tau_max
+                return make_fast_law(config.law, robot, **options), "fast"
+            if impl == "fast":
+                raise ConfigurationError(
+                    f"no fast implementation of {config.law!r}; fast laws: "
+                    f"{', '.join(fast_law_names())}"
+                )
+    return build_law(config, robot), "python"
+
+
 def _params(law) -> dict:
     try:
         return dict(law.parameters())
@@ -608,6 +646,7 @@ def serve(
     robot: str = "d2m2",
     law: str = "decoupling-compensated",
     law_options: dict | None = None,
+    law_impl: str = "auto",
     plant: str = "pinocchio",
     plant_dt: float = 5e-4,
     rate_hz: float = 1000.0,
@@ -629,7 +668,9 @@ def serve(
     """Build the robot side from names and run one session (``run_session``).
 
     ``robot``: built-in name or robot file (the plant and the controller's model). ``law`` /
-    ``law_options``: a control law of ``trocar.control.registry``. ``plant``: ``"pinocchio"``
+    ``law_options``: a control law of ``trocar.control.registry``. ``law_impl``: ``"fast"`` (the
+    compiled kernels of ``trocar.fast``, ~100× faster), ``"python"`` (``trocar.control``), or
+    ``"auto"`` (fast when numba is installed and the law has a kernel). ``plant``: ``"pinocchio"``
     (RK4, published parameters) or ``"mujoco"``; ``plant_dt`` [s] must divide the period (0.5 ms
     by default so that the plant and the law fit in a 1 ms tick on a small machine; use 1e-4 for
     the reference accuracy if the CPU allows). ``start_path``: start with the tip at the start of
@@ -642,7 +683,7 @@ def serve(
     """
     from dataclasses import replace
 
-    from trocar.experiment import RunConfig, build_law, build_plant
+    from trocar.experiment import RunConfig, build_plant
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
 
@@ -660,7 +701,7 @@ def serve(
         plant_dt=plant_dt,
         control_dt=period,
     )
-    controller = build_law(config, rob)
+    controller, law_impl = _build_law(config, rob, law_impl)
     plant_obj = build_plant(config, rob)
     if start_path:
         q0 = scenario.start_configuration(rob, scenario.path(start_path))
@@ -680,11 +721,12 @@ def serve(
     if announce:
         announce(
             f"trocar serve: listening on {bound[0]}:{bound[1]} (UDP), {rate_hz:g} Hz, "
-            f"{duration_s:g} s, law {controller.name}, plant {plant} dt {plant_dt:g} s"
+            f"{duration_s:g} s, law {controller.name} ({law_impl}), plant {plant} dt {plant_dt:g} s"
         )
     meta = {
         "scenario": scenario.describe(),
         "start_path": start_path,
+        "law_impl": law_impl,
         "q0": q0.tolist(),
         "robot": rob.name,
         "teleop": {
