@@ -221,7 +221,7 @@ def main(argv=None) -> int:
         for ev in s["hold_events"]:
             print(
                 f"  hold at t={ev['t_s']:.3f} s, {ev['since_last_command_s'] * 1e3:.1f} ms after the last "
-                f"command; held {ev['hold_length_s']:.3f} s; tip motion during the hold "
+                f"command (robot clock; wall clock {ev['since_last_command_wall_s'] * 1e3:.1f} ms); held {ev['hold_length_s']:.3f} s; tip motion during the hold "
                 f"{ev['tip_motion_after_m'] * 1e3:.3f} mm"
             )
         print(

@@ -203,8 +203,8 @@ class SessionStats:
         ]
         for ev in self.hold_events:
             lines.append(
-                f"  hold at t={ev['t_s']:.3f} s, {ev['since_last_command_s'] * ms:.1f} ms after "
-                f"the last command, held {ev['hold_length_s']:.3f} s; tip motion during the hold: "
+                f"  hold at t={ev['t_s']:.3f} s, {ev['since_last_command_s'] * ms:.1f} ms (robot "
+                f"clock; wall {ev['since_last_command_wall_s'] * ms:.1f} ms) after the last command, held {ev['hold_length_s']:.3f} s; tip motion during the hold: "
                 f"{ev['tip_motion_after_m'] * mm:.3f} mm"
             )
         if self.log_path:
@@ -287,7 +287,9 @@ def run_session(
     (lockstep: the simulated world pauses during the overrun, and the statistics say how often).
     ``hold_through_overruns=True`` instead integrates the held torque over the skipped periods, as
     a real robot would experience them; on an overloaded machine that destabilises the loop,
-    which is the honest answer for a real robot, but not a useful simulation. Never raises on
+    which is the honest answer for a real robot, but not a useful simulation. The safety chain
+    (watchdog, extrapolation, smoother) runs on the robot's clock (``log.t``), so that in lockstep
+    the watchdog's 30 ms are 30 ms of the simulated world. Never raises on
     bad packets; a non-finite torque stops the session (state ``fault``), writes the log and raises
     ``SimulationDiverged``.
     """
@@ -359,6 +361,16 @@ def run_session(
                 break
             busy0 = time.perf_counter()
             now_ns = mono()
+            skipped = rk.skipped_ticks - skipped_before
+            skipped_before = rk.skipped_ticks
+            if not hold_through_overruns:
+                skipped = 0  # lockstep: the simulated world pauses during an overrun
+            elif skipped and tau_prev is not None:
+                # late tick: the held torque acted over the missed periods too (ZOH, as on a robot)
+                backend.step(tau_prev, skipped)
+            sim_time += skipped * period
+            # the safety chain (watchdog, extrapolation, smoother) runs on the robot's clock
+            t_robot = sim_time
             # -- receive ------------------------------------------------------------------
             newest = None
             for _ in range(max_datagrams_per_tick):
@@ -373,23 +385,17 @@ def run_session(
                 acc = validator.accept(data, rx_ns)
                 if acc is None:
                     continue
-                safety.on_command(acc.packet, rx_ns * 1e-9)
+                safety.on_command(acc.packet, t_robot)
                 newest = acc
                 reply_to = addr
             if newest is not None:
                 last = newest
             # -- safety → reference → law → torque ----------------------------------------
-            skipped = rk.skipped_ticks - skipped_before
-            skipped_before = rk.skipped_ticks
-            if not hold_through_overruns:
-                skipped = 0  # lockstep: the simulated world pauses during an overrun
-            elif skipped and tau_prev is not None:
-                # late tick: the held torque acted over the missed periods too (ZOH, as on a robot)
-                backend.step(tau_prev, skipped)
             trips = safety.watchdog_trips
-            ref = safety.step(now_ns * 1e-9, periods=1 + skipped)
+            ref = safety.step(t_robot, periods=1 + skipped)
             if safety.watchdog_trips != trips:
-                hold_marks.append((k, now_ns * 1e-9 - safety.last_command_time_s))
+                wall_gap = (now_ns - last.receive_time_ns) * 1e-9 if last else float("nan")
+                hold_marks.append((k, t_robot - safety.last_command_time_s, wall_gap))
             obs = backend.observe()
             reference = Reference(ref.position, ref.velocity, ref.acceleration, p_tr)
             c0 = time.perf_counter()
@@ -422,8 +428,7 @@ def run_session(
             sim_time_next = sim_time + period
             # -- log ------------------------------------------------------------------------
             line = kin.instrument_line(obs.q)
-            sim_time += skipped * period
-            log.t[k] = sim_time  # = k · period unless ticks were skipped
+            log.t[k] = sim_time  # = k · period unless ticks were skipped (hold-through)
             log.q[k] = obs.q
             log.qd[k] = obs.qd
             log.q_measured[k] = obs.q_measured
@@ -573,11 +578,12 @@ def _safety_record(c: SafetyConfig) -> dict:
 
 
 def _hold_events(log, marks, state) -> list:
-    """Per watchdog trip: when, how long after the last command, and how far the true tip moved
-    from the trip until the hold ended (re-enable) or the session did [m]."""
+    """Per watchdog trip: when, how long after the last command (robot clock, and wall clock),
+    and how far the true tip moved from the trip until the hold ended (re-enable) or the session
+    did [m]."""
     events = []
     holding = int(RobotState.HOLDING)
-    for k, since in marks:
+    for k, since, wall_gap in marks:
         if k >= log.n:
             continue
         end = k
@@ -589,6 +595,7 @@ def _hold_events(log, marks, state) -> list:
             {
                 "t_s": float(log.t[k]),
                 "since_last_command_s": since,
+                "since_last_command_wall_s": wall_gap,
                 "tip_motion_after_m": motion,
                 "hold_length_s": float(log.t[end - 1] - log.t[k]) if end > k else 0.0,
             }
