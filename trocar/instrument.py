@@ -174,11 +174,26 @@ def instrument_basis_in_last_link(robot) -> np.ndarray:
     axis = np.eye(3)[int(np.argmin(np.abs(u)))]
     a = axis - (axis @ u) * u
     a /= np.linalg.norm(a)
-    b = np.cross(u, a)
+    b = _cross(u, a)
     return np.column_stack([a, b, u])
 
 
-def trocar_error_2d(robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None) -> TrocarTask2D:
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` for a (3,) or (k, 3) ``a`` and a (3,) or (k, 3) ``b``, the same
+    products and differences in the same order (so bit for bit the same result), without
+    ``np.cross``'s axis handling, which costs about 20 µs per call on 3-vectors."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def trocar_error_2d(
+    robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None, *, data: pin.Data | None = None
+) -> TrocarTask2D:
     """The trocar error as a 2-D task: error, Jacobian, basis; rate and bias acceleration if ``qd``.
 
     ``q`` [m, rad], ``qd`` [m/s, rad/s], trocar point ``p_tr`` [m], its velocity ``pd_tr`` [m/s] and
@@ -186,11 +201,19 @@ def trocar_error_2d(robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None) -> TrocarT
     link, angular velocity ω), ``r = x_Tr − p_a``, and ``ω̇₀``, ``a₀`` the angular and classical
     linear acceleration of the last joint frame at q̈ = 0:
     ``ë_i − (J q̈)_i = (ω̇₀ × b_i + ω × (ω × b_i))·r + 2 (ω × b_i)·(ẋ_Tr − v_a) + b_i·(ẍ_Tr − a₀)``.
+
+    ``data``: the ``pin.Data`` of ``robot.model`` to work in; None uses the robot's shared scratch
+    data, as ``Robot``'s own methods do (not thread-safe: a second thread passes its own
+    ``robot.new_data()``). Every quantity is recomputed here, so the result does not depend on
+    what the data held before.
     """
     q = _joint_vector(robot, q, "q")
     p_tr = _vector3(p_tr, "trocar point p_tr")
     model = robot.model
-    data = robot.new_data()
+    if data is None:
+        data = getattr(robot, "_data", None)
+        if data is None:  # a robot-like object without the shared scratch data
+            data = robot.new_data()
     joint = robot.last_joint_id
     basis5 = instrument_basis_in_last_link(robot)[:, :2]
     # computeJointJacobian alone does not update data.oMi: computeJointJacobians does both.
@@ -203,7 +226,7 @@ def trocar_error_2d(robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None) -> TrocarT
     r = p_tr - p_a
     error = B.T @ r
     # Jacobian of the point of the last link at x_Tr: v_a + ω × r.
-    J_tr = J6[:3] + np.cross(J6[3:].T, r).T
+    J_tr = J6[:3] + _cross(J6[3:].T, r).T
     jacobian = -B.T @ J_tr
     if qd is None:
         return TrocarTask2D(error, jacobian, B)
@@ -218,9 +241,9 @@ def trocar_error_2d(robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None) -> TrocarT
     w = np.array(vel.angular)
     a0 = np.array(acc.linear)
     wd0 = np.array(acc.angular)
-    wxB = np.cross(w, B.T).T  # (3×2): ω × b_i
+    wxB = _cross(w, B.T).T  # (3×2): ω × b_i
     velocity = wxB.T @ r + B.T @ (pd - v_a)
-    wdxB = np.cross(wd0, B.T).T
-    wwxB = np.cross(w, wxB.T).T
+    wdxB = _cross(wd0, B.T).T
+    wwxB = _cross(w, wxB.T).T
     bias = (wdxB + wwxB).T @ r + 2.0 * wxB.T @ (pd - v_a) + B.T @ (pdd - a0)
     return TrocarTask2D(error, jacobian, B, velocity, bias)
