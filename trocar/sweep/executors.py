@@ -78,10 +78,12 @@ def _worker_name() -> str:
 def run_task(task: Task) -> dict:
     """Run one task; returns its outcome row (never raises for a failing run): ``run_index``,
     ``run_key``, ``status`` ('ok', 'diverged', 'error'), ``error``, ``metrics`` (dict or None),
-    ``simulated_time_s``, ``sim_wall_time_s``, ``wall_time_s``, ``worker``."""
+    ``simulated_time_s``, ``sim_wall_time_s``, ``wall_time_s``, ``cpu_time_s`` (CPU time of the
+    run's thread), ``worker``."""
     from trocar.experiment import run_experiment
 
     t0 = time.perf_counter()
+    c0 = time.thread_time()
     row = {"run_index": task.index, "run_key": task.key, "worker": _worker_name()}
     try:
         with warnings.catch_warnings():
@@ -113,6 +115,7 @@ def run_task(task: Task) -> dict:
         else:
             row.update(status="ok", error="")
     row["wall_time_s"] = time.perf_counter() - t0
+    row["cpu_time_s"] = time.thread_time() - c0
     return row
 
 

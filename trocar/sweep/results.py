@@ -45,6 +45,7 @@ NONDETERMINISTIC_COLUMNS = (
     "simulated_time_s_per_wall_s",
     "sim_wall_time_s",
     "wall_time_s",
+    "cpu_time_s",
     "worker",
 )
 """Columns that measure the machine, not the run: they differ between executions of the same run.
@@ -133,6 +134,7 @@ def table_columns(spec) -> list[tuple[str, str]]:
         ("sim_wall_time_s", "float"),
         ("simulated_time_s_per_wall_s", "float"),
         ("wall_time_s", "float"),
+        ("cpu_time_s", "float"),
         ("worker", "string"),
         ("config_json", "string"),
     ]
@@ -206,6 +208,7 @@ def make_row(run, outcome: dict, spec) -> dict:
         sim_wall_time_s=float(wall),
         simulated_time_s_per_wall_s=float(sim / wall) if wall > 0 else float("nan"),
         wall_time_s=float(outcome.get("wall_time_s", float("nan"))),
+        cpu_time_s=float(outcome.get("cpu_time_s", float("nan"))),
         worker=outcome.get("worker", ""),
         config_json=json.dumps(c.as_dict(), sort_keys=True),
     )

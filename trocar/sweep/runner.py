@@ -108,7 +108,7 @@ def calibrate(runs: list[SweepRun], probe_s: float = 0.3) -> Calibration:
         short = run_task(Task(-1, "", replace(c, duration=c.control_dt)))
         if short["status"] == "error":
             continue
-        run_task(Task(-1, "", replace(c, duration=t1)))  # warm caches once
+        short = run_task(Task(-1, "", replace(c, duration=c.control_dt)))  # warm: imports done
         probe = run_task(Task(-1, "", replace(c, duration=t1)))
         overhead = max(short["wall_time_s"] - short["sim_wall_time_s"], 0.0)
         sim = probe["simulated_time_s"]
