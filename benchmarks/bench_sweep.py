@@ -57,12 +57,16 @@ def main(argv=None) -> int:
     p.add_argument("--progress", action="store_true", help="progress bar for the all-cores part")
     args = p.parse_args(argv)
 
-    from trocar.sweep import LocalExecutor, SerialExecutor
-    from trocar.sweep.executors import warm
+    from dataclasses import replace
 
-    warm(["d2m2"])  # the robot is loaded once per process in a sweep; leave it out of the rates
+    from trocar.sweep import LocalExecutor, SerialExecutor
+    from trocar.sweep.executors import Task, run_task, warm
+
     single_spec = _spec(args.single_runs, args.duration)
     all_spec = _spec(args.runs, args.duration)
+    # Loaded robot and imported modules once per process, as in a sweep: out of the rates.
+    warm(["d2m2"])
+    run_task(Task(-1, "", replace(single_spec.runs()[0].config, duration=0.01)))
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as tmp:
         single_before, _, cpu0 = _rate(single_spec, SerialExecutor(), f"{tmp}/single0")

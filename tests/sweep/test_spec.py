@@ -229,8 +229,9 @@ def test_mismatch_offsets_and_depth_reach_the_run_config(write_spec):
     assert c.noise_sigma_scale == 3.0
 
 
-def test_example_sweep_file_is_valid():
+def test_example_sweep_files_are_valid():
     from pathlib import Path
 
-    spec = load_sweep(Path(__file__).parents[2] / "examples" / "sweep_alpha.toml")
-    assert spec.n_runs == 16
+    examples = Path(__file__).parents[2] / "examples"
+    counts = {p.name: load_sweep(p).n_runs for p in sorted(examples.glob("sweep_*.toml"))}
+    assert counts == {"sweep_alpha.toml": 16, "sweep_robustness.toml": 192}
