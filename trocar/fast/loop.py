@@ -1,0 +1,443 @@
+"""The fast closed loop: ``simulate_fast`` runs the whole of ``trocar.sim.loop.simulate`` in ONE
+compiled call — no Python between ticks.
+
+Same arguments, same ``SimResult``, same log (``trocar.sim.log.Log``, so metrics, figures and
+replay work unchanged), same tick order and divergence rules as ``trocar.sim.loop`` (read its
+docstring): at tick k the true state is read and checked, sensed, written straight into the fast
+law's input buffer (``law.q``, ``law.qd``, ``law.x_d``, …), the law's kernel runs on that buffer,
+the row is logged, and the plant advances one control period under the held torque:
+
+- ``MujocoPlant``: the torque goes into ``data.ctrl`` (or ``qfrc_applied``) and MuJoCo's C
+  ``mj_step`` is called ``control_dt / dt`` times on the plant's ``mjModel``/``mjData``, from the
+  compiled loop through the function's address in the very ``libmujoco`` the Python bindings
+  loaded (the same engine, the same state);
+- ``trocar.fast.plant.FastChainPlant``: the compiled RK4 on the kernels' dynamics.
+
+What is the same as ``simulate`` and what differs:
+
+- the sensor model of ``trocar.sim.sensors.Sensor`` (noise, quantization rounding half to even,
+  finite-difference velocity, first tick ``qd0``, the first-order / Butterworth filter in direct
+  form II transposed started in steady state) is reimplemented in the kernel; the noise is drawn
+  before the loop for every tick from ``numpy.random.default_rng(sensor.seed)``, which is the
+  same stream that ``Sensor`` draws tick by tick, so the measurements are the same numbers;
+- the true tip and D come from the plant's kinematics through the kernels' forward kinematics
+  instead of Pinocchio (the same to ~1e-16 m);
+- ``compute_time_s`` is the wall time of the law's kernel, read with ``clock_gettime
+  (CLOCK_MONOTONIC)`` inside the loop (what ``time.perf_counter_ns`` reads);
+- the law must be a fast law (``trocar.fast``; ``holding`` is always False) and the plant one of
+  the two above; anything else raises ``ConfigurationError`` (use ``trocar.sim.simulate``).
+
+A law step that fails for another reason than a non-finite torque (A(q) not positive definite)
+raises the fast law's own error after the partial log is written, as ``simulate`` does when a law
+raises.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import datetime as _dt
+import glob
+import os
+import time
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+from trocar.sim.log import Log
+from trocar.sim.loop import (
+    LIMIT_MARGIN,
+    RUNAWAY_FACTOR,
+    Divergence,
+    SimResult,
+    _describe,
+    _duration,
+    _finish,
+    _robot_record,
+    _safe_params,
+    _sample_path,
+    _sample_trocar,
+    _start_configuration,
+    package_versions,
+)
+from trocar.sim.metrics import compute_metrics
+from trocar.sim.plant import substep_count
+from trocar.sim.sensors import IdealSensor, Sensor
+
+__all__ = ["simulate_fast", "supports"]
+
+_ADDRESSES: dict[str, int] = {}
+
+
+def _mj_step_address() -> int:
+    """Address of ``mj_step`` in the libmujoco that the ``mujoco`` bindings loaded."""
+    if "mj_step" not in _ADDRESSES:
+        import mujoco
+
+        here = os.path.dirname(mujoco.__file__)
+        libs = sorted(glob.glob(os.path.join(here, "libmujoco.so*")))
+        libs += sorted(glob.glob(os.path.join(here, "libmujoco*.dylib")))
+        if not libs:
+            raise ConfigurationError(
+                f"simulate_fast: no libmujoco shared library next to {mujoco.__file__}; run the "
+                "MuJoCo plant through trocar.sim.simulate instead"
+            )
+        lib = ctypes.CDLL(libs[0])  # already loaded by the bindings: the same handle
+        _ADDRESSES["mj_step"] = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+    return _ADDRESSES["mj_step"]
+
+
+def _clock_address() -> int:
+    """Address of libc's ``clock_gettime`` (0 where there is none: compute times are NaN)."""
+    if "clock" not in _ADDRESSES:
+        try:
+            fn = ctypes.CDLL(None).clock_gettime
+            _ADDRESSES["clock"] = ctypes.cast(fn, ctypes.c_void_p).value or 0
+        except (OSError, AttributeError):  # pragma: no cover - not Linux
+            _ADDRESSES["clock"] = 0
+    return _ADDRESSES["clock"]
+
+
+def _law_kind(law) -> int:
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.base import FastLaw
+
+    if not isinstance(law, FastLaw):
+        raise ConfigurationError(
+            f"simulate_fast needs a fast law (trocar.fast.make_fast_law), got "
+            f"{type(law).__name__}; run it through trocar.sim.simulate"
+        )
+    name = getattr(law._step_at, "__name__", None) or law._step_at.py_func.__name__
+    if name not in LK.LAW_KINDS:
+        raise ConfigurationError(f"simulate_fast does not know the kernel {name!r} of {law.name}")
+    return LK.LAW_KINDS.index(name)
+
+
+def supports(law, plant) -> bool:
+    """Whether ``simulate_fast`` can run ``law`` on ``plant`` (else use ``trocar.sim.simulate``)."""
+    from trocar.fast.base import FastLaw
+    from trocar.fast.plant import FastChainPlant
+    from trocar.sim.mujoco_plant import MujocoPlant
+
+    return isinstance(law, FastLaw) and isinstance(plant, MujocoPlant | FastChainPlant)
+
+
+def _sensor_arrays(sensor, n, nq, control_dt, q0, qd0) -> dict:
+    """The sensor's model as the kernel reads it (after ``sensor.reset``, as ``simulate``)."""
+    from trocar.fast import loop_kernels as LK
+
+    sensor.reset(control_dt, q0, qd0)
+    out = {
+        "sensor_kind": LK.SENSOR_IDEAL,
+        "sigma": np.zeros(nq),
+        "quant_step": np.ones(nq),
+        "quantized": np.zeros(nq, dtype=np.bool_),
+        "noise": np.zeros((1, nq)),
+        "noisy": False,
+        "has_filter": False,
+        "fb": np.zeros(3),
+        "fa": np.zeros(2),
+        "z1": np.zeros(nq),
+        "z2": np.zeros(nq),
+        "qd0": np.zeros(nq),
+        "q_prev": np.zeros(nq),
+        "period": float(control_dt),
+    }
+    if isinstance(sensor, IdealSensor):
+        return out
+    if type(sensor) is not Sensor:
+        raise ConfigurationError(
+            f"simulate_fast models IdealSensor and Sensor, got {type(sensor).__name__}; run it "
+            "through trocar.sim.simulate"
+        )
+    if sensor.nq != nq:
+        raise ConfigurationError(f"the sensor is for {sensor.nq} joints, the plant has {nq}")
+    out["sensor_kind"] = LK.SENSOR_TRUE_VELOCITY if sensor.velocity == "true" else LK.SENSOR_FD
+    out["sigma"] = np.array(sensor.sigma, dtype=float)
+    out["quant_step"] = np.array(sensor._step, dtype=float)
+    out["quantized"] = np.array(sensor._quantized, dtype=np.bool_)
+    if sensor._noisy:
+        out["noisy"] = True
+        # the generator Sensor.reset made, drawn for every tick at once: the same stream
+        out["noise"] = np.random.default_rng(sensor.seed).standard_normal((n, nq))
+    out["qd0"] = np.array(sensor._qd0, dtype=float)
+    if sensor._b is not None and sensor.velocity != "true":
+        out["has_filter"] = True
+        out["fb"] = np.array(sensor._b, dtype=float)
+        out["fa"] = np.array(sensor._a, dtype=float)
+        out["z1"] = np.array(sensor._z1, dtype=float)
+        out["z2"] = np.array(sensor._z2, dtype=float)
+    return out
+
+
+def _plant_arrays(plant, law_nq, control_dt) -> dict:
+    from trocar.fast import kernels
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.plant import FastChainPlant
+    from trocar.sim.mujoco_plant import MujocoPlant
+
+    nstep = substep_count(control_dt, plant.dt)
+    i0 = np.zeros(law_nq, dtype=np.int64)
+    common = {
+        "nstep": nstep,
+        "mj_step_fn": 0,
+        "m_address": 0,
+        "d_address": 0,
+        "qpos": np.zeros(1),
+        "qvel": np.zeros(1),
+        "actuation": np.zeros(1),
+        "qpos_adr": i0,
+        "dof_adr": i0,
+        "act_idx": i0,
+        "plant_P": np.zeros((law_nq + 1, 32)),
+        "plant_ws": kernels.workspace(1),
+        "plant_q": np.zeros(1),
+        "plant_qd": np.zeros(1),
+        "plant_h": 0.0,
+        "plant_vc": 0.0,
+    }
+    if isinstance(plant, MujocoPlant):
+        m, d = plant.model, plant.data
+        motors = plant._actuation
+        common.update(
+            plant_kind=LK.PLANT_MUJOCO,
+            mj_step_fn=_mj_step_address(),
+            m_address=int(m._address),
+            d_address=int(d._address),
+            qpos=d.qpos,
+            qvel=d.qvel,
+            actuation=d.ctrl if motors is not None else d.qfrc_applied,
+            qpos_adr=np.asarray(plant._qpos_adr, dtype=np.int64),
+            dof_adr=np.asarray(plant._dof_adr, dtype=np.int64),
+            act_idx=np.asarray(motors if motors is not None else plant._dof_adr, dtype=np.int64),
+        )
+        return common
+    if isinstance(plant, FastChainPlant):
+        common.update(
+            plant_kind=LK.PLANT_CHAIN,
+            plant_P=plant.parameters,
+            plant_ws=plant.workspace,
+            plant_q=plant.q,
+            plant_qd=plant.qd,
+            plant_h=float(plant.dt),
+            plant_vc=float(plant.coulomb_velocity),
+        )
+        return common
+    raise ConfigurationError(
+        f"simulate_fast runs MujocoPlant and trocar.fast.plant.FastChainPlant, got "
+        f"{type(plant).__name__}; run it through trocar.sim.simulate"
+    )
+
+
+def _divergence_reason(kind, j, q, qd, lo, hi, qd_lim, names, tau) -> tuple[str, str]:
+    """The kind and message of ``trocar.sim.loop`` for a divergence found by the kernel."""
+    from trocar.fast import loop_kernels as LK
+
+    if kind == LK.DIV_NONFINITE_STATE:
+        return "non-finite-state", f"non-finite state q={q.tolist()}, qd={qd.tolist()}"
+    if kind == LK.DIV_RUNAWAY:
+        return (
+            "runaway",
+            f"runaway joint {names[j]}: |q̇| = {abs(qd[j]):.4g} > {qd_lim[j]:.4g} "
+            "(runaway_factor × qd_max)",
+        )
+    if kind == LK.DIV_LIMIT:
+        return (
+            "limit",
+            f"joint {names[j]} beyond its limits: q = {q[j]:.4g} outside [{lo[j]:.4g}, {hi[j]:.4g}] "
+            "(limits widened by the margin)",
+        )
+    return (
+        "non-finite-torque",
+        f"the law returned a non-finite torque {np.asarray(tau).tolist()}",
+    )
+
+
+def simulate_fast(
+    law,
+    plant,
+    path,
+    trocar,
+    *,
+    sensor=None,
+    control_dt: float = 1e-3,
+    q0=None,
+    qd0=None,
+    q_guess=None,
+    max_steps: int | None = None,
+    log_path=None,
+    metadata: dict | None = None,
+    stop_on_divergence: bool = True,
+    runaway_factor: float = RUNAWAY_FACTOR,
+    limit_margin: float = LIMIT_MARGIN,
+) -> SimResult:
+    """``trocar.sim.simulate`` in one compiled call: the same arguments and result.
+
+    ``law``: a fast law (``trocar.fast.make_fast_law``). ``plant``: ``MujocoPlant`` or
+    ``trocar.fast.plant.FastChainPlant``. ``sensor``: ``IdealSensor`` (default) or ``Sensor``.
+    ``control_dt`` [s]: the control period (the plant step must divide it). The other arguments
+    as ``simulate``. ``SimResult.wall_time_s`` is the wall time of the compiled loop [s].
+    """
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.chain import pack_robot
+
+    control_dt = float(control_dt)
+    if not (np.isfinite(control_dt) and control_dt > 0):
+        raise ConfigurationError(f"control_dt must be finite and > 0 s, got {control_dt!r}")
+    substep_count(control_dt, plant.dt)
+    if runaway_factor <= 0 or limit_margin < 0:
+        raise ConfigurationError("runaway_factor must be > 0 and limit_margin >= 0")
+    sensor = IdealSensor() if sensor is None else sensor
+    kin = plant.kinematics
+    nq = plant.nq
+    if law.nq != nq:
+        raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
+    law_kind = _law_kind(law)
+    plant_args = _plant_arrays(plant, nq, control_dt)
+
+    n = int(np.floor(_duration(path) / control_dt + 1e-9)) + 1
+    if max_steps is not None:
+        if max_steps < 1:
+            raise ConfigurationError(f"max_steps must be >= 1, got {max_steps}")
+        n = min(n, int(max_steps))
+    if q0 is None:
+        guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
+        q0 = _start_configuration(kin, path, trocar, guess)
+    q0 = np.array(q0, dtype=float)
+    qd0 = np.zeros(nq) if qd0 is None else np.array(qd0, dtype=float)
+
+    meta = {
+        "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "versions": package_versions(),
+        "control_dt_s": control_dt,
+        "n_ticks_planned": n,
+        "robot": _robot_record(kin),
+        "controller_robot": _robot_record(law.robot),
+        "law": {"name": getattr(law, "name", type(law).__name__), **_safe_params(law)},
+        "path": _describe(path),
+        "trocar": _describe(trocar),
+        "plant": _describe(plant),
+        "sensor": _describe(sensor),
+        "seed": getattr(sensor, "seed", None),
+        "q0": q0.tolist(),
+        "qd0": qd0.tolist(),
+        "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
+        "loop": "trocar.fast.loop.simulate_fast (one compiled call)",
+    }
+    if metadata:
+        meta.update(metadata)
+    log = Log.allocate(n, nq, meta)
+
+    q_min, q_max = kin.q_min, kin.q_max
+    margin = limit_margin * (q_max - q_min)
+    lo = np.ascontiguousarray(q_min - margin, dtype=float)
+    hi = np.ascontiguousarray(q_max + margin, dtype=float)
+    qd_lim = np.ascontiguousarray(runaway_factor * kin.qd_max, dtype=float)
+    names = [j.name for j in kin.description.joints]
+
+    t_all = np.arange(n) * control_dt
+    log.t[:] = t_all
+    _sample_path(path, t_all, log)
+    pd_all = _sample_trocar(trocar, t_all, log)
+    ref = np.zeros((n, 15))
+    ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = log.x_d, log.xd_d, log.xdd_d
+    ref[:, 9:12] = log.p_tr
+    for k, v in enumerate(pd_all):
+        if v is not None:
+            ref[k, 12:15] = v
+
+    plant.reset(q0, qd0)
+    sensor_args = _sensor_arrays(sensor, n, nq, control_dt, q0, qd0)
+    law.reset()
+    kin_P = np.ascontiguousarray(pack_robot(kin).rows)
+    info = np.zeros(LK.INFO_SIZE, dtype=np.int64)
+    args = dict(
+        law_kind=law_kind,
+        law_address=law._address,
+        nk=law._nk,
+        **plant_args,
+        kin_P=kin_P,
+        **sensor_args,
+        ref=ref,
+        lo=lo,
+        hi=hi,
+        qd_lim=qd_lim,
+        stop_on_divergence=bool(stop_on_divergence),
+        clock_fn=_clock_address(),
+        log_q=log.q,
+        log_qd=log.qd,
+        log_qm=log.q_measured,
+        log_qdm=log.qd_measured,
+        log_tau=log.tau,
+        log_tau_u=log.tau_unsaturated,
+        log_nsat=log.n_saturated,
+        log_x=log.x,
+        log_xm=log.x_measured,
+        log_D=log.D,
+        log_Dm=log.D_measured,
+        log_e=log.e,
+        log_ct=log.compute_time_s,
+        info=info,
+    )
+    kernel = LK.run_loop
+    kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call
+    wall0 = time.perf_counter()
+    try:
+        done = int(kernel(n, **args))
+    except BaseException as exc:  # pragma: no cover - the kernel raises nothing itself
+        wall = time.perf_counter() - wall0
+        log.metadata["exception"] = f"{type(exc).__name__}: {exc}"
+        _finish(log, 0, control_dt, None, plant, wall, log_path)
+        raise
+    wall = time.perf_counter() - wall0
+    if hasattr(plant, "advance"):
+        plant.advance(done * plant_args["nstep"])  # FastChainPlant counts its steps
+    diverged = None
+    if info[LK.I_DIV_TICK] >= 0:
+        k = int(info[LK.I_DIV_TICK])
+        kind, reason = _divergence_reason(
+            int(info[LK.I_DIV_KIND]), int(info[LK.I_DIV_JOINT]), log.q[k], log.qd[k],
+            lo, hi, qd_lim, names, law.tau,
+        )  # fmt: skip
+        diverged = Divergence(k, k * control_dt, reason, kind)
+    failure = None
+    if info[LK.I_LAW_STATUS] != 0:
+        k = done
+        failure = (k, int(info[LK.I_LAW_STATUS]))
+    elif info[LK.I_PLANT_STATUS] != 0:
+        failure = (done, -1)
+    if failure is not None:
+        k, status = failure
+        message = (
+            f"law {law.name}: kernel status {status} at tick {k}"
+            if status > 0
+            else f"plant: A(q) not positive definite during tick {k}"
+        )
+        log.metadata["exception"] = message
+        _finish(log, done, control_dt, None, plant, wall, log_path)
+        if status > 0:
+            from trocar.control.law import Reference
+
+            ref_k = Reference(law.x_d.copy(), law.xd_d.copy(), law.xdd_d.copy(), law.p_tr.copy(),
+                              law.pd_tr.copy())  # fmt: skip
+            law._fail(-float(status), law.q.copy(), law.qd.copy(), ref_k)
+        raise ConfigurationError(message)
+    q_f, qd_f = plant.state()
+    if diverged is not None:
+        log.metadata["divergence"] = {
+            **diverged.as_dict(),
+            "q": np.asarray(q_f).tolist(),
+            "qd": np.asarray(qd_f).tolist(),
+        }
+    else:
+        log.metadata["divergence"] = None
+    out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
+    return SimResult(
+        log=out_log,
+        metrics=compute_metrics(out_log) if out_log.n else None,
+        diverged=diverged,
+        log_path=written,
+        q_final=q_f,
+        qd_final=qd_f,
+        wall_time_s=wall,
+        simulated_time_s=done * control_dt,
+    )

@@ -1,0 +1,363 @@
+"""Compiled pieces of the fast closed loop (numba, cached on disk; imported on first use).
+
+- ``chain_rk4``: RK4 sub-steps of the kernels' forward dynamics (``trocar.fast.plant``);
+- ``tip_and_origin``: forward kinematics of a packed chain to the tip and to the origin of the last
+  joint frame (the instrument line), for the TRUE task quantities of the log;
+- ``run_loop``: the whole closed loop of ``trocar.fast.loop.simulate_fast`` in one call: state,
+  divergence check, sensor, fast law step (on the law's buffer), logging, and the plant step —
+  MuJoCo's C ``mj_step`` called through its function pointer on the ``mjModel``/``mjData``
+  addresses, or ``chain_rk4``. No Python runs between ticks.
+
+Foreign calls go through two intrinsics that cast an integer address to a C function pointer
+(``void mj_step(const mjModel*, mjData*)``, ``int clock_gettime(clockid_t, struct timespec*)``),
+so the machine code holds no process-specific address and can be cached.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from llvmlite import ir
+from numba import njit, types
+from numba.core import cgutils
+from numba.core.extending import intrinsic
+
+from trocar.fast import chain as C
+from trocar.fast import kernels as K
+
+# divergence kinds (info[2]) and plant kinds
+DIV_NONE, DIV_NONFINITE_STATE, DIV_NONFINITE_TORQUE, DIV_RUNAWAY, DIV_LIMIT = 0, 1, 2, 3, 4
+PLANT_MUJOCO, PLANT_CHAIN = 0, 1
+SENSOR_IDEAL, SENSOR_FD, SENSOR_TRUE_VELOCITY = 0, 1, 2
+LAW_KINDS = ("decoupling_step_at", "hierarchical_step_at", "augmented_step_at",
+             "damped_posture_step_at")  # fmt: skip
+"""The kernels ``run_loop`` can call, by index (``law_kind``)."""
+# info[...] slots
+I_DONE, I_DIV_TICK, I_DIV_KIND, I_DIV_JOINT, I_LAW_STATUS, I_PLANT_STATUS = range(6)
+INFO_SIZE = 6
+
+
+@intrinsic
+def _call_mj_step(typingctx, fn, m, d):
+    """``((void (*)(void*, void*)) fn)(m, d)``: all three integers (addresses)."""
+    if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
+        return None
+    sig = types.void(fn, m, d)
+
+    def codegen(context, builder, signature, args):
+        i8p = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _monotonic_ns(typingctx, fn):
+    """``clock_gettime(CLOCK_MONOTONIC)`` [ns] through the function pointer ``fn`` (what
+    ``time.perf_counter_ns`` reads on Linux)."""
+    if not isinstance(fn, types.Integer):
+        return None
+    sig = types.int64(fn)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        i32 = ir.IntType(32)
+        ts_t = ir.LiteralStructType([i64, i64])
+        ts = cgutils.alloca_once(builder, ts_t)
+        fnty = ir.FunctionType(i32, [i32, ts_t.as_pointer()])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        builder.call(f, [ir.Constant(i32, 1), ts])  # CLOCK_MONOTONIC = 1 on Linux
+        sec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 0)]))
+        nsec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 1)]))
+        return builder.add(builder.mul(sec, ir.Constant(i64, 1_000_000_000)), nsec)
+
+    return sig, codegen
+
+
+@njit(cache=True, inline="always")
+def _acceleration(P, X, q, qd, tau, vc, row_out):
+    """q̈ = A⁻¹ (τ − FV q̇ − FS tanh(q̇/v_c) − (b + g)) [m/s², rad/s²] into workspace row
+    ``row_out``; False when A is not positive definite."""
+    n = P.shape[0] - 1
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    K.chain_terms(P, q, qd, X[rs, 60:63], X)  # a dummy trocar point: only A, b + g are used
+    if not K._cholesky(X, ra, rl, n):
+        return False
+    for i in range(n):
+        v = qd[i]
+        f = P[i, C.FV] * v
+        fs = P[i, C.FS]
+        if fs != 0.0:
+            if vc > 0.0:
+                f += fs * math.tanh(v / vc)
+            else:
+                f += fs * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+        X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
+    K._cho_solve(X, rl, n, row_out, 0, 0, 1)
+    return True
+
+
+@njit(cache=True)
+def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
+    """``nstep`` classical RK4 steps of ``h`` [s] under ``tau`` [N, N·m] held constant; ``q``,
+    ``qd`` updated in place (the stages of ``PinocchioPlant``). ``X``: a workspace
+    (``kernels.workspace(nq)``) used as scratch; ``vc``: Coulomb smoothing velocity. Returns
+    ``kernels.OK``, or ``kernels.NOT_PD`` when A(q) is not positive definite."""
+    n = P.shape[0] - 1
+    rv = K.rows(n)[6]
+    r1, r2, r3, r4 = rv + K.V_T0, rv + K.V_T1, rv + K.V_T2, rv + K.V_T3
+    rq, rw, rv2, rv3 = rv + K.V_T4, rv + K.V_T5, rv + K.V_T6, rv + K.V_T7
+    qs = X[rq, :n]
+    vs = X[rw, :n]
+    hh = 0.5 * h
+    h6 = h / 6.0
+    for _ in range(nstep):
+        if not _acceleration(P, X, q, qd, tau, vc, r1):
+            return K.NOT_PD
+        for i in range(n):
+            X[rv2, i] = qd[i] + hh * X[r1, i]
+            qs[i] = q[i] + hh * qd[i]
+            vs[i] = X[rv2, i]
+        if not _acceleration(P, X, qs, vs, tau, vc, r2):
+            return K.NOT_PD
+        for i in range(n):
+            X[rv3, i] = qd[i] + hh * X[r2, i]
+            qs[i] = q[i] + hh * X[rv2, i]
+            vs[i] = X[rv3, i]
+        if not _acceleration(P, X, qs, vs, tau, vc, r3):
+            return K.NOT_PD
+        for i in range(n):
+            vs[i] = qd[i] + h * X[r3, i]
+            qs[i] = q[i] + h * X[rv3, i]
+        if not _acceleration(P, X, qs, vs, tau, vc, r4):
+            return K.NOT_PD
+        for i in range(n):
+            q[i] += h6 * (qd[i] + 2.0 * (X[rv2, i] + X[rv3, i]) + vs[i])
+            qd[i] += h6 * (X[r1, i] + 2.0 * (X[r2, i] + X[r3, i]) + X[r4, i])
+    return K.OK
+
+
+@njit(cache=True, inline="always")
+def tip_and_origin(P, q):
+    """(tip, origin of the last joint frame) [m], base frame, as 3-tuples, at ``q``."""
+    n = P.shape[0] - 1
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, 0.0
+    for j in range(n):
+        o = C.R0
+        a00, a01, a02 = P[j, o], P[j, o + 1], P[j, o + 2]
+        a10, a11, a12 = P[j, o + 3], P[j, o + 4], P[j, o + 5]
+        a20, a21, a22 = P[j, o + 6], P[j, o + 7], P[j, o + 8]
+        t00 = r00 * a00 + r01 * a10 + r02 * a20
+        t01 = r00 * a01 + r01 * a11 + r02 * a21
+        t02 = r00 * a02 + r01 * a12 + r02 * a22
+        t10 = r10 * a00 + r11 * a10 + r12 * a20
+        t11 = r10 * a01 + r11 * a11 + r12 * a21
+        t12 = r10 * a02 + r11 * a12 + r12 * a22
+        t20 = r20 * a00 + r21 * a10 + r22 * a20
+        t21 = r20 * a01 + r21 * a11 + r22 * a21
+        t22 = r20 * a02 + r21 * a12 + r22 * a22
+        px, py, pz = P[j, C.P0], P[j, C.P0 + 1], P[j, C.P0 + 2]
+        n0 = p0 + r00 * px + r01 * py + r02 * pz
+        n1 = p1 + r10 * px + r11 * py + r12 * pz
+        n2 = p2 + r20 * px + r21 * py + r22 * pz
+        p0, p1, p2 = n0, n1, n2
+        if P[j, C.SIGMA] != 0.0:
+            p0 += q[j] * t02
+            p1 += q[j] * t12
+            p2 += q[j] * t22
+            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
+                t00,
+                t01,
+                t02,
+                t10,
+                t11,
+                t12,
+                t20,
+                t21,
+                t22,
+            )
+        else:
+            c = math.cos(q[j])
+            s = math.sin(q[j])
+            r00, r01, r02 = c * t00 + s * t01, c * t01 - s * t00, t02
+            r10, r11, r12 = c * t10 + s * t11, c * t11 - s * t10, t12
+            r20, r21, r22 = c * t20 + s * t21, c * t21 - s * t20, t22
+    tx, ty, tz = P[n, C.TIP], P[n, C.TIP + 1], P[n, C.TIP + 2]
+    tip = (
+        p0 + r00 * tx + r01 * ty + r02 * tz,
+        p1 + r10 * tx + r11 * ty + r12 * tz,
+        p2 + r20 * tx + r21 * ty + r22 * tz,
+    )
+    return tip, (p0, p1, p2)
+
+
+@njit(cache=True, inline="always")
+def _law_step(kind, address, n, nk):
+    if kind == 0:
+        return K.decoupling_step_at(address, n, nk)
+    if kind == 1:
+        return K.hierarchical_step_at(address, n, nk)
+    if kind == 2:
+        return K.augmented_step_at(address, n, nk)
+    return K.damped_posture_step_at(address, n, nk)
+
+
+@njit(cache=True)
+def run_loop(
+    n_ticks, law_kind, law_address, nk,
+    plant_kind, mj_step_fn, m_address, d_address, qpos, qvel, actuation, qpos_adr, dof_adr,
+    act_idx, nstep, plant_P, plant_ws, plant_q, plant_qd, plant_h, plant_vc,
+    kin_P,
+    sensor_kind, sigma, quant_step, quantized, noise, noisy, has_filter, fb, fa, z1, z2, qd0,
+    q_prev, period,
+    ref, lo, hi, qd_lim, stop_on_divergence, clock_fn,
+    log_q, log_qd, log_qm, log_qdm, log_tau, log_tau_u, log_nsat, log_x, log_xm, log_D, log_Dm,
+    log_e, log_ct,
+    info,
+):  # fmt: skip
+    """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
+    the meaning of each step). ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
+    ``info`` (``I_*``): completed ticks, the first divergence (tick, kind, joint), the status of a
+    failed law step and of the plant. Returns the completed ticks."""
+    n = kin_P.shape[0] - 1
+    P_law, K_law, s, tau, ws = K._buffer_views(law_address, n, nk)
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    info[I_DONE] = 0
+    info[I_DIV_TICK] = -1
+    info[I_DIV_KIND] = DIV_NONE
+    info[I_DIV_JOINT] = -1
+    info[I_LAW_STATUS] = 0
+    info[I_PLANT_STATUS] = 0
+    b0, b1, b2 = fb[0], fb[1], fb[2]
+    a1, a2 = fa[0], fa[1]
+    for k in range(n_ticks):
+        # 1. true state
+        for j in range(n):
+            if plant_kind == PLANT_MUJOCO:
+                qj = qpos[qpos_adr[j]]
+                vj = qvel[dof_adr[j]]
+            else:
+                qj = plant_q[j]
+                vj = plant_qd[j]
+            log_q[k, j] = qj
+            log_qd[k, j] = vj
+        # divergence: the test of trocar.sim.loop._check_state (NaN fails every comparison)
+        ok = True
+        for j in range(n):
+            if not (abs(log_qd[k, j]) <= qd_lim[j] and log_q[k, j] >= lo[j]
+                    and log_q[k, j] <= hi[j]):  # fmt: skip
+                ok = False
+        if not ok:
+            finite = True
+            for j in range(n):
+                if not (math.isfinite(log_q[k, j]) and math.isfinite(log_qd[k, j])):
+                    finite = False
+            kind = DIV_NONE
+            joint = -1
+            if not finite:
+                kind = DIV_NONFINITE_STATE
+            else:
+                worst = -1.0
+                for j in range(n):
+                    if abs(log_qd[k, j]) > qd_lim[j]:
+                        r = abs(log_qd[k, j]) / qd_lim[j]
+                        if r > worst:
+                            worst = r
+                            joint = j
+                if joint >= 0:
+                    kind = DIV_RUNAWAY
+                else:
+                    for j in range(n):
+                        if log_q[k, j] < lo[j] or log_q[k, j] > hi[j]:
+                            kind = DIV_LIMIT
+                            joint = j
+                            break
+            if kind != DIV_NONE:
+                if info[I_DIV_TICK] < 0:
+                    info[I_DIV_TICK] = k
+                    info[I_DIV_KIND] = kind
+                    info[I_DIV_JOINT] = joint
+                if stop_on_divergence or kind == DIV_NONFINITE_STATE:
+                    break
+        # 2. sensor, straight into the law's input buffer s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]
+        for j in range(n):
+            qt = log_q[k, j]
+            if sensor_kind == SENSOR_IDEAL:
+                qm = qt
+                vm = log_qd[k, j]
+            else:
+                qm = qt
+                if noisy:
+                    qm = qm + sigma[j] * noise[k, j]
+                if quantized[j]:
+                    qm = np.rint(qm / quant_step[j]) * quant_step[j]  # as np.round
+                if sensor_kind == SENSOR_TRUE_VELOCITY:
+                    vm = log_qd[k, j]
+                else:
+                    if k == 0:
+                        vm = qd0[j]
+                    else:
+                        vm = (qm - q_prev[j]) / period
+                    if has_filter:
+                        y = b0 * vm + z1[j]
+                        z1[j] = b1 * vm - a1 * y + z2[j]
+                        z2[j] = b2 * vm - a2 * y
+                        vm = y
+                q_prev[j] = qm
+            s[j] = qm
+            s[n + j] = vm
+            log_qm[k, j] = qm
+            log_qdm[k, j] = vm
+        for c in range(15):
+            s[2 * n + c] = ref[k, c]
+        # 3. the law
+        t0 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
+        D = _law_step(law_kind, law_address, n, nk)
+        t1 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
+        if not D >= 0.0:
+            status = K.NONFINITE if D != D else int(-D)
+            if status == K.NONFINITE:
+                info[I_DIV_TICK] = k
+                info[I_DIV_KIND] = DIV_NONFINITE_TORQUE
+                info[I_DIV_JOINT] = -1
+            else:
+                info[I_LAW_STATUS] = status
+            break
+        # 4. log (true tip and D from the plant's kinematics)
+        tip, org = tip_and_origin(kin_P, log_q[k])
+        for j in range(n):
+            log_tau[k, j] = tau[j]
+            log_tau_u[k, j] = ws[rv + K.V_TAU_RAW, j]
+        log_nsat[k] = int(ws[rs, K.S_NSAT])
+        ux, uy, uz = tip[0] - org[0], tip[1] - org[1], tip[2] - org[2]
+        inv = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
+        ux, uy, uz = ux * inv, uy * inv, uz * inv
+        rx, ry_, rz = ref[k, 9] - org[0], ref[k, 10] - org[1], ref[k, 11] - org[2]
+        dot = rx * ux + ry_ * uy + rz * uz
+        dx, dy, dz = rx - dot * ux, ry_ - dot * uy, rz - dot * uz
+        log_D[k] = math.sqrt(dx * dx + dy * dy + dz * dz)
+        ex, ey, ez = tip[0] - ref[k, 0], tip[1] - ref[k, 1], tip[2] - ref[k, 2]
+        log_e[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
+        for c in range(3):
+            log_x[k, c] = tip[c]
+            log_xm[k, c] = ws[rs, K.S_TIP + c]
+        log_Dm[k] = D
+        log_ct[k] = (t1 - t0) * 1e-9 if clock_fn != 0 else math.nan
+        # 5. the plant, torque held for the period
+        if plant_kind == PLANT_MUJOCO:
+            for j in range(n):
+                actuation[act_idx[j]] = tau[j]
+            for _ in range(nstep):
+                _call_mj_step(mj_step_fn, m_address, d_address)
+        else:
+            st = chain_rk4(plant_P, plant_ws, plant_q, plant_qd, tau, plant_h, nstep, plant_vc)
+            if st != K.OK:
+                info[I_PLANT_STATUS] = st
+                break
+        info[I_DONE] = k + 1
+    return info[I_DONE]

@@ -1,0 +1,114 @@
+"""A plant integrated by a compiled RK4 on the kernels' forward dynamics: the fast twin of
+``trocar.sim.pinocchio_plant.PinocchioPlant``.
+
+Same model (the published parameters as given, rotor inertias on the diagonal of A, viscous
+friction ``FV q̇`` and Coulomb friction ``FS tanh(q̇ / v_c)``), same classical Runge–Kutta 4 with
+the same stages, but the acceleration ``q̈ = A⁻¹ (τ − friction − (b + g))`` comes from
+``trocar.fast.kernels.chain_terms`` (CRBA and RNEA in the base frame) and a Cholesky solve in
+place, instead of ``pin.aba`` from Python: the whole sub-stepping of a control period is one
+compiled call with no allocation. The two agree to round-off per step (CRBA + Cholesky against
+ABA: ~1e-14 relative), which over a run stays far below any metric's resolution (tests/fast).
+
+``trocar.fast.loop_kernels.chain_rk4`` is also what ``trocar.fast.loop.simulate_fast`` calls inside its compiled loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+from trocar.sim.plant import Plant, PlantState
+
+__all__ = ["FastChainPlant"]
+
+
+class FastChainPlant(Plant):
+    """RK4 of ``A q̈ + b + g = τ − FV q̇ − FS tanh(q̇/v_c)`` in one compiled call per period.
+
+    ``robot``: a ``trocar.Robot`` (keep it unrepaired to simulate the published parameters, as
+    ``PinocchioPlant``). ``dt``: integration step [s] (0.1 ms default). ``coulomb_velocity``
+    [m/s, rad/s]: v_c of the smoothed Coulomb friction (0: exact sign), as ``PinocchioPlant``.
+    """
+
+    def __init__(self, robot, dt: float = 1e-4, *, coulomb_velocity: float = 1e-3) -> None:
+        from trocar.fast import kernels
+        from trocar.fast.chain import pack_robot
+
+        dt = float(dt)
+        if not (np.isfinite(dt) and dt > 0):
+            raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
+        if not (np.isfinite(coulomb_velocity) and coulomb_velocity >= 0):
+            raise ConfigurationError(f"coulomb_velocity must be >= 0, got {coulomb_velocity!r}")
+        self.robot = robot
+        self.kinematics = robot
+        self.nq = robot.nq
+        self.integrator = "rk4"
+        self.coulomb_velocity = float(coulomb_velocity)
+        self._dt = dt
+        self.parameters = np.ascontiguousarray(pack_robot(robot).rows)
+        """Packed chain (``trocar.fast.chain``) the kernel integrates."""
+        self.workspace = kernels.workspace(self.nq)
+        """Scratch space of the integrator."""
+        self.q = np.zeros(self.nq)
+        """True joint position [m, rad] (updated in place by ``step``)."""
+        self.qd = np.zeros(self.nq)
+        """True joint velocity [m/s, rad/s] (updated in place by ``step``)."""
+        self._steps = 0
+        from trocar.fast.loop_kernels import chain_rk4
+
+        self._rk4 = chain_rk4
+
+    @property
+    def dt(self) -> float:
+        return self._dt
+
+    @property
+    def time(self) -> float:
+        return self._steps * self._dt
+
+    def reset(self, q, qd=None) -> None:
+        q, qd = self._check_state(q, qd)
+        self.q[:] = q
+        self.qd[:] = qd
+        self._steps = 0
+
+    def state(self) -> PlantState:
+        return PlantState(self.q.copy(), self.qd.copy())
+
+    def read_state(self, q_out: np.ndarray, qd_out: np.ndarray) -> None:
+        q_out[:] = self.q
+        qd_out[:] = self.qd
+
+    def step(self, tau, duration: float) -> None:
+        tau = np.ascontiguousarray(self._check_tau(tau), dtype=np.float64)
+        n = self._substeps(duration)
+        status = self._rk4(
+            self.parameters, self.workspace, self.q, self.qd, tau, self._dt, n,
+            self.coulomb_velocity,
+        )  # fmt: skip
+        self._steps += n
+        if status != 0:
+            raise ConfigurationError(
+                f"the joint-space inertia A(q) is not positive definite at q = {self.q.tolist()}; "
+                "the plant's inertial parameters are not usable there"
+            )
+
+    def advance(self, steps: int) -> None:
+        """Count ``steps`` plant steps integrated outside ``step`` (by the fast loop's kernel)."""
+        self._steps += int(steps)
+
+    def describe(self) -> dict:
+        d = self.robot.description
+        return {
+            "engine": "trocar.fast",
+            "class": "FastChainPlant",
+            "dt_s": self._dt,
+            "integrator": "rk4",
+            "forward_dynamics": "CRBA + RNEA (trocar.fast kernels), Cholesky solve",
+            "friction": "FV*qd + FS*tanh(qd/coulomb_velocity)",
+            "coulomb_velocity": self.coulomb_velocity,
+            "robot": d.name,
+            "robot_source": d.source,
+            "robot_modifications": list(d.modifications),
+            "repaired": bool(self.robot.is_repaired),
+        }
