@@ -79,6 +79,11 @@ class RunConfig:
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None
     """Cap on the simulated time [s] (None: the whole path and its hold)."""
+    fast: bool = False
+    """Run through ``trocar.fast.loop.simulate_fast``: the compiled law and the whole loop in one
+    compiled call; the 'pinocchio' plant is then ``trocar.fast.plant.FastChainPlant`` (the same
+    model and RK4, compiled). The same results to round-off; needs a law with a fast
+    implementation and no observer or guard (else ``ConfigurationError``)."""
 
     def __post_init__(self) -> None:
         if self.noise not in NOISE_CONDITIONS:
@@ -182,6 +187,10 @@ def build_sensor(config: RunConfig, robot):
 
 
 def build_plant(config: RunConfig, plant_robot):
+    if config.plant == "pinocchio" and config.fast:
+        from trocar.fast.plant import FastChainPlant
+
+        return FastChainPlant(plant_robot, dt=config.plant_dt)
     if config.plant == "pinocchio":
         from trocar.sim.pinocchio_plant import PinocchioPlant
 
@@ -200,6 +209,15 @@ def build_law(config: RunConfig, robot):
     options = dict(config.law_options)
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
+    if config.fast:
+        if config.observer is not None or config.guard_d_limit is not None:
+            raise ConfigurationError(
+                "fast = true runs the compiled law alone: drop the observer and the guard, or "
+                "set fast = false"
+            )
+        from trocar.fast.registry import make_fast_law
+
+        return make_fast_law(config.law, robot, **options)
     law = make_law(config.law, robot, **options)
     if config.observer is not None:
         from trocar.control.observer import ModelObserver, ObservedLaw
@@ -249,6 +267,8 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
     max_steps = None
     if config.duration is not None:
         max_steps = int(np.floor(config.duration / config.control_dt + 1e-9)) + 1
+    if config.fast:
+        from trocar.fast.loop import simulate_fast as simulate
     return simulate(
         law,
         plant,

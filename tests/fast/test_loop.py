@@ -198,3 +198,18 @@ def test_refuses_what_it_does_not_model(d2m2, scenario):
         simulate_fast(fast_law, _mujoco(d2m2, dt=3e-4), path, motion, q_guess=sc.q_nom)
     assert supports(fast_law, _mujoco(d2m2)) and not supports(slow_law, _mujoco(d2m2))
     assert not supports(fast_law, PinocchioPlant(d2m2))
+
+
+@pytest.mark.parametrize("plant", ["pinocchio", "mujoco"])
+def test_run_experiment_fast_flag(plant):
+    from trocar.experiment import RunConfig, run_experiment
+
+    base = RunConfig(path="line", plant=plant, plant_dt=1e-3 if plant == "mujoco" else 1e-4,
+                     noise="noisy+filter", seed=5, duration=0.3)  # fmt: skip
+    fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
+    slow = run_experiment(base)
+    assert fast.log.metadata["loop"].startswith("trocar.fast.loop")
+    assert fast.log.metadata["config"]["fast"] is True
+    _compare(fast, slow, rtol=1e-8)
+    with pytest.raises(ConfigurationError, match="observer"):
+        run_experiment(RunConfig(path="line", fast=True, observer=10.0, duration=0.01))
