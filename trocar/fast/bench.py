@@ -17,6 +17,13 @@ Baselines:
 Timing: ``time.perf_counter_ns`` around each call, many calls, a cycle of distinct states near
 the reference posture. The numbers depend on the machine and its load; compare ratios measured in
 the same run.
+
+``bench_closed_loop``: real-time factor of the reference helix through
+``trocar.fast.loop.simulate_fast`` per plant (MuJoCo per integrator and step, the compiled RK4
+``FastChainPlant``), each step checked against a ten times finer one (``TOLERANCE`` = 1 %), the
+cheapest qualifying step marked as chosen; the per-tick Python loop ``trocar.sim.simulate`` for
+reference. ``bench_sweep``: runs per minute of the reference line through ``run_experiment``, one
+process and a process pool on every core.
 """
 
 from __future__ import annotations
@@ -27,7 +34,16 @@ from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["StepTiming", "StraightforwardDecoupling", "bench_control", "format_table"]
+__all__ = [
+    "StepTiming",
+    "StraightforwardDecoupling",
+    "bench_closed_loop",
+    "bench_control",
+    "bench_sweep",
+    "format_closed_loop",
+    "format_sweep",
+    "format_table",
+]
 
 
 class StraightforwardDecoupling:
@@ -304,92 +320,292 @@ def format_table(report: dict) -> str:
     return "\n".join(lines)
 
 
-def _helix_run(law_name: str, fast: bool, plant_dt: float, integrator: str, duration):
-    """One closed-loop run of the reference helix on the MuJoCo plant; (SimResult, law impl)."""
+# -- closed loop ---------------------------------------------------------------------------------
+METRIC_KEYS = (
+    "tracking_error_max_m",
+    "tracking_error_rms_m",
+    "trocar_distance_max_m",
+    "trocar_distance_rms_m",
+)
+"""Metrics compared against the ten times finer plant step (plus the peak torque per joint)."""
+TOLERANCE = 0.01
+"""Largest relative metric difference against the ten times finer step for a plant step to
+qualify (issue 5: 1 %)."""
+
+CLOSED_LOOP_CASES = (
+    ("mujoco", "rk4", 1e-4),
+    ("mujoco", "rk4", 1e-3),
+    ("mujoco", "euler", 1e-3),
+    ("mujoco", "euler", 5e-4),
+    ("mujoco", "euler", 2e-4),
+    ("mujoco", "implicitfast", 1e-3),
+    ("mujoco", "implicitfast", 5e-4),
+    ("mujoco", "implicitfast", 2e-4),
+    ("fast-chain", "rk4", 1e-4),
+    ("fast-chain", "rk4", 1e-3),
+)
+"""(plant, integrator, step [s]) timed by ``bench_closed_loop``: MuJoCo at its default step
+(RK4, 0.1 ms) and the coarser candidates; the compiled RK4 on the published model
+(``FastChainPlant``, the twin of ``PinocchioPlant``)."""
+
+
+def _helix(robot_name: str = "d2m2"):
+    import trocar
+    from trocar.experiment import build_trocar_motion
+    from trocar.scenario import reference_scenario
+
+    robot = trocar.load_robot(robot_name)
+    scenario = reference_scenario(robot)
+    return robot, scenario, scenario.path("helix"), build_trocar_motion("fixed", scenario.p_tr)
+
+
+def _plant(kind: str, robot, dt: float, integrator: str):
     import warnings
 
-    import trocar
-    from trocar.control.registry import make_law
-    from trocar.experiment import build_trocar_motion
-    from trocar.fast.registry import make_fast_law
-    from trocar.scenario import reference_scenario
-    from trocar.sim.loop import simulate
-    from trocar.sim.mujoco_plant import MujocoPlant
+    if kind == "mujoco":
+        from trocar.sim.mujoco_plant import MujocoPlant
 
-    robot = trocar.load_robot("d2m2")
-    scenario = reference_scenario(robot)
-    path = scenario.path("helix")
-    motion = build_trocar_motion("fixed", scenario.p_tr)
-    law = (make_fast_law if fast else make_law)(law_name, robot, tau_limit=robot.tau_max)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the MJCF repair is reported in the plant's describe()
-        plant = MujocoPlant(robot.description, dt=plant_dt, integrator=integrator)
-    max_steps = None if duration is None else int(round(duration / 1e-3)) + 1
-    return simulate(law, plant, path, motion, q_guess=scenario.q_nom, max_steps=max_steps)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # the MJCF repair is reported in describe()
+            return MujocoPlant(robot.description, dt=dt, integrator=integrator)
+    if kind == "fast-chain":
+        from trocar.fast.plant import FastChainPlant
+
+        return FastChainPlant(robot, dt=dt)
+    from trocar.sim.pinocchio_plant import PinocchioPlant
+
+    return PinocchioPlant(robot, dt=dt, integrator=integrator)
+
+
+def _metric_diffs(m, f) -> dict:
+    """Relative difference of each compared metric of ``m`` against the reference ``f``."""
+    out = {k: abs(getattr(m, k) - getattr(f, k)) / abs(getattr(f, k)) for k in METRIC_KEYS}
+    peak = np.abs(np.subtract(m.peak_torque, f.peak_torque)) / np.abs(f.peak_torque)
+    out["peak_torque"] = float(np.max(peak))
+    return out
 
 
 def bench_closed_loop(
     law_name: str = "decoupling-compensated",
-    plant_dts=(1e-4, 1e-3),
-    integrator: str = "rk4",
     duration: float | None = None,
+    repeats: int = 3,
+    baseline_duration: float = 2.0,
+    cases=CLOSED_LOOP_CASES,
 ) -> dict:
-    """Real-time factor of the reference helix (1 kHz control, ideal sensor, torque limits) on
-    the MuJoCo plant, with the fast law and with the straightforward one, through
-    ``trocar.sim.simulate``; for each plant step, the same run at a ten times finer step and the
-    largest relative difference of the metrics (tracking error and D, max and RMS; peak torques).
-    ``duration``: cap on the simulated time [s] (None: the whole helix and its hold)."""
+    """Real-time factor of the reference helix (D2M2, 1 kHz control, ideal sensor, torque limits)
+    through ``trocar.fast.loop.simulate_fast``, per plant and plant step, each checked against the
+    same run at a ten times finer step (``TOLERANCE``); and, for reference, the per-tick Python
+    loop ``trocar.sim.simulate`` with the fast law and with the straightforward one.
+
+    ``duration``: cap on the simulated time of the fast runs [s] (None: the whole helix, 8.5 s);
+    ``repeats``: fast runs per case (median RTF); ``baseline_duration`` [s]: simulated time of the
+    slower ``trocar.sim.simulate`` runs. RTF = simulated time / wall time of the loop; the CPU
+    RTF divides by the loop thread's CPU time instead (what one core delivers when the machine
+    is not shared).
+    """
+    from trocar.control.registry import make_law
+    from trocar.fast.loop import simulate_fast
+    from trocar.fast.registry import make_fast_law
+    from trocar.sim.loop import simulate
+
+    robot, scenario, path, motion = _helix()
+    fast_law = make_fast_law(law_name, robot, tau_limit=robot.tau_max)
+
+    def steps(seconds):
+        return None if seconds is None else int(round(seconds / 1e-3)) + 1
+
+    def fast_run(kind, integ, dt, n=1):
+        plant = _plant(kind, robot, dt, integ)
+        rtf, cpu, res = [], [], None
+        for _ in range(n):
+            res = simulate_fast(fast_law, plant, path, motion, q_guess=scenario.q_nom,
+                                max_steps=steps(duration))  # fmt: skip
+            rtf.append(res.real_time_factor)
+            cpu.append(res.simulated_time_s / res.log.metadata["loop_cpu_time_s"])
+        return res, float(np.median(rtf)), float(np.median(cpu))
+
     rows = []
-    for dt in plant_dts:
-        res_fast = _helix_run(law_name, True, dt, integrator, duration)
-        res_slow = _helix_run(law_name, False, dt, integrator, duration)
-        res_fine = _helix_run(law_name, True, dt / 10, integrator, duration)
-        m, f = res_fast.metrics, res_fine.metrics
-        keys = (
-            "tracking_error_max_m",
-            "tracking_error_rms_m",
-            "trocar_distance_max_m",
-            "trocar_distance_rms_m",
-        )
-        diffs = {k: abs(getattr(m, k) - getattr(f, k)) / abs(getattr(f, k)) for k in keys}
-        peak = np.abs(np.subtract(m.peak_torque, f.peak_torque)) / np.abs(f.peak_torque)
-        diffs["peak_torque"] = float(np.max(peak))
+    for kind, integ, dt in cases:
+        res, rtf, cpu = fast_run(kind, integ, dt, repeats)
+        fine, rtf_fine, _ = fast_run(kind, integ, dt / 10)
+        diffs = _metric_diffs(res.metrics, fine.metrics)
         rows.append(
             {
+                "plant": kind,
+                "integrator": integ,
                 "plant_dt_s": dt,
-                "integrator": integrator,
-                "simulated_s": res_fast.simulated_time_s,
-                "real_time_factor_fast": res_fast.simulated_time_s / res_fast.wall_time_s,
-                "real_time_factor_straightforward": res_slow.simulated_time_s
-                / res_slow.wall_time_s,
-                "real_time_factor_fine_step": res_fine.simulated_time_s / res_fine.wall_time_s,
-                "metrics": m.as_dict(),
-                "metrics_fine_step": f.as_dict(),
-                "max_rel_metric_diff_vs_fine_step": max(diffs.values()),
+                "simulated_s": res.simulated_time_s,
+                "real_time_factor": rtf,
+                "real_time_factor_cpu": cpu,
+                "real_time_factor_fine_step": rtf_fine,
+                "us_per_tick": 1e6 * 1e-3 / rtf,
+                "metrics": res.metrics.as_dict(),
+                "metrics_fine_step": fine.metrics.as_dict(),
                 "rel_metric_diff_vs_fine_step": diffs,
-                "diverged": res_fast.diverged is not None,
+                "max_rel_metric_diff_vs_fine_step": max(diffs.values()),
+                "within_tolerance": max(diffs.values()) <= TOLERANCE,
+                "diverged": res.diverged is not None,
             }
         )
+    chosen = {}
+    for kind in sorted({r["plant"] for r in rows}):
+        ok = [r for r in rows if r["plant"] == kind and r["within_tolerance"]]
+        if ok:  # the cheapest plant step that keeps the metrics within 1 % of the finer one
+            best = max(ok, key=lambda r: r["real_time_factor_cpu"])
+            chosen[kind] = {"integrator": best["integrator"], "plant_dt_s": best["plant_dt_s"]}
+    # the per-tick Python loop, for reference
+    base_cases = [("mujoco", "rk4", 1e-3), ("mujoco", "rk4", 1e-4), ("pinocchio", "rk4", 1e-4)]
+    baselines = []
+    slow_law = make_law(law_name, robot, tau_limit=robot.tau_max)
+    for kind, integ, dt in base_cases:
+        for label, law in (("fast law", fast_law), ("straightforward law", slow_law)):
+            plant = _plant(kind, robot, dt, integ)
+            res = simulate(law, plant, path, motion, q_guess=scenario.q_nom,
+                           max_steps=steps(baseline_duration))  # fmt: skip
+            baselines.append(
+                {
+                    "loop": f"trocar.sim.simulate + {label}",
+                    "plant": kind,
+                    "integrator": integ,
+                    "plant_dt_s": dt,
+                    "simulated_s": res.simulated_time_s,
+                    "real_time_factor": res.real_time_factor,
+                    "us_per_tick": 1e6 * res.wall_time_s / max(res.log.n, 1),
+                }
+            )
     return {
-        "benchmark": "closed loop, reference helix, MuJoCo plant",
+        "benchmark": "closed loop, reference helix (D2M2), 1 kHz control, ideal sensor",
         "law": law_name,
+        "loop": "trocar.fast.loop.simulate_fast",
+        "tolerance": TOLERANCE,
         "rows": rows,
+        "chosen": chosen,
+        "baselines": baselines,
     }
 
 
 def format_closed_loop(report: dict) -> str:
     lines = [
-        f"closed loop: reference helix, MuJoCo plant, law {report['law']}, 1 kHz control",
-        f"{'plant dt':>9} {'integr.':>7} {'sim s':>6} {'RTF fast':>9} {'RTF straightf.':>15} "
-        f"{'RTF dt/10':>10} {'e_max mm':>9} {'D_max mm':>9} {'max metric diff vs dt/10':>25}",
+        f"closed loop: {report['benchmark']}, law {report['law']}, {report['loop']}",
+        f"{'plant':<11}{'integr.':>13}{'dt':>8}{'sim s':>7}{'RTF':>8}{'RTF cpu':>9}"
+        f"{'µs/tick':>9}{'RTF dt/10':>10}{'e_max mm':>10}{'D_max mm':>10}"
+        f"{'max diff vs dt/10':>19}",
     ]
     for r in report["rows"]:
-        lines.append(
-            f"{r['plant_dt_s']:>9.0e} {r['integrator']:>7} {r['simulated_s']:>6.2f} "
-            f"{r['real_time_factor_fast']:>9.1f} {r['real_time_factor_straightforward']:>15.1f} "
-            f"{r['real_time_factor_fine_step']:>10.1f} "
-            f"{r['metrics']['tracking_error_max_m'] * 1e3:>9.4f} "
-            f"{r['metrics']['trocar_distance_max_m'] * 1e3:>9.4f} "
-            f"{r['max_rel_metric_diff_vs_fine_step'] * 100:>24.3f}%"
+        chosen = report["chosen"].get(r["plant"], {})
+        mark = (
+            "  <- chosen"
+            if chosen.get("integrator") == r["integrator"]
+            and chosen.get("plant_dt_s") == r["plant_dt_s"]
+            else ""
         )
+        ok = "ok" if r["within_tolerance"] else "> 1%"
+        lines.append(
+            f"{r['plant']:<11}{r['integrator']:>13}{r['plant_dt_s']:>8.0e}"
+            f"{r['simulated_s']:>7.2f}{r['real_time_factor']:>8.1f}"
+            f"{r['real_time_factor_cpu']:>9.1f}{r['us_per_tick']:>9.2f}"
+            f"{r['real_time_factor_fine_step']:>10.1f}"
+            f"{r['metrics']['tracking_error_max_m'] * 1e3:>10.4f}"
+            f"{r['metrics']['trocar_distance_max_m'] * 1e3:>10.4f}"
+            f"{r['max_rel_metric_diff_vs_fine_step'] * 100:>13.3f}% {ok:<4}{mark}"
+        )
+    lines.append("per-tick Python loop (trocar.sim.simulate), for reference:")
+    for b in report["baselines"]:
+        lines.append(
+            f"  {b['loop']:<42}{b['plant']:<10}{b['integrator']:>5}{b['plant_dt_s']:>8.0e}"
+            f"  RTF {b['real_time_factor']:>7.2f}  {b['us_per_tick']:>8.1f} µs/tick"
+        )
+    return "\n".join(lines)
+
+
+# -- sweep throughput ----------------------------------------------------------------------------
+_WORKER_ROBOTS: dict = {}
+
+
+def _sweep_run(config_dict: dict) -> float:
+    """One run of ``config_dict`` (a ``RunConfig``) in this process; its tracking error max [m]."""
+    from trocar.experiment import RunConfig, run_experiment
+
+    result = run_experiment(RunConfig(**config_dict), robots=_WORKER_ROBOTS)
+    return float(result.metrics.tracking_error_max_m)
+
+
+def _runs_per_minute(configs, workers: int) -> tuple[float, float]:
+    """(runs per minute, wall [s]) of ``configs``; ``workers`` > 1: a process pool (its start and
+    the workers' first kernel load included)."""
+    t0 = time.perf_counter()
+    if workers <= 1:
+        for c in configs:
+            _sweep_run(c)
+    else:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+            list(pool.map(_sweep_run, configs, chunksize=1))
+    wall = time.perf_counter() - t0
+    return 60.0 * len(configs) / wall, wall
+
+
+def bench_sweep(runs: int = 24, workers: int | None = None, baseline_runs: int = 2,
+                duration: float | None = None) -> dict:  # fmt: skip
+    """Runs per minute of the reference line (D2M2, eq. (15) compensated, ideal sensor, the
+    published model at 0.1 ms RK4, 1 kHz, 2.391 s simulated) through ``run_experiment``: with
+    ``RunConfig(fast=True)`` (``simulate_fast`` on ``FastChainPlant``) in one process and on a
+    process pool of ``workers`` (default: every core), and the default straightforward path in
+    one process (``baseline_runs`` runs). Everything a run costs is counted (scenario, start
+    configuration, law and plant construction, metadata, metrics). ``duration``: cap [s]."""
+    from trocar.experiment import RunConfig
+
+    workers = _cpu_count() if workers is None else int(workers)
+    base = RunConfig(path="line", duration=duration)
+    fast_cfg = {**base.as_dict(), "fast": True}
+    _sweep_run(fast_cfg)  # load the kernels and the robot in this process
+    single, wall_single = _runs_per_minute([fast_cfg] * runs, 1)
+    pool, wall_pool = _runs_per_minute([fast_cfg] * (runs * max(workers, 1)), workers)
+    slow, wall_slow = _runs_per_minute([base.as_dict()] * baseline_runs, 1)
+    return {
+        "benchmark": "sweep throughput, reference line (D2M2), run_experiment",
+        "workers": workers,
+        "rows": [
+            {
+                "path": "fast (RunConfig.fast=True)",
+                "processes": 1,
+                "runs": runs,
+                "wall_s": wall_single,
+                "runs_per_minute": single,
+            },
+            {
+                "path": "fast (RunConfig.fast=True)",
+                "processes": workers,
+                "runs": runs * max(workers, 1),
+                "wall_s": wall_pool,
+                "runs_per_minute": pool,
+            },
+            {
+                "path": "straightforward (default RunConfig)",
+                "processes": 1,
+                "runs": baseline_runs,
+                "wall_s": wall_slow,
+                "runs_per_minute": slow,
+            },
+        ],  # fmt: skip
+        "pool_efficiency": pool / (workers * single) if workers > 0 else float("nan"),
+        "ratio_fast_over_straightforward_single": single / slow,
+    }
+
+
+def format_sweep(report: dict) -> str:
+    lines = [f"{report['benchmark']}, {report['workers']} workers"]
+    for r in report["rows"]:
+        lines.append(
+            f"  {r['path']:<38} {r['processes']:>2} process(es) {r['runs']:>4} runs "
+            f"{r['wall_s']:>7.2f} s  {r['runs_per_minute']:>8.1f} runs/min"
+        )
+    lines.append(
+        f"  pool efficiency (all cores / (workers x one process)) = {report['pool_efficiency']:.2f}"
+        f"; fast / straightforward (one process) = "
+        f"{report['ratio_fast_over_straightforward_single']:.1f}x"
+    )
     return "\n".join(lines)

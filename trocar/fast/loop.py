@@ -23,7 +23,9 @@ What is the same as ``simulate`` and what differs:
 - the true tip and D come from the plant's kinematics through the kernels' forward kinematics
   instead of Pinocchio (the same to ~1e-16 m);
 - ``compute_time_s`` is the wall time of the law's kernel, read with ``clock_gettime
-  (CLOCK_MONOTONIC)`` inside the loop (what ``time.perf_counter_ns`` reads);
+  (CLOCK_MONOTONIC)`` inside the loop (what ``time.perf_counter_ns`` reads); the log's metadata
+  also holds ``loop_cpu_time_s``, the CPU time of the loop's thread [s] (on a shared machine the
+  wall time also counts the waits for a core);
 - the law must be a fast law (``trocar.fast``; ``holding`` is always False) and the plant one of
   the two above; anything else raises ``ConfigurationError`` (use ``trocar.sim.simulate``).
 
@@ -380,6 +382,7 @@ def simulate_fast(
     )
     kernel = LK.run_loop
     kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call
+    cpu0 = time.thread_time()
     wall0 = time.perf_counter()
     try:
         done = int(kernel(n, **args))
@@ -389,6 +392,7 @@ def simulate_fast(
         _finish(log, 0, control_dt, None, plant, wall, log_path)
         raise
     wall = time.perf_counter() - wall0
+    log.metadata["loop_cpu_time_s"] = time.thread_time() - cpu0  # without time-sharing waits
     if hasattr(plant, "advance"):
         plant.advance(done * plant_args["nstep"])  # FastChainPlant counts its steps
     diverged = None
