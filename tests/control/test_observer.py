@@ -98,3 +98,24 @@ def test_bad_observer_options_are_clear(robot):
         ModelObserver(robot, 1e-3, sigma_disturbance=0.0)
     with pytest.raises(trocar.ConfigurationError, match="period"):
         ModelObserver(robot, -1.0)
+    with pytest.raises(trocar.ConfigurationError, match="prediction"):
+        ModelObserver(robot, 1e-3, prediction="rk45")
+
+
+def test_midpoint_prediction_is_more_accurate_than_euler(robot):
+    """Noise-free, exact model, fast motion: the innovation (what the prediction missed, which the
+    disturbance state must absorb) is smaller with the midpoint prediction."""
+    q = np.array([0.0, np.pi / 4, -np.pi / 2, 0.3, -0.2])
+    qd = np.array([0.2, 1.5, -1.2, 2.0, 1.0])
+    tau = robot.gravity(q) + np.array([30.0, 5.0, -2.0, 1.0, 0.5])
+    plant = PinocchioPlant(robot, dt=1e-5)
+    plant.reset(q, qd)
+    plant.step(tau, 1e-3)
+    q1, _ = plant.state()
+    missed = {}
+    for prediction in ("euler", "midpoint"):
+        obs = ModelObserver(robot, 1e-3, prediction=prediction)
+        obs.update(q, None, qd_initial=qd)
+        obs.update(q1, tau)
+        missed[prediction] = np.abs(obs.innovation).max()
+    assert 0 < missed["midpoint"] < 0.2 * missed["euler"], missed

@@ -63,7 +63,10 @@ class ModelObserver:
     ``robot``: the controller's model. ``period`` [s]: the control period. ``sigma_measurement``
     [m, rad] per joint or scalar (None: SPEC §7 encoders). ``sigma_disturbance`` [joint unit/s²
     per √s]: how fast the model error may change (larger: trusts the encoders more).
-    ``friction``: include the model's friction in the prediction.
+    ``friction``: include the model's friction in the prediction. ``prediction``: the model
+    acceleration at the start of the period (``"euler"``, one ABA) or at its midpoint
+    (``"midpoint"``, two ABA, exact for a constant jerk: the prediction error per period drops
+    from O(T³·ȧ) to O(T⁴), so the disturbance state has less to absorb).
     """
 
     def __init__(
@@ -73,11 +76,17 @@ class ModelObserver:
         sigma_measurement=None,
         sigma_disturbance: float = 30.0,
         friction: bool = True,
+        prediction: str = "midpoint",
     ) -> None:
         if not (np.isfinite(period) and period > 0):
             raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
         if not (np.isfinite(sigma_disturbance) and sigma_disturbance > 0):
             raise ConfigurationError(f"sigma_disturbance must be > 0, got {sigma_disturbance!r}")
+        if prediction not in ("euler", "midpoint"):
+            raise ConfigurationError(
+                f"prediction must be 'euler' or 'midpoint', got {prediction!r}"
+            )
+        self.prediction = prediction
         self.robot = robot
         self.period = float(period)
         prismatic = np.array([j.is_prismatic for j in robot.description.joints])
@@ -99,6 +108,8 @@ class ModelObserver:
         self.q: np.ndarray | None = None
         self.qd = np.zeros(self.robot.nq)
         self.d = np.zeros(self.robot.nq)
+        self.innovation = np.zeros(self.robot.nq)
+        """Last ``q_measured − q⁻`` [m, rad]: what the prediction missed."""
 
     def describe(self) -> dict:
         return {
@@ -107,6 +118,7 @@ class ModelObserver:
             "sigma_measurement": self.sigma_measurement.tolist(),
             "sigma_disturbance": self.sigma_disturbance,
             "friction": self.friction,
+            "prediction": self.prediction,
             "gain": self.gain.tolist(),
         }
 
@@ -120,11 +132,21 @@ class ModelObserver:
             self.qd = np.zeros_like(q_m) if qd_initial is None else np.array(qd_initial, float)
             return self.q.copy(), self.qd.copy()
         T = self.period
-        acc = self.robot.forward_dynamics(self.q, self.qd, tau_applied, with_friction=self.friction)
-        a = acc + self.d
-        q_pred = self.q + T * self.qd + 0.5 * T * T * a
-        qd_pred = self.qd + T * a
+        fd = self.robot.forward_dynamics
+        acc0 = fd(self.q, self.qd, tau_applied, with_friction=self.friction)
+        if self.prediction == "midpoint":
+            # exact for a constant jerk: q̇⁻ = q̇ + T a(T/2), q⁻ = q + T q̇ + T² (a(0) + 2 a(T/2)) / 6
+            q_mid = self.q + 0.5 * T * self.qd + 0.125 * T * T * (acc0 + self.d)
+            qd_mid = self.qd + 0.5 * T * (acc0 + self.d)
+            acc_mid = fd(q_mid, qd_mid, tau_applied, with_friction=self.friction)
+            q_pred = self.q + T * self.qd + T * T * ((acc0 + 2.0 * acc_mid) / 6.0 + 0.5 * self.d)
+            qd_pred = self.qd + T * (acc_mid + self.d)
+        else:
+            a = acc0 + self.d
+            q_pred = self.q + T * self.qd + 0.5 * T * T * a
+            qd_pred = self.qd + T * a
         nu = q_m - q_pred
+        self.innovation = nu
         K = self.gain
         self.q = q_pred + K[:, 0] * nu
         self.qd = qd_pred + K[:, 1] * nu
