@@ -1,6 +1,6 @@
 """Control-step benchmark (issue 5): fast laws vs straightforward baselines, same run.
 
-    .venv/bin/python benchmarks/bench_control.py [--json] [--closed-loop] [--calls N]
+    .venv/bin/python benchmarks/bench_control.py [--json] [--closed-loop] [--sweep] [--calls N]
 
 A thin script over ``trocar.fast.bench`` (the same as ``trocar bench``); the frozen eq. (15)
 baseline lives there (``StraightforwardDecoupling``) so that ``trocar bench`` can run it from an
