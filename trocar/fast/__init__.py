@@ -9,6 +9,9 @@ them from the on-disk cache.
 - ``FastHierarchicalLaw``, ``FastAugmentedLaw``, ``FastDampedPostureLaw``: the laws of issue 4
 - ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name
 - ``pack_robot(robot)``: the robot as the kernels read it (``trocar.fast.chain``)
+- ``simulate_fast(law, plant, path, trocar, ...)``: the closed loop of ``trocar.sim.simulate`` in
+  one compiled call (``trocar.fast.loop``); ``FastChainPlant``: the compiled twin of
+  ``PinocchioPlant`` (``trocar.fast.plant``)
 """
 
 from __future__ import annotations
@@ -17,12 +20,14 @@ from typing import TYPE_CHECKING
 
 __all__ = [
     "FastAugmentedLaw",
+    "FastChainPlant",
     "FastDampedPostureLaw",
     "FastDecouplingLaw",
     "FastHierarchicalLaw",
     "fast_law_names",
     "make_fast_law",
     "pack_robot",
+    "simulate_fast",
 ]
 
 _LAZY = {
@@ -33,11 +38,15 @@ _LAZY = {
     "fast_law_names": "trocar.fast.registry",
     "make_fast_law": "trocar.fast.registry",
     "pack_robot": "trocar.fast.chain",
+    "simulate_fast": "trocar.fast.loop",
+    "FastChainPlant": "trocar.fast.plant",
 }
 
 if TYPE_CHECKING:  # pragma: no cover
     from trocar.fast.chain import pack_robot
     from trocar.fast.decoupling import FastDecouplingLaw
+    from trocar.fast.loop import simulate_fast
+    from trocar.fast.plant import FastChainPlant
     from trocar.fast.registry import fast_law_names, make_fast_law
     from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
