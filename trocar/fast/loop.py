@@ -29,6 +29,11 @@ What is the same as ``simulate`` and what differs:
 - the law must be a fast law (``trocar.fast``; ``holding`` is always False) and the plant one of
   the two above; anything else raises ``ConfigurationError`` (use ``trocar.sim.simulate``).
 
+MuJoCo's ``data.site_xpos`` is not used for the true tip: after ``mj_step`` it describes the state
+before the last sub-step. MuJoCo warnings (bad accelerations and its auto-reset) behave as under
+``mj_step`` from Python; a fatal ``mju_error`` inside the compiled loop (not seen with these models)
+would meet the bindings' error handler with compiled frames on the stack.
+
 A law step that fails for another reason than a non-finite torque (A(q) not positive definite)
 raises the fast law's own error after the partial log is written, as ``simulate`` does when a law
 raises.
