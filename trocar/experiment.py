@@ -72,9 +72,10 @@ class RunConfig:
     """Saturate torques at the robot file's limits (saturations are counted)."""
     guard_d_limit: float | None = None
     """Trocar guard limit [m] (None: no guard)."""
-    observer: float | None = None
+    observer: float | tuple[float, ...] | None = None
     """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
-    the value is its disturbance rate σ_d [joint unit/s²/√s] (None: no observer)."""
+    the value is its disturbance rate σ_d [joint unit/s²/√s], scalar or per joint (None: no
+    observer)."""
     observer_compensation: bool = False
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None

@@ -90,7 +90,7 @@ def test_observed_law_matches_inner_law_on_exact_noise_free_state(robot):
     out_b = inner.compute(q, np.zeros(5), ref)
     np.testing.assert_allclose(out_a.tau, out_b.tau, rtol=1e-12)
     assert law.name == "hierarchical+observer"
-    assert law.parameters()["observer"]["sigma_disturbance"] == 30.0
+    assert law.parameters()["observer"]["sigma_disturbance"] == [30.0] * 5
 
 
 def test_bad_observer_options_are_clear(robot):

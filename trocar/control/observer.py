@@ -62,7 +62,8 @@ class ModelObserver:
 
     ``robot``: the controller's model. ``period`` [s]: the control period. ``sigma_measurement``
     [m, rad] per joint or scalar (None: SPEC §7 encoders). ``sigma_disturbance`` [joint unit/s²
-    per √s]: how fast the model error may change (larger: trusts the encoders more).
+    per √s], per joint or scalar: how fast the model error may change (larger: trusts the
+    encoders more, follows model errors faster, passes more noise).
     ``friction``: include the model's friction in the prediction. ``prediction``: the model
     acceleration at the start of the period (``"euler"``, one ABA) or at its midpoint
     (``"midpoint"``, two ABA, exact for a constant jerk: the prediction error per period drops
@@ -80,8 +81,11 @@ class ModelObserver:
     ) -> None:
         if not (np.isfinite(period) and period > 0):
             raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
-        if not (np.isfinite(sigma_disturbance) and sigma_disturbance > 0):
-            raise ConfigurationError(f"sigma_disturbance must be > 0, got {sigma_disturbance!r}")
+        sd = np.broadcast_to(np.asarray(sigma_disturbance, dtype=float), (robot.nq,)).copy()
+        if not np.all(np.isfinite(sd)) or np.any(sd <= 0):
+            raise ConfigurationError(
+                f"sigma_disturbance must be > 0 (scalar or one per joint), got {sigma_disturbance!r}"
+            )
         if prediction not in ("euler", "midpoint"):
             raise ConfigurationError(
                 f"prediction must be 'euler' or 'midpoint', got {prediction!r}"
@@ -97,10 +101,10 @@ class ModelObserver:
         if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
             raise ConfigurationError(f"sigma_measurement must be > 0 per joint, got {sm}")
         self.sigma_measurement = sm
-        self.sigma_disturbance = float(sigma_disturbance)
+        self.sigma_disturbance = sd
         self.friction = bool(friction)
         self.gain = np.array(
-            [steady_state_gain(self.period, s, self.sigma_disturbance) for s in sm]
+            [steady_state_gain(self.period, m, d) for m, d in zip(sm, sd, strict=True)]
         )  # (nq, 3)
         self.reset()
 
@@ -116,7 +120,7 @@ class ModelObserver:
             "type": "ModelObserver",
             "period_s": self.period,
             "sigma_measurement": self.sigma_measurement.tolist(),
-            "sigma_disturbance": self.sigma_disturbance,
+            "sigma_disturbance": self.sigma_disturbance.tolist(),
             "friction": self.friction,
             "prediction": self.prediction,
             "gain": self.gain.tolist(),
