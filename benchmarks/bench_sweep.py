@@ -41,8 +41,15 @@ def _rate(spec, executor, out, progress=False) -> tuple[float, float, float]:
     wall = time.perf_counter() - t0
     if outcome.n_ran != spec.n_runs or outcome.n_failed:
         raise RuntimeError(f"bench: {outcome.n_ran} runs, {outcome.n_failed} failed")
-    cpu = sum(outcome.table.column("cpu_time_s").to_pylist()) / spec.n_runs
-    return spec.n_runs / wall * 60.0, wall, cpu
+    cpu = sum(outcome.table.column("cpu_time_s").to_pylist())
+    busy = sum(outcome.table.column("wall_time_s").to_pylist())
+    _STATS[out] = (busy / (executor.workers * wall), cpu / busy)
+    return spec.n_runs / wall * 60.0, wall, cpu / spec.n_runs
+
+
+_STATS: dict = {}
+"""out dir -> (worker busy fraction: Σ run wall / (workers × wall), CPU share of a run while it
+runs: Σ CPU / Σ run wall; < 1 when other processes take the cores)."""
 
 
 def main(argv=None) -> int:
@@ -89,6 +96,9 @@ def main(argv=None) -> int:
         "target_ratio": 0.9,
         "cpu_s_per_run_single": round(0.5 * (cpu0 + cpu1), 4),
         "cpu_s_per_run_all_cores": round(cpu_all, 4),
+        "worker_busy_fraction_all_cores": round(_STATS[f"{tmp}/all"][0], 3),
+        "cpu_share_while_running_single": round(_STATS[f"{tmp}/single0"][1], 3),
+        "cpu_share_while_running_all_cores": round(_STATS[f"{tmp}/all"][1], 3),
         "load_average_1min_before_after": [round(load0[0], 2), round(load1[0], 2)],
     }
     if args.json:
@@ -108,6 +118,11 @@ def main(argv=None) -> int:
         print(
             f"CPU per run    : {0.5 * (cpu0 + cpu1):8.3f} s single, {cpu_all:.3f} s on all cores "
             "(equal: no per-run overhead; a low ratio then means the cores were shared)"
+        )
+        busy, share = _STATS[f"{tmp}/all"]
+        print(
+            f"all cores      : workers busy {busy:.2f} of the time; a run got {share:.2f} of a "
+            f"core while running (single: {_STATS[f'{tmp}/single0'][1]:.2f})"
         )
     return 0
 
