@@ -72,10 +72,10 @@ class RunConfig:
     """Saturate torques at the robot file's limits (saturations are counted)."""
     guard_d_limit: float | None = None
     """Trocar guard limit [m] (None: no guard)."""
-    observer: float | tuple[float, ...] | None = None
+    observer: float | tuple[float, ...] | str | None = None
     """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
-    the value is its disturbance rate σ_d [joint unit/s²/√s], scalar or per joint (None: no
-    observer)."""
+    the value is its disturbance rate σ_d [joint unit/s²/√s], scalar or per joint, or ``"auto"``
+    for the observer's default (the same tracking index on every joint); None: no observer."""
     observer_compensation: bool = False
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None
@@ -140,11 +140,6 @@ class RunConfig:
         return "_".join(parts)
 
 
-DEFAULT_OBSERVER_SIGMA_D = 10.0
-"""Disturbance rate of the observer used by the ``+observer`` / ``+dob`` law variants [joint
-unit/s²/√s], chosen on measurement (``docs/laws.md``)."""
-
-
 def law_variant(spec: str) -> dict:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates) or ``"hierarchical+dob"`` (observer and disturbance
@@ -153,9 +148,9 @@ def law_variant(spec: str) -> dict:
     if suffix == "":
         return {"law": name, "observer": None, "observer_compensation": False}
     if suffix == "observer":
-        return {"law": name, "observer": DEFAULT_OBSERVER_SIGMA_D, "observer_compensation": False}
+        return {"law": name, "observer": "auto", "observer_compensation": False}
     if suffix == "dob":
-        return {"law": name, "observer": DEFAULT_OBSERVER_SIGMA_D, "observer_compensation": True}
+        return {"law": name, "observer": "auto", "observer_compensation": True}
     raise ConfigurationError(f"unknown law variant {spec!r}: use NAME, NAME+observer or NAME+dob")
 
 
@@ -223,7 +218,8 @@ def build_law(config: RunConfig, robot):
     if config.observer is not None:
         from trocar.control.observer import ModelObserver, ObservedLaw
 
-        observer = ModelObserver(robot, config.control_dt, sigma_disturbance=config.observer)
+        sigma_d = None if config.observer == "auto" else config.observer
+        observer = ModelObserver(robot, config.control_dt, sigma_disturbance=sigma_d)
         law = ObservedLaw(law, observer, compensate_disturbance=config.observer_compensation)
     if config.guard_d_limit is not None:
         law = TrocarGuard(law, d_limit=config.guard_d_limit)

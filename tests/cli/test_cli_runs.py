@@ -43,7 +43,7 @@ def test_run_json_and_law_options(capsys):
     doc = json.loads(capsys.readouterr().out.strip().splitlines()[0])
     assert doc["config"]["law"] == "hierarchical"
     assert doc["config"]["noise"] == "noisy"
-    assert doc["config"]["observer"] == 30.0
+    assert doc["config"]["observer"] == "auto"
     assert doc["metrics"]["n_samples"] == 31
 
 

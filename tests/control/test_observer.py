@@ -90,7 +90,11 @@ def test_observed_law_matches_inner_law_on_exact_noise_free_state(robot):
     out_b = inner.compute(q, np.zeros(5), ref)
     np.testing.assert_allclose(out_a.tau, out_b.tau, rtol=1e-12)
     assert law.name == "hierarchical+observer"
-    assert law.parameters()["observer"]["sigma_disturbance"] == [30.0] * 5
+    # default disturbance rate: the same tracking index σ_d T² / σ_m on every joint
+    obs = law.parameters()["observer"]
+    index = np.array(obs["sigma_disturbance"]) * 1e-6 / np.array(obs["sigma_measurement"])
+    np.testing.assert_allclose(index, 0.1)
+    assert obs["sigma_disturbance"][0] == pytest.approx(1.0)  # prismatic: 1e-5 m encoders
 
 
 def test_bad_observer_options_are_clear(robot):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+
 
 def add_run_options(p) -> None:
     """Options shared by ``run`` and the commands that run experiments."""
@@ -30,12 +32,24 @@ def add_run_options(p) -> None:
     p.add_argument("--duration", type=float, help="stop after this simulated time [s]")
     p.add_argument(
         "--observer",
-        type=float,
+        type=_observer_value,
         nargs="?",
-        const=30.0,
+        const="auto",
         metavar="SIGMA_D",
-        help="run the law on a model-based Kalman observer (disturbance rate, default 30)",
+        help="run the law on a model-based Kalman observer (disturbance rate [1/s²/√s]; "
+        "default: the observer's tracking-index rule)",
     )
+
+
+def _observer_value(text: str):
+    if text == "auto":
+        return text
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"--observer takes a number or 'auto', got {text!r}"
+        ) from None
 
 
 def register(sub) -> None:

@@ -36,6 +36,12 @@ from scipy.linalg import solve_discrete_are
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError
 
+DEFAULT_TRACKING_INDEX = 0.1
+"""Default tracking index λ = σ_d T² / σ_m of every joint (the ratio of the disturbance's effect
+over one period to the measurement noise): σ_d = λ σ_m / T², i.e. 10.4 rad/s²/√s on a revolute
+joint and 1.0 m/s²/√s on a prismatic one with SPEC §7's encoders at 1 kHz. Chosen on measurement:
+on D2M2's reference paths with SPEC §7 noise it keeps the tracking error and D below 0.1 mm with a
+torque increment below eq. (15)'s (closing note of issue 4)."""
 REVOLUTE_SIGMA = 1.04e-4
 """Default measurement noise on a revolute joint [rad]: σ = 1e-4 plus 16-bit quantization."""
 PRISMATIC_SIGMA = 1.0e-5
@@ -63,7 +69,8 @@ class ModelObserver:
     ``robot``: the controller's model. ``period`` [s]: the control period. ``sigma_measurement``
     [m, rad] per joint or scalar (None: SPEC §7 encoders). ``sigma_disturbance`` [joint unit/s²
     per √s], per joint or scalar: how fast the model error may change (larger: trusts the
-    encoders more, follows model errors faster, passes more noise).
+    encoders more, follows model errors faster, passes more noise); None: from
+    ``tracking_index`` (``DEFAULT_TRACKING_INDEX``), the same on every joint.
     ``friction``: include the model's friction in the prediction. ``prediction``: the model
     acceleration at the start of the period (``"euler"``, one ABA) or at its midpoint
     (``"midpoint"``, two ABA, exact for a constant jerk: the prediction error per period drops
@@ -75,12 +82,24 @@ class ModelObserver:
         robot,
         period: float = 1e-3,
         sigma_measurement=None,
-        sigma_disturbance: float = 30.0,
+        sigma_disturbance=None,
         friction: bool = True,
         prediction: str = "midpoint",
+        tracking_index: float = DEFAULT_TRACKING_INDEX,
     ) -> None:
         if not (np.isfinite(period) and period > 0):
             raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
+        prismatic = np.array([j.is_prismatic for j in robot.description.joints])
+        if sigma_measurement is None:
+            sm = np.where(prismatic, PRISMATIC_SIGMA, REVOLUTE_SIGMA)
+        else:
+            sm = np.broadcast_to(np.asarray(sigma_measurement, dtype=float), (robot.nq,)).copy()
+        if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
+            raise ConfigurationError(f"sigma_measurement must be > 0 per joint, got {sm}")
+        if not (np.isfinite(tracking_index) and tracking_index > 0):
+            raise ConfigurationError(f"tracking_index must be > 0, got {tracking_index!r}")
+        if sigma_disturbance is None:
+            sigma_disturbance = tracking_index * sm / period**2
         sd = np.broadcast_to(np.asarray(sigma_disturbance, dtype=float), (robot.nq,)).copy()
         if not np.all(np.isfinite(sd)) or np.any(sd <= 0):
             raise ConfigurationError(
@@ -93,13 +112,6 @@ class ModelObserver:
         self.prediction = prediction
         self.robot = robot
         self.period = float(period)
-        prismatic = np.array([j.is_prismatic for j in robot.description.joints])
-        if sigma_measurement is None:
-            sm = np.where(prismatic, PRISMATIC_SIGMA, REVOLUTE_SIGMA)
-        else:
-            sm = np.broadcast_to(np.asarray(sigma_measurement, dtype=float), (robot.nq,)).copy()
-        if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
-            raise ConfigurationError(f"sigma_measurement must be > 0 per joint, got {sm}")
         self.sigma_measurement = sm
         self.sigma_disturbance = sd
         self.friction = bool(friction)
