@@ -6,6 +6,7 @@ from __future__ import annotations
 def register(sub) -> None:
     p = sub.add_parser("compare", help="compare the control laws side by side (table + figure)")
     p.add_argument("--out", default="compare", help="output folder (default: ./compare)")
+    p.add_argument("--robot", default="d2m2", help="robot: built-in name or file (d2m2)")
     p.add_argument(
         "--laws",
         nargs="+",
@@ -30,6 +31,7 @@ def _compare(args) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         duration=args.duration,
+        robot=args.robot,
     )
     print(render_markdown(result["rows"], result["summary"]))
     print(f"written: {result['out']}/compare.md, compare.json, compare.png, logs/")

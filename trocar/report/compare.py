@@ -59,9 +59,15 @@ TARGETS = {
 """condition → (tracking max, D max) targets of issue 4 [m]."""
 
 
-def plan(laws=DEFAULT_LAWS, paths=PATHS, duration=None, base: RunConfig | None = None):
-    """(condition name, RunConfig) for every run of the comparison."""
-    base = RunConfig(duration=duration) if base is None else base
+def plan(
+    laws=DEFAULT_LAWS,
+    paths=PATHS,
+    duration=None,
+    base: RunConfig | None = None,
+    robot: str = "d2m2",
+):
+    """(law spec, condition name, RunConfig) for every run of the comparison."""
+    base = RunConfig(robot=robot, duration=duration) if base is None else base
     runs = []
     for spec in laws:
         variant = law_variant(spec)
@@ -79,11 +85,20 @@ def plan(laws=DEFAULT_LAWS, paths=PATHS, duration=None, base: RunConfig | None =
     return runs
 
 
-def compare(out, laws=DEFAULT_LAWS, paths=PATHS, workers=None, progress=True, duration=None):
-    """Run the comparison; write the table (Markdown, JSON), the figure and the logs."""
+def compare(
+    out,
+    laws=DEFAULT_LAWS,
+    paths=PATHS,
+    workers=None,
+    progress=True,
+    duration=None,
+    robot: str = "d2m2",
+):
+    """Run the comparison on ``robot``; write the table (Markdown, JSON), the figure and the
+    logs."""
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
-    runs = plan(laws, paths, duration)
+    runs = plan(laws, paths, duration, robot=robot)
     logs = [
         str(out / "logs" / f"{c.path}_{spec.replace('+', '-')}_{cond.replace('%', 'pct')}.npz")
         for spec, cond, c in runs
@@ -149,10 +164,11 @@ def _mm(v):
 
 
 def render_markdown(rows, summary) -> str:
+    robots = sorted({r["config"]["robot"] for r in rows})
     lines = [
-        "# trocar compare",
+        f"# trocar compare — {', '.join(robots)}",
         "",
-        "Reference scenario (SPEC §7), Pinocchio plant (published parameters, FV friction), 1 kHz, "
+        "Reference scenario of the robot (SPEC §7 for D2M2), Pinocchio plant (published parameters, FV friction), 1 kHz, "
         "friction compensated in every law. Conditions: see `trocar/report/compare.py`. Lengths in "
         "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N, N·m]; compute = median "
         "µs per step of the law (straightforward Python implementation).",
