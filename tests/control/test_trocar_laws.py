@@ -147,9 +147,28 @@ def test_guard_trips_holds_and_latches(robot):
     assert out.holding and guard.holding
     assert "exceeded" in guard.trip_reason
     # at the hold configuration, at rest, the hold torque is exactly gravity compensation
-    np.testing.assert_allclose(out.tau, robot.gravity(q), atol=1e-12)
+    np.testing.assert_allclose(out.tau, robot.gravity(q), atol=1e-9)
     # latched: back on the trocar, still holding until reset
     out = guard.compute(q, np.zeros(5), Reference.fixed(robot.tip_position(q), on))
     assert out.holding
     guard.reset()
     assert not guard.compute(q, np.zeros(5), Reference.fixed(robot.tip_position(q), on)).holding
+
+
+def test_guard_stops_a_drifting_robot_in_closed_loop():
+    """The literal reading drifts off the trocar; the guard trips at 5 mm and the hold stops the
+    arm: joints at rest, D back at its trip value, no runaway, the run says so."""
+    from trocar.experiment import RunConfig, run_experiment
+
+    r = run_experiment(
+        RunConfig(path="line", law="decoupling-literal", guard_d_limit=0.005, duration=0.6)
+    )
+    assert r.diverged is None
+    guard = r.log.metadata["guard"]
+    assert guard is not None and "exceeded" in guard["reason"]
+    k = guard["tripped_at_tick"]
+    assert 0.005 < r.log.D[k] < 0.006
+    assert r.log.D.max() < 0.01
+    assert np.abs(r.log.qd[-1]).max() < 1e-3
+    assert abs(r.log.D[-1] - r.log.D[k]) < 2e-4
+    assert np.all(r.log.holding[k:]) and not np.any(r.log.holding[:k])

@@ -135,7 +135,20 @@ def _run(args) -> int:
             print(format_metrics(result.metrics, title=title))
     guard = result.log.metadata.get("guard")
     if guard:
-        print(guard)
+        print(
+            f"GUARD TRIPPED at t = {guard['tripped_at_s']:.3f} s: {guard['reason']}; "
+            f"safe hold for {guard['holding_ticks']} ticks"
+        )
+    plant = result.log.metadata.get("plant") or {}
+    if isinstance(plant, dict) and plant.get("repaired"):
+        what = (plant.get("robot_modifications") or ["inertia repaired"])[-1]
+        print(
+            f"note: the {plant.get('engine', '')} plant was built from REPAIRED inertial "
+            f"parameters ({what}); the controller uses the published ones — "
+            f"`trocar robot show {plant.get('robot', '')}` gives the change of A(q)"
+        )
+    if result.diverged is not None and not result.log_path:
+        print("(pass --log FILE.npz to keep the log of a diverged run)")
     if result.log_path:
         print(f"log: {result.log_path}")
     result.raise_if_diverged()

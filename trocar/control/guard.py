@@ -2,10 +2,16 @@
 
 ``TrocarGuard(law, d_limit)`` wraps any law. While ``D ≤ d_limit`` it passes the inner law's
 torque through. The first time ``D > d_limit`` (measured, from the inner law's output) it latches
-into a safe hold: a joint-space PD to the configuration measured at the trip, with gravity
-compensation (``τ = g(q) + K_q (q_trip − q) − D_q q̇``), so the arm stops where it is instead of
-dragging the instrument sideways through the abdominal wall. ``ControlOutput.holding`` is True from
-then on, ``tripped_at_s`` / ``trip_reason`` say when and why. Only ``reset()`` releases it.
+into a safe hold: a computed-torque joint hold on the configuration measured at the trip,
+
+    τ = b(q, q̇) + g(q) + A(q) (ω² (q_trip − q) − 2 ζ ω q̇)
+
+so that every joint, whatever its inertia, behaves as a critically damped second-order system of
+bandwidth ω (40 rad/s by default, well below the 1 kHz sampling: a fixed joint PD with the same
+gains on the heavy carriage and on the 0.02 kg·m² wrist oscillates at the sampling rate). The arm
+stops where it is instead of dragging the instrument sideways through the abdominal wall.
+``ControlOutput.holding`` is True from then on; ``tripped_at_step`` / ``trip_reason`` say when and
+why. Only ``reset()`` releases it.
 """
 
 from __future__ import annotations
@@ -13,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.control.opspace import gain
 from trocar.errors import ConfigurationError
+from trocar.instrument import trocar_distance
 
 
 class TrocarGuard(ControlLaw):
@@ -24,21 +30,25 @@ class TrocarGuard(ControlLaw):
         self,
         law: ControlLaw,
         d_limit: float = 0.005,
-        hold_stiffness=None,
-        hold_damping=None,
-        clock=None,
+        hold_bandwidth: float = 40.0,
+        hold_damping_ratio: float = 1.0,
     ) -> None:
         super().__init__(law.robot, law.tau_limit)
         if not np.isfinite(d_limit) or d_limit <= 0:
             raise ConfigurationError(f"guard d_limit must be > 0 [m], got {d_limit}")
+        if not np.isfinite(hold_bandwidth) or hold_bandwidth <= 0:
+            raise ConfigurationError(
+                f"guard hold_bandwidth must be > 0 [rad/s], got {hold_bandwidth}"
+            )
+        if not np.isfinite(hold_damping_ratio) or hold_damping_ratio <= 0:
+            raise ConfigurationError(
+                f"guard hold_damping_ratio must be > 0, got {hold_damping_ratio}"
+            )
         self.law = law
         self.name = f"{law.name}+guard"
         self.d_limit = float(d_limit)
-        nq = law.robot.nq
-        # Default hold gains: stiff enough to stop the arm, soft enough for noisy velocities.
-        self.hold_stiffness = gain(400.0 if hold_stiffness is None else hold_stiffness, nq, "kq")
-        self.hold_damping = gain(40.0 if hold_damping is None else hold_damping, nq, "dq")
-        self.clock = clock
+        self.hold_bandwidth = float(hold_bandwidth)
+        self.hold_damping_ratio = float(hold_damping_ratio)
         self.reset()
 
     def reset(self) -> None:
@@ -57,8 +67,8 @@ class TrocarGuard(ControlLaw):
             "name": self.name,
             "inner": self.law.parameters(),
             "d_limit": self.d_limit,
-            "hold_stiffness": self.hold_stiffness.tolist(),
-            "hold_damping": self.hold_damping.tolist(),
+            "hold_bandwidth": self.hold_bandwidth,
+            "hold_damping_ratio": self.hold_damping_ratio,
         }
 
     def compute(self, q, qd, ref: Reference) -> ControlOutput:
@@ -75,12 +85,10 @@ class TrocarGuard(ControlLaw):
             )
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
-        tau = (
-            self.robot.gravity(q) + self.hold_stiffness * (self.q_hold - q) - self.hold_damping * qd
-        )
+        w = self.hold_bandwidth
+        qdd = w * w * (self.q_hold - q) - 2.0 * self.hold_damping_ratio * w * qd
+        tau = self.robot.nonlinear_effects(q, qd) + self.robot.mass_matrix(q) @ qdd
         tau_sat, n = self.saturate(tau)
-        from trocar.instrument import trocar_distance
-
         return ControlOutput(
             tau_sat,
             tau,

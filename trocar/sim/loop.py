@@ -317,6 +317,7 @@ def simulate(
         }
     else:
         log.metadata["divergence"] = None
+    log.metadata["guard"] = _guard_record(log, done, control_dt, law)
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,
@@ -328,6 +329,20 @@ def simulate(
         wall_time_s=wall,
         simulated_time_s=done * control_dt,
     )
+
+
+def _guard_record(log, done: int, control_dt: float, law) -> dict | None:
+    """When a guard switched the law to a safe hold: when, and why (None otherwise)."""
+    held = np.flatnonzero(np.asarray(log.holding[:done], dtype=bool))
+    if held.size == 0:
+        return None
+    k = int(held[0])
+    return {
+        "tripped_at_tick": k,
+        "tripped_at_s": k * control_dt,
+        "holding_ticks": int(held.size),
+        "reason": getattr(law, "trip_reason", None) or "the law reported a safe hold",
+    }
 
 
 def _safe_params(law) -> dict:
