@@ -80,6 +80,9 @@ class RunConfig:
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None
     """Cap on the simulated time [s] (None: the whole path and its hold)."""
+    check_reachable: bool = True
+    """Before the run, check that the whole path is reachable within the joint limits with the
+    instrument through the trocar (``UnreachablePathError`` otherwise)."""
     fast: bool = False
     """Run through ``trocar.fast.loop.simulate_fast``: the compiled law and the whole loop in one
     compiled call; the 'pinocchio' plant is then ``trocar.fast.plant.FastChainPlant`` (the same
@@ -94,6 +97,11 @@ class RunConfig:
         if self.trocar_motion not in TROCAR_MOTIONS:
             raise ConfigurationError(
                 f"trocar_motion must be one of {TROCAR_MOTIONS}, got {self.trocar_motion!r}"
+            )
+        if self.duration is not None and not (np.isfinite(self.duration) and self.duration > 0):
+            raise ConfigurationError(
+                "duration must be a finite time > 0 [s] (or None for the whole path), "
+                f"got {self.duration!r}"
             )
         for name in ("plant_dt", "control_dt", "filter_cutoff_hz"):
             v = getattr(self, name)
@@ -226,6 +234,24 @@ def build_law(config: RunConfig, robot):
     return law
 
 
+REACHABILITY_SAMPLE_S = 0.05
+"""Sampling period of the reachability check before a run [s] (the check also refuses a jump of
+the solution between samples, so a coarse sampling still catches a branch change)."""
+
+
+def check_reachable(robot, path, trocar, q_guess) -> np.ndarray:
+    """Start configuration of ``path`` (tip on its start, D = 0), after checking that the whole
+    path can be followed within the joint limits with the instrument through the (possibly
+    moving) trocar; ``UnreachablePathError`` says when, where and why otherwise."""
+    from trocar.paths import check_path_reachable, solve_start_configuration
+
+    p0 = trocar.sample(0.0)[0]
+    q0 = solve_start_configuration(robot, path.sample(0.0).position, p0, q_guess)
+    n = max(50, int(np.ceil(path.total_duration / REACHABILITY_SAMPLE_S)) + 1)
+    check_path_reachable(robot, path, trocar, q0, n_samples=n)
+    return np.asarray(q0, dtype=float)
+
+
 def run_experiment(config: RunConfig, log_path=None, robots=None):
     """Build and run ``config``; returns ``trocar.sim.loop.SimResult`` (divergence recorded, not
     raised). ``robots``: optional cache dict of loaded robots, reused across runs."""
@@ -264,6 +290,9 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
     max_steps = None
     if config.duration is not None:
         max_steps = int(np.floor(config.duration / config.control_dt + 1e-9)) + 1
+    q0 = None
+    if config.check_reachable:
+        q0 = check_reachable(controller, path, trocar, scenario.q_nom)
     if config.fast:
         from trocar.fast.loop import simulate_fast as simulate
     return simulate(
@@ -273,6 +302,7 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
         trocar,
         sensor=sensor,
         control_dt=config.control_dt,
+        q0=q0,
         q_guess=scenario.q_nom,
         max_steps=max_steps,
         log_path=log_path,

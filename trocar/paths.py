@@ -701,8 +701,8 @@ def waypoint_path(
     else:
         if speed is None:
             raise ConfigurationError(
-                f"{wp.source}: the file has no 't' column: give a speed [m/s] (e.g. speed=0.05), "
-                "or add a 't' column"
+                f"{wp.source}: the file has no 't' column: add a 't' column (times in s, one per "
+                "waypoint), or, from Python, give waypoint_path(..., speed=0.05) [m/s]"
             )
         v = _number("waypoint speed [m/s]", speed, positive=True)
         lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)

@@ -66,6 +66,10 @@ def test_literal_reading_divergence_is_reported_and_logged(tmp_path, capsys):
         (["run", "line", "--trocar", "0.6", "-0.03", "nan", "--duration", "0.01"], "trocar"),
         (["run", "line", "--trocar", "1.5", "1.5", "0.5", "--duration", "0.01"], "workspace"),
         (["run", "nofile.csv", "--duration", "0.01"], "nofile.csv"),
+        (["run", "line", "--duration", "nan"], "duration"),
+        (["run", "line", "--duration", "-1"], "duration"),
+        (["run", "line", "--law", "damped-posture", "--alpha", "5", "--duration", "0.01"], "alpha"),
+        (["run", "line", "--plant-dt", "3e-4", "--duration", "0.01"], "0.00025"),
     ],
 )
 def test_bad_inputs_are_clear_errors(argv, message, capsys):
@@ -139,3 +143,30 @@ def test_compare_smoke(tmp_path, capsys):
         "breathing",
     }
     assert (out / "compare.png").exists() and (out / "compare.md").exists()
+
+
+def test_unreachable_path_is_refused_before_simulating(tmp_path, capsys):
+    """The end of this path is 0.5 m below the trocar: the check before the run says when and
+    which joint, and nothing is simulated (no log written)."""
+    csv = tmp_path / "far.csv"
+    csv.write_text("t,x,y,z\n0,0.54175,-0.03606,-0.405\n2,0.60175,-0.03606,-0.80\n")
+    log = tmp_path / "far.npz"
+    rc = main(["run", str(csv), "--log", str(log)])
+    err = capsys.readouterr().err
+    assert rc == 1
+    assert "at t = " in err and "beyond its lower limit" in err
+    assert not log.exists()
+
+
+def test_guard_trip_is_printed(capsys):
+    rc = main(["run", "line", "--law", "decoupling-literal", "--guard", "5", "--duration", "0.3"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "GUARD TRIPPED" in out and "exceeded the guard limit 5.000 mm" in out
+
+
+def test_repaired_mujoco_plant_is_announced(capsys):
+    rc = main(["run", "line", "--plant", "mujoco", "--duration", "0.01"])
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "REPAIRED inertial parameters" in out

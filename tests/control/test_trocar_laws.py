@@ -172,3 +172,16 @@ def test_guard_stops_a_drifting_robot_in_closed_loop():
     assert np.abs(r.log.qd[-1]).max() < 1e-3
     assert abs(r.log.D[-1] - r.log.D[k]) < 2e-4
     assert np.all(r.log.holding[k:]) and not np.any(r.log.holding[:k])
+
+
+def test_law_options_are_validated_with_configuration_errors(robot):
+    from trocar.control.registry import make_law
+
+    with pytest.raises(trocar.ConfigurationError, match="singularity_damping"):
+        make_law("hierarchical", robot, singularity_damping=float("nan"))
+    with pytest.raises(trocar.ConfigurationError, match="alpha"):
+        make_law("damped-posture", robot, alpha=5.0)
+    with pytest.raises(trocar.ConfigurationError, match="tau_limit"):
+        make_law("augmented", robot, tau_limit="max")
+    law = make_law("hierarchical", robot, tau_limit="robot")
+    np.testing.assert_array_equal(law.tau_limit, robot.tau_max)

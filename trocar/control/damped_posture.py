@@ -24,6 +24,7 @@ import numpy as np
 from trocar.control.hierarchical import OperationalTrocarLaw
 from trocar.control.law import ControlOutput, Reference
 from trocar.control.opspace import factor_mass_matrix, task_inertia
+from trocar.errors import ConfigurationError
 
 
 class DampedPostureLaw(OperationalTrocarLaw):
@@ -37,9 +38,11 @@ class DampedPostureLaw(OperationalTrocarLaw):
         options.setdefault("posture_damping", 0.0)
         super().__init__(robot, **options)
         if not np.isfinite(alpha) or alpha > 0:
-            raise ValueError(f"alpha must be finite and <= 0 (it must decrease φ), got {alpha}")
+            raise ConfigurationError(
+                f"alpha must be finite and <= 0 [N/m] (it must decrease φ), got {alpha}"
+            )
         if not np.isfinite(beta) or beta < 0:
-            raise ValueError(f"beta must be finite and >= 0, got {beta}")
+            raise ConfigurationError(f"beta must be finite and >= 0 [N·s/m], got {beta}")
         self.alpha = float(alpha)
         self.beta = float(beta)
 

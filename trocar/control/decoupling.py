@@ -54,7 +54,7 @@ DEFAULT_KP = 3000.0
 DEFAULT_KD = 25.0
 """Paper's velocity gain K_d [1/s]."""
 DEFAULT_ALPHA = -4600.0
-"""Paper's posture gain α [N/m² for the prismatic joint, N·m/m² for the revolute ones]."""
+"""Paper's posture gain α [N/m] (Γ = α∇φ with ∇φ in m per m and m² per rad: N and N·m)."""
 DEFAULT_SINGULARITY_DAMPING = 1e-3
 """Floor of the eigenvalues of the mobility J A⁻¹ Jᵀ [1/kg]: the task inertia Λ never exceeds
 1000 kg. At D2M2's nominal posture the smallest eigenvalue is 0.027 1/kg (37 kg, the vertical
@@ -175,7 +175,7 @@ class DecouplingLaw(ControlLaw):
 
     ``reading``: ``"literal"`` (Γ_null = α∇φ, eq. 15 as printed) or ``"compensated"``
     (Γ_null = α∇φ + b + g). ``kp`` [1/s²], ``kd`` [1/s]: scalars, 3-vectors (diagonal) or 3×3
-    matrices. ``alpha`` ≤ 0 [N/m², N·m/m²]: the posture gain of eq. (12).
+    matrices. ``alpha`` ≤ 0 [N/m]: the posture gain of eq. (12).
     ``friction_compensation``: add ``robot.friction(q̇)`` (the controller model's FV, FS).
     ``tau_limit``: per-joint saturation [N, N·m], a scalar or an nq-vector, ``"robot"`` for the
     robot file's ``tau_max``, or None (no saturation). ``singularity_damping`` > 0: eigenvalue floor

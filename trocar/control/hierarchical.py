@@ -25,6 +25,7 @@ from scipy.linalg import cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.control.opspace import check_finite, factor_mass_matrix, gain, task_inertia
+from trocar.errors import ConfigurationError, TrocarError
 from trocar.instrument import trocar_error_2d
 
 
@@ -60,6 +61,10 @@ class OperationalTrocarLaw(ControlLaw):
         self.kp_posture = gain(kp_posture, robot.nq, "kp_posture")
         self.q_posture = None if q_posture is None else check_finite("q_posture", q_posture)
         self.friction_compensation = bool(friction_compensation)
+        if not (np.isfinite(singularity_damping) and singularity_damping > 0):
+            raise ConfigurationError(
+                f"singularity_damping must be finite and > 0 [1/kg], got {singularity_damping!r}"
+            )
         self.singularity_damping = float(singularity_damping)
 
     def parameters(self) -> dict:
@@ -86,14 +91,15 @@ class OperationalTrocarLaw(ControlLaw):
         xdd_d = check_finite("reference xdd_d", ref.xdd_d)
         p_tr = check_finite("reference p_tr", ref.p_tr)
         pd_tr = None if ref.pd_tr is None else check_finite("reference pd_tr", ref.pd_tr)
-        pdd_tr = getattr(ref, "pdd_tr", None)
         robot = self.robot
         A = robot.mass_matrix(q)
         h = robot.nonlinear_effects(q, qd)
         x = robot.tip_position(q)
         J1 = robot.tip_jacobian(q)
         dJ1qd = robot.tip_bias_acceleration(q, qd)
-        task = trocar_error_2d(robot, q, p_tr, qd, pd_tr, pdd_tr)
+        # The trocar's velocity is fed forward, not its acceleration (Reference carries none: a
+        # breathing trocar's ẍ_Tr is ~0.01 m/s², a few µm of error at these gains).
+        task = trocar_error_2d(robot, q, p_tr, qd, pd_tr, None)
         xdd1 = xdd_d + self.kd * (xd_d - J1 @ qd) + self.kp * (x_d - x)
         edd = -self.kp_trocar * task.error - self.kd_trocar * task.velocity
         posture = -self.posture_damping * qd
@@ -105,7 +111,10 @@ class OperationalTrocarLaw(ControlLaw):
         if self.friction_compensation:
             tau = tau + self.robot.friction(qd)
         if not np.all(np.isfinite(tau)):
-            raise FloatingPointError(f"{self.name}: non-finite torque {tau}")
+            raise TrocarError(
+                f"{self.name}: the torque is not finite ({tau}); the state or the model is "
+                "degenerate (check the robot's inertial parameters and the measured state)"
+            )
         tau_sat, n = self.saturate(tau)
         return ControlOutput(tau_sat, tau, n, x, task.distance)
 

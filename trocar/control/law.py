@@ -70,6 +70,13 @@ class ControlLaw(ABC):
     def __init__(self, robot, tau_limit=None) -> None:
         self.robot = robot
         self.nq = robot.nq
+        if isinstance(tau_limit, str):
+            if tau_limit != "robot":
+                raise ConfigurationError(
+                    f"tau_limit must be None, a number, one number per joint or 'robot', "
+                    f"got {tau_limit!r}"
+                )
+            tau_limit = robot.tau_max
         if tau_limit is None:
             self.tau_limit = None
         else:
@@ -82,7 +89,7 @@ class ControlLaw(ABC):
     def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         """Torque for measured joint position ``q`` [m, rad] and velocity ``qd`` [m/s, rad/s]."""
 
-    def reset(self) -> None:
+    def reset(self) -> None:  # noqa: B027 - optional hook, most laws have no state
         """Forget any internal state (filters, guard latch) before a new run."""
 
     def parameters(self) -> dict:

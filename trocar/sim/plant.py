@@ -32,6 +32,18 @@ class PlantState(NamedTuple):
     """Joint velocity [m/s, rad/s] (nq,)."""
 
 
+def _clean_divisor(duration: float, dt: float) -> float:
+    """The largest 'round' step (1, 2, 2.5 or 5 × 10^k s) ≤ dt that divides ``duration``."""
+    for exponent in range(0, -9, -1):
+        for mantissa in (5.0, 2.5, 2.0, 1.0):
+            step = mantissa * 10.0**exponent
+            if step <= dt * (1 + 1e-12):
+                n = round(duration / step)
+                if n >= 1 and abs(n * step - duration) <= DIVISOR_RTOL * duration:
+                    return step
+    return duration / max(1, round(duration / dt))
+
+
 def substep_count(duration: float, dt: float) -> int:
     """Number of plant steps of ``dt`` [s] in ``duration`` [s]; refuses a non-divisor.
 
@@ -50,7 +62,7 @@ def substep_count(duration: float, dt: float) -> int:
         raise ConfigurationError(
             f"the plant step dt = {dt:g} s does not divide the duration {duration:g} s "
             f"(ratio {ratio:.12g}); choose a plant step that divides the control period, "
-            f"e.g. {duration / max(1, n):g} s"
+            f"e.g. {_clean_divisor(duration, dt):g} s"
         )
     return n
 
