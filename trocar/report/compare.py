@@ -17,6 +17,7 @@ The paper's two readings are the baseline columns. Writes ``compare.md``, ``comp
 
 from __future__ import annotations
 
+import functools
 import json
 from dataclasses import replace
 from pathlib import Path
@@ -119,12 +120,33 @@ def _metric(row, key):
     return float("nan") if not m else float(m[key])
 
 
+@functools.lru_cache(maxsize=16)
+def robot_tau_max(robot_name: str) -> np.ndarray:
+    """Torque limits of a robot by name or file [N, N·m] (cached)."""
+    from trocar.robot import load_robot
+
+    return load_robot(robot_name).tau_max
+
+
+def relative_increment(row, tau_max) -> float:
+    """Σ_j RMS Δτ_j / τ_max,j [-]: the torque increment with every joint on the same footing (a
+    plain sum would add N on the carriage to N·m on the wrist)."""
+    m = row.get("metrics")
+    if not m:
+        return float("nan")
+    return float(np.sum(np.asarray(m["torque_increment_rms"]) / tau_max))
+
+
 def summarise(rows) -> dict:
-    """Per law: worst over the paths of each metric per condition, and the targets met."""
+    """Per law and condition, the worst over the paths (NaN-safe; a condition whose runs did not
+    all finish is flagged ``all_finished = False`` and cannot meet a target), the targets met, and
+    the torque increment under noise + filter beside eq. (15) compensated's: relative sum
+    (``relative_increment``) and joint by joint."""
     laws = sorted(
         {r["law"] for r in rows},
         key=lambda n: DEFAULT_LAWS.index(n) if n in DEFAULT_LAWS else 99,
     )
+    tau_max = {name: robot_tau_max(name) for name in {r["config"]["robot"] for r in rows}}
     out = {}
     for law in laws:
         per = {}
@@ -133,25 +155,53 @@ def summarise(rows) -> dict:
             if not sel:
                 continue
             ok = all(r["status"] == "ok" for r in sel)
-            inc = [np.sum(r["metrics"]["torque_increment_rms"]) for r in sel if r.get("metrics")]
+            done = [r for r in sel if r.get("metrics")]
+            joint_inc = (
+                np.max([r["metrics"]["torque_increment_rms"] for r in done], axis=0).tolist()
+                if done
+                else None
+            )
             per[cond] = {
                 "all_finished": ok,
-                "tracking_max_m": max(_metric(r, "tracking_error_max_m") for r in sel),
-                "D_max_m": max(_metric(r, "trocar_distance_max_m") for r in sel),
-                "torque_increment_rms_sum": float(np.max(inc)) if inc else float("nan"),
+                "statuses": sorted({r["status"] for r in sel}),
+                "tracking_max_m": float(
+                    np.nanmax([_metric(r, "tracking_error_max_m") for r in sel])
+                ),
+                "D_max_m": float(np.nanmax([_metric(r, "trocar_distance_max_m") for r in sel])),
+                "torque_increment_rms_sum": float(
+                    np.nanmax([np.sum(r["metrics"]["torque_increment_rms"]) for r in done])
+                )
+                if done
+                else float("nan"),
+                "torque_increment_relative": float(
+                    np.nanmax([relative_increment(r, tau_max[r["config"]["robot"]]) for r in done])
+                )
+                if done
+                else float("nan"),
+                "torque_increment_rms_per_joint": joint_inc,
             }
             if cond in TARGETS:
                 t_lim, d_lim = TARGETS[cond]
                 per[cond]["target_met"] = bool(
                     ok and per[cond]["tracking_max_m"] <= t_lim and per[cond]["D_max_m"] <= d_lim
                 )
-        base = per.get("noisy+filter", {}).get("torque_increment_rms_sum")
         out[law] = per
-        out[law]["_noisy_filter_increment"] = base
-    ref = out.get("decoupling-compensated", {}).get("_noisy_filter_increment")
+    ref = out.get("decoupling-compensated", {}).get("noisy+filter")
     for per in out.values():
-        mine = per.get("_noisy_filter_increment")
-        per["increment_not_above_eq15"] = None if ref is None or mine is None else bool(mine <= ref)
+        mine = per.get("noisy+filter")
+        if ref is None or mine is None or mine["torque_increment_rms_per_joint"] is None:
+            per["increment_not_above_eq15"] = None
+            per["increment_not_above_eq15_every_joint"] = None
+        else:
+            per["increment_not_above_eq15"] = bool(
+                mine["torque_increment_relative"] <= ref["torque_increment_relative"]
+            )
+            per["increment_not_above_eq15_every_joint"] = bool(
+                np.all(
+                    np.asarray(mine["torque_increment_rms_per_joint"])
+                    <= np.asarray(ref["torque_increment_rms_per_joint"])
+                )
+            )
         per["all_targets_met"] = bool(
             all(per.get(c, {}).get("target_met", False) for c in TARGETS)
             and per["increment_not_above_eq15"]
@@ -170,8 +220,10 @@ def render_markdown(rows, summary) -> str:
         "",
         "Reference scenario of the robot (SPEC §7 for D2M2), Pinocchio plant (published parameters, FV friction), 1 kHz, "
         "friction compensated in every law. Conditions: see `trocar/report/compare.py`. Lengths in "
-        "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N, N·m]; compute = median "
-        "µs per step of the law (straightforward Python implementation).",
+        "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N + N·m, dominated by the "
+        "carriage]; Σ RMS Δτ/τ_max: the same with each joint divided by its torque limit [-], the "
+        "criterion of the torque target; compute = median µs per step of the law "
+        "(straightforward Python implementation).",
         "",
         "| law | path | condition | tracking max | tracking RMS | D max | D RMS | peak |τ| "
         "(max joint) | Σ RMS Δτ | sat. | compute [µs] | status |",
@@ -193,30 +245,44 @@ def render_markdown(rows, summary) -> str:
         "",
         "## Worst over the three paths, per law (targets of issue 4)",
         "",
-        "| law | condition | tracking max | D max | Σ RMS Δτ | target (tracking, D) | met |",
-        "|---|---|---|---|---|---|---|",
+        "| law | condition | tracking max | D max | Σ RMS Δτ | Σ RMS Δτ/τ_max | RMS Δτ per joint "
+        "| target (tracking, D) | met | runs |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for law, per in summary.items():
         for cond, v in per.items():
-            if cond.startswith("_") or not isinstance(v, dict):
+            if not isinstance(v, dict):
                 continue
             tgt = TARGETS.get(cond)
+            joints = v["torque_increment_rms_per_joint"]
             lines.append(
                 f"| {law} | {cond} | {_mm(v['tracking_max_m'])} | {_mm(v['D_max_m'])} | "
-                f"{v['torque_increment_rms_sum']:.3g} | "
+                f"{v['torque_increment_rms_sum']:.3g} | {v['torque_increment_relative']:.3g} | "
+                f"{'—' if joints is None else ', '.join(f'{x:.3g}' for x in joints)} | "
                 f"{'—' if tgt is None else f'≤ {tgt[0] * 1e3:g} / ≤ {tgt[1] * 1e3:g}'} | "
-                f"{'—' if tgt is None else ('yes' if v.get('target_met') else 'no')} |"
+                f"{'—' if tgt is None else ('yes' if v.get('target_met') else 'no')} | "
+                f"{'all ok' if v['all_finished'] else '/'.join(v['statuses'])} |"
             )
     lines += ["", "## Verdict", ""]
+
+    def word(flag):
+        return "?" if flag is None else ("not above" if flag else "ABOVE")
+
     for law, per in summary.items():
-        inc = per.get("increment_not_above_eq15")
         lines.append(
             f"- **{law}**: {'all targets MET' if per['all_targets_met'] else 'not all targets met'}"
-            f" (torque increment under noise+filter "
-            f"{'not above' if inc else 'ABOVE' if inc is not None else '?'} eq. (15) compensated)."
+            f"; torque increment under noise+filter {word(per['increment_not_above_eq15'])} eq. "
+            f"(15) compensated's (relative sum); joint by joint: "
+            f"{_joint_word(per['increment_not_above_eq15_every_joint'])}."
         )
     lines.append("")
     return "\n".join(lines)
+
+
+def _joint_word(flag) -> str:
+    if flag is None:
+        return "?"
+    return "not above on any joint" if flag else "above on at least one joint"
 
 
 def write_figure(rows, path) -> None:

@@ -25,6 +25,7 @@ import numpy as np
 
 from trocar.experiment import NOISE_CONDITIONS, RunConfig
 from trocar.report.batch import run_batch
+from trocar.report.compare import relative_increment, robot_tau_max
 
 PATHS = ("line", "circle", "helix")
 READINGS = ("decoupling-literal", "decoupling-compensated")
@@ -186,12 +187,14 @@ def alpha_trends(rows) -> dict:
             a = np.array([p[0] for p in pts])
             dmax = np.array([_m(p[1], "trocar_distance_max_m") for p in pts])
             track = np.array([_m(p[1], "tracking_error_max_m") for p in pts])
-            inc = np.array([float(np.sum(p[1]["metrics"]["torque_increment_rms"])) for p in pts])
+            inc = np.array(
+                [relative_increment(p[1], robot_tau_max(p[1]["config"]["robot"])) for p in pts]
+            )
             per[noise] = {
                 "abs_alpha": a.tolist(),
                 "D_max_m": dmax.tolist(),
                 "tracking_max_m": track.tolist(),
-                "torque_increment_rms_sum": inc.tolist(),
+                "torque_increment_relative": inc.tolist(),
                 "D_decreases": bool(np.all(np.diff(dmax) < 0)),
                 "D_ratio_first_last": float(dmax[0] / dmax[-1]) if dmax[-1] > 0 else float("inf"),
                 "tracking_spread_m": float(track.max() - track.min()),
@@ -334,14 +337,26 @@ def render_report(rows, summary, figures_written) -> str:
 
 
 def _comparison(rows, summary) -> list[str]:
-    def worst(group, law, noise, key):
-        vals = [
-            _m(r, key)
+    def select(group, law, noise):
+        return [
+            r
             for r in rows
             if r["group"] == group and r["config"]["law"] == law and r["config"]["noise"] == noise
         ]
+
+    def worst(group, law, noise, key):
+        vals = [_m(r, key) for r in select(group, law, noise)]
         vals = [v for v in vals if np.isfinite(v)]
         return max(vals) if vals else float("nan")
+
+    def caveat(group, law, noise) -> str:
+        bad = sorted({r["status"] for r in select(group, law, noise) if r["status"] != "ok"})
+        return f" (runs {'/'.join(bad)}: numbers up to the stop)" if bad else ""
+
+    def verdict(ok: bool, group, law, noise, yes: str, no: str) -> str:
+        if caveat(group, law, noise):
+            return f"does NOT match: {no}{caveat(group, law, noise)}"
+        return yes if ok else no
 
     ct = [_m(r, "compute_time_median_s") for r in rows if r.get("metrics")]
     ct99 = [_m(r, "compute_time_p99_s") for r in rows if r.get("metrics")]
@@ -355,11 +370,13 @@ def _comparison(rows, summary) -> list[str]:
         t_exact = worst("exact", law, "ideal", "tracking_error_max_m")
         out.append(
             f"| simulation tracking < 1 mm ({short}, friction not compensated) | < 1 mm | "
-            f"{_mm(t_ideal)} mm | {'matches' if t_ideal < 1e-3 else 'does NOT match'} |"
+            f"{_mm(t_ideal)} mm | "
+            f"{verdict(t_ideal < 1e-3, 'grid', law, 'ideal', 'matches', 'does NOT match')} |"
         )
         out.append(
             f"| tracking, exact model + friction compensation ({short}) | (exact: 0) | "
-            f"{_mm(t_exact)} mm | {'< 0.01 mm' if t_exact < 1e-5 else '≥ 0.01 mm'} |"
+            f"{_mm(t_exact)} mm | "
+            f"{verdict(t_exact < 1e-5, 'exact', law, 'ideal', '< 0.01 mm', '≥ 0.01 mm')} |"
         )
         for noise in ("ideal", "noisy", "noisy+filter"):
             d = worst("grid", law, noise, "trocar_distance_max_m")
@@ -367,13 +384,22 @@ def _comparison(rows, summary) -> list[str]:
             out.append(
                 f"| tracking and D < 2 cm (real robot) vs ours {short}, {noise} | < 20 mm / < 20 mm | "
                 f"{_mm(t)} / {_mm(d)} mm | "
-                f"{'within' if (t < 0.02 and d < 0.02) else 'OUTSIDE'} the paper's bounds |"
+                + verdict(
+                    t < 0.02 and d < 0.02,
+                    "grid",
+                    law,
+                    noise,
+                    "within the paper's bounds",
+                    "OUTSIDE the paper's bounds",
+                )
+                + " |"
             )
     if ct:
         out.append(
             f"| control computation per step | < 0.35 ms (Pentium III 500 MHz) | median "
             f"{np.median(ct) * 1e6:.0f} µs, p99 {np.max(ct99) * 1e6:.0f} µs (straightforward "
-            f"Python on this machine) | {'matches' if np.max(ct99) < 0.35e-3 else 'slower'} |"
+            f"Python on this shared machine; the compiled fast path: `trocar bench`) | "
+            f"{'matches' if np.median(ct) < 0.35e-3 else 'slower'} (median) |"
         )
     return out
 
@@ -405,6 +431,16 @@ def _sweep_table(rows) -> list[str]:
     return out
 
 
+def _alpha_dependence(t) -> str:
+    """Independent of α when the spread is below 1 µm (the ZOH floor of an exact run) or below
+    5 % of the largest value."""
+    if t["tracking_spread_m"] < 1e-6:
+        return "independent of α (spread < 1 µm)"
+    if t["tracking_relative_spread"] < 0.05:
+        return "independent of α (spread < 5 %)"
+    return "depends on α"
+
+
 def _trend_text(trends) -> list[str]:
     out = []
     for law, per in trends.items():
@@ -420,8 +456,8 @@ def _trend_text(trends) -> list[str]:
                 f"×{t['D_ratio_first_last']:.3g}); tracking max spans "
                 f"{t['tracking_spread_m'] * 1e3:.3g} mm over the sweep "
                 f"({t['tracking_relative_spread']:.1%} of its largest value: "
-                f"{'independent of α' if t['tracking_relative_spread'] < 0.05 else 'depends on α'}); "
-                f"the torque oscillation (Σ RMS Δτ) "
+                f"{_alpha_dependence(t)}); "
+                f"the torque oscillation (Σ_j RMS Δτ_j / τ_max,j) "
                 f"{'grows' if t['oscillation_grows'] else 'does NOT grow monotonically'} with |α| "
                 f"(×{t['oscillation_ratio_last_first']:.3g} from |α| = {t['abs_alpha'][0]:g} to "
                 f"{t['abs_alpha'][-1]:g})."
