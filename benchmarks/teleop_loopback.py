@@ -107,6 +107,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", default="bench_out/teleop")
     ap.add_argument("--port", type=int, default=47311)
     ap.add_argument("--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"))
+    ap.add_argument(
+        "--serve-args", default="", help="extra options for `trocar serve`, e.g. '--plant mujoco'"
+    )
     args = ap.parse_args(argv)
     todo = args.only or ["rate", "nominal", "faulty", "silence"]
     out = Path(args.out)
@@ -115,6 +118,7 @@ def main(argv=None) -> int:
     key_file.write_text(secrets.token_hex(32))
     report: dict = {"cpus": os.cpu_count(), "load_avg_start": os.getloadavg()}
     rm = ["--rate-mode", args.rate_mode]
+    serve_extra = args.serve_args.split()
     print(f"teleop loopback benchmark; {os.cpu_count()} CPUs, load average {os.getloadavg()}")
 
     if "rate" in todo:
@@ -137,7 +141,7 @@ def main(argv=None) -> int:
             out,
             key_file,
             args.port,
-            ["--start-at", "helix", *rm],
+            ["--start-at", "helix", *rm, *serve_extra],
             ["helix", "--repeat", "--duration", str(d), *rm],
             d + 3.0,
         )
@@ -172,7 +176,7 @@ def main(argv=None) -> int:
             out,
             key_file,
             args.port + 1,
-            ["--start-at", "helix", *rm],
+            ["--start-at", "helix", *rm, *serve_extra],
             ["helix", "--loss", "0.2", "--delay-ms", "50", "--seed", "1", *rm],
             12.0,
         )
@@ -210,7 +214,7 @@ def main(argv=None) -> int:
             out,
             key_file,
             args.port + 2,
-            ["--start-at", "helix", *rm],
+            ["--start-at", "helix", *rm, *serve_extra],
             ["helix", "--silence", "3.0", "0.5", *rm],
             12.0,
         )

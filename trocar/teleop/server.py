@@ -15,6 +15,7 @@ loop does not know whether it drives ``SimulatedBackend`` or a real robot.
 
 from __future__ import annotations
 
+import gc
 import ipaddress
 import socket
 import time
@@ -354,6 +355,12 @@ def run_session(
         ready()
     rk.reset()
     t0 = rk.next_deadline_s
+    # A collection of the cyclic garbage collector can take milliseconds: freeze what exists and
+    # collect only after the session (the loop allocates little and nothing cyclic).
+    gc_was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
     try:
         for k in range(n):
             tick = rk.wait()
@@ -482,6 +489,9 @@ def run_session(
             sim_time = sim_time_next
             done = k + 1
     finally:
+        if gc_was_enabled:
+            gc.enable()
+        gc.unfreeze()
         backend.close()
     if failure is not None and reply_to is not None:
         _send_fault(codec, sock, reply_to, fb_seq + 1, safety)
