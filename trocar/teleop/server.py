@@ -351,16 +351,16 @@ def run_session(
         if not np.all(torque_step_limit > 0):
             raise ConfigurationError(f"torque_step_limit must be > 0, got {torque_step_limit}")
     mono = time.monotonic_ns
-    if ready is not None:
-        ready()
-    rk.reset()
-    t0 = rk.next_deadline_s
     # A collection of the cyclic garbage collector can take milliseconds: freeze what exists and
     # collect only after the session (the loop allocates little and nothing cyclic).
     gc_was_enabled = gc.isenabled()
     gc.collect()
     gc.freeze()
     gc.disable()
+    if ready is not None:
+        ready()
+    rk.reset()
+    t0 = rk.next_deadline_s
     try:
         for k in range(n):
             tick = rk.wait()
