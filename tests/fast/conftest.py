@@ -69,10 +69,21 @@ def chain7():
 @pytest.fixture(scope="session")
 def panda():
     """The built-in 7-dof URDF robot (joints reduced onto z), when its URDF is installed."""
-    try:
-        return trocar.load_robot("panda")
-    except Exception as exc:  # example-robot-data missing: the DH robots still cover the kernel
-        pytest.skip(f"panda not loadable here: {exc}")
+    import importlib.util
+
+    if importlib.util.find_spec("example_robot_data") is None and not _erd_installed():
+        pytest.skip("example-robot-data is not installed (pip install 'trocar[robots]')")
+    return trocar.load_robot("panda")
+
+
+def _erd_installed() -> bool:
+    """example-robot-data 6 ships data only (no Python package): look for its share folder."""
+    import sys
+    from pathlib import Path
+
+    return any(
+        (Path(p) / "cmeel.prefix" / "share" / "example-robot-data").exists() for p in sys.path
+    )
 
 
 @pytest.fixture(scope="session", params=["d2m2", "chain7", "panda"])

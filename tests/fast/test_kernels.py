@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import trocar.fast.kernels as kernels
 from tests.fast.conftest import random_state
 from trocar.fast.chain import pack_robot
+from trocar.fast.workspace import Workspace
 from trocar.instrument import trocar_geometry
-
-kernels = pytest.importorskip("trocar.fast.kernels")
-from trocar.fast.workspace import Workspace  # noqa: E402
 
 TOL = 1e-10
 

@@ -8,13 +8,12 @@ import numpy as np
 import pytest
 
 import trocar
+import trocar.robot.mjcf  # noqa: F401  (a broken import must fail, not skip)
 from tests.sim.helpers import Q_NOM, FixedPoint
 from tests.sim.test_plant import equilibrium_posture, free_fall, with_joint1_friction
 from trocar.errors import ConfigurationError
 from trocar.robot import RepairedParametersWarning
 from trocar.sim import MujocoPlant, PinocchioPlant, simulate
-
-pytest.importorskip("trocar.robot.mjcf")
 
 # Tolerance of the engine comparison, max over q [m, rad] and q̇ [m/s, rad/s] after 0.5 s.
 # Both plants integrate the same ODE with classical RK4 at the same step, so truncation errors

@@ -23,8 +23,20 @@ def add_run_options(p) -> None:
     p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     p.add_argument("--plant", choices=("pinocchio", "mujoco"), default="pinocchio")
     p.add_argument("--plant-dt", type=float, default=1e-4, help="plant step [s] (1e-4)")
-    p.add_argument("--mass-scale", type=float, default=1.0, help="plant masses ÷ controller's")
-    p.add_argument("--inertia-scale", type=float, default=1.0, help="plant inertias ÷ controller's")
+    p.add_argument(
+        "--mass-scale",
+        type=float,
+        default=1.0,
+        help="plant link masses and first moments ÷ the controller's (centres of mass kept; the "
+        "inertias about the link origins follow --inertia-scale: give both for a uniformly "
+        "heavier body)",
+    )
+    p.add_argument(
+        "--inertia-scale",
+        type=float,
+        default=1.0,
+        help="plant link inertias about their origins ÷ the controller's",
+    )
     p.add_argument("--trocar", type=float, nargs=3, metavar=("X", "Y", "Z"), help="trocar [m]")
     p.add_argument("--trocar-motion", choices=("fixed", "breathing", "step"), default="fixed")
     p.add_argument("--no-tau-limit", action="store_true", help="do not saturate torques")
