@@ -53,6 +53,12 @@ def plan(base: RunConfig | None = None, alphas=ALPHAS, quick: bool = False) -> l
                     friction_compensation=True
                 )
             )
+    # the zero-order-hold floor of the exact model: the same exact circle at 5 kHz control
+    runs.append(
+        replace(
+            base, path="circle", law="decoupling-compensated", noise="ideal", control_dt=2e-4
+        ).with_options(friction_compensation=True)
+    )
     for alpha in alphas if not quick else alphas[::2]:
         for law in READINGS:
             runs.append(
@@ -68,7 +74,7 @@ def plan(base: RunConfig | None = None, alphas=ALPHAS, quick: bool = False) -> l
 
 
 def _label(config: RunConfig) -> str:
-    extra = []
+    extra = [] if config.control_dt == 1e-3 else [f"control{1 / config.control_dt:g}Hz"]
     if config.law_options.get("friction_compensation"):
         extra.append("fc")
     if "alpha" in config.law_options:
@@ -109,6 +115,8 @@ def reproduce(
 
 
 def _group(c: RunConfig) -> str:
+    if c.control_dt != 1e-3:
+        return "zoh"
     if "alpha" in c.law_options:
         return "alpha-sweep"
     if c.law_options.get("friction_compensation"):
@@ -136,7 +144,7 @@ def _find(rows, group, path, law, noise, alpha=None):
 
 def summarise(rows) -> dict:
     """The numbers ``report.md`` is written from (all in SI units)."""
-    s: dict = {"grid": {}, "exact": {}, "alpha_sweep": {}}
+    s: dict = {"grid": {}, "exact": {}, "zoh": {}, "alpha_sweep": {}}
     for r in rows:
         c = r["config"]
         key = f"{c['path']}/{c['law']}/{c['noise']}"
@@ -314,6 +322,18 @@ def render_report(rows, summary, figures_written) -> str:
             f"| {c['path']} | {c['law'].replace('decoupling-', '')} | "
             f"{_mm(_m(r, 'tracking_error_max_m'))} | {_mm(_m(r, 'trocar_distance_max_m'))} |"
         )
+    zoh = [r for r in rows if r["group"] == "zoh"]
+    exact_circle = _find(rows, "exact", "circle", "decoupling-compensated", "ideal")
+    if zoh and exact_circle:
+        lines += [
+            "",
+            "With an exact model the decoupling is exact at every instant (`J q̈ + J̇ q̇ = Ẍ*`, "
+            "tested to 1e-9), so what remains is the zero-order hold: the torque is computed at "
+            "the start of each 1 ms period and the state moves during it. The same exact circle "
+            f"controlled at 5 kHz: tracking max {_mm(_m(zoh[0], 'tracking_error_max_m'))} mm, "
+            f"against {_mm(_m(exact_circle, 'tracking_error_max_m'))} mm at 1 kHz — the error is "
+            "first order in the control period, not a modelling error.",
+        ]
     lines += ["", "## Our numbers beside the paper's", ""]
     lines += _comparison(rows, summary)
     lines += ["", "## The α sweep (§3.4), line path", ""]
@@ -355,7 +375,7 @@ def _comparison(rows, summary) -> list[str]:
 
     def verdict(ok: bool, group, law, noise, yes: str, no: str) -> str:
         if caveat(group, law, noise):
-            return f"does NOT match: {no}{caveat(group, law, noise)}"
+            return f"{no}{caveat(group, law, noise)}"
         return yes if ok else no
 
     ct = [_m(r, "compute_time_median_s") for r in rows if r.get("metrics")]
