@@ -76,6 +76,9 @@ class RunConfig:
     """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
     the value is its disturbance rate σ_d [joint unit/s²/√s], scalar or per joint, or ``"auto"``
     for the observer's default (the same tracking index on every joint); None: no observer."""
+    zoh_compensation: bool = False
+    """Evaluate the law at mid-period (``trocar.control.zoh``): cancels the first-order error of
+    the zero-order hold."""
     observer_compensation: bool = False
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
     duration: float | None = None
@@ -145,6 +148,8 @@ class RunConfig:
             parts.append(self.plant)
         if self.observer is not None:
             parts.append("dob" if self.observer_compensation else "observer")
+        if self.zoh_compensation:
+            parts.append("zoh")
         return "_".join(parts)
 
 
@@ -223,6 +228,10 @@ def build_law(config: RunConfig, robot):
 
         return make_fast_law(config.law, robot, **options)
     law = make_law(config.law, robot, **options)
+    if config.zoh_compensation:
+        from trocar.control.zoh import ZohCompensated
+
+        law = ZohCompensated(law, config.control_dt)
     if config.observer is not None:
         from trocar.control.observer import ModelObserver, ObservedLaw
 

@@ -108,7 +108,7 @@ def test_reproduce_quick_writes_report_and_figures(tmp_path, capsys):
     report = (out / "report.md").read_text()
     assert "Our numbers beside the paper's" in report and "α sweep" in report
     metrics = json.loads((out / "metrics.json").read_text())
-    assert len(metrics["runs"]) == 18 + 6 + 1 + 12
+    assert len(metrics["runs"]) == 18 + 6 + 3 + 1 + 12
     assert (out / "fig07_line_tracking_and_distance.png").exists()
     assert (out / "fig_alpha_sweep.png").exists()
     assert len(list((out / "logs").glob("*.npz"))) == len(metrics["runs"])

@@ -43,6 +43,11 @@ def add_run_options(p) -> None:
     p.add_argument("--guard", type=float, metavar="MM", help="safe hold when D exceeds MM mm")
     p.add_argument("--duration", type=float, help="stop after this simulated time [s]")
     p.add_argument(
+        "--zoh-compensation",
+        action="store_true",
+        help="evaluate the law at mid-period (cancels the first-order zero-order-hold error)",
+    )
+    p.add_argument(
         "--observer",
         type=_observer_value,
         nargs="?",
@@ -110,6 +115,7 @@ def config_from_args(args, path: str | None = None):
         guard_d_limit=None if args.guard is None else args.guard * 1e-3,
         duration=args.duration,
         observer=args.observer,
+        zoh_compensation=args.zoh_compensation,
     )
     if args.filter is not None:
         kwargs["filter_cutoff_hz"] = args.filter

@@ -53,6 +53,13 @@ def plan(base: RunConfig | None = None, alphas=ALPHAS, quick: bool = False) -> l
                     friction_compensation=True
                 )
             )
+    # the same, with the zero-order hold compensated (the law evaluated at mid-period)
+    for path in PATHS:
+        runs.append(
+            replace(
+                base, path=path, law="decoupling-compensated", noise="ideal", zoh_compensation=True
+            ).with_options(friction_compensation=True)
+        )
     # the zero-order-hold floor of the exact model: the same exact circle at 5 kHz control
     runs.append(
         replace(
@@ -115,6 +122,8 @@ def reproduce(
 
 
 def _group(c: RunConfig) -> str:
+    if c.zoh_compensation:
+        return "exact-zoh"
     if c.control_dt != 1e-3:
         return "zoh"
     if "alpha" in c.law_options:
@@ -144,7 +153,7 @@ def _find(rows, group, path, law, noise, alpha=None):
 
 def summarise(rows) -> dict:
     """The numbers ``report.md`` is written from (all in SI units)."""
-    s: dict = {"grid": {}, "exact": {}, "zoh": {}, "alpha_sweep": {}}
+    s: dict = {"grid": {}, "exact": {}, "exact-zoh": {}, "zoh": {}, "alpha_sweep": {}}
     for r in rows:
         c = r["config"]
         key = f"{c['path']}/{c['law']}/{c['noise']}"
@@ -311,16 +320,18 @@ def render_report(rows, summary, figures_written) -> str:
         "",
         "## Exact model, friction compensated (ideal sensing)",
         "",
-        "| path | reading | tracking max [mm] | D max [mm] |",
-        "|---|---|---|---|",
+        "| path | reading | zero-order hold | tracking max [mm] | D max [mm] | status |",
+        "|---|---|---|---|---|---|",
     ]
     for r in rows:
-        if r["group"] != "exact":
+        if r["group"] not in ("exact", "exact-zoh"):
             continue
         c = r["config"]
         lines.append(
             f"| {c['path']} | {c['law'].replace('decoupling-', '')} | "
-            f"{_mm(_m(r, 'tracking_error_max_m'))} | {_mm(_m(r, 'trocar_distance_max_m'))} |"
+            f"{'compensated (+zoh)' if r['group'] == 'exact-zoh' else 'as is'} | "
+            f"{_mm(_m(r, 'tracking_error_max_m'))} | {_mm(_m(r, 'trocar_distance_max_m'))} | "
+            f"{r['status']} |"
         )
     zoh = [r for r in rows if r["group"] == "zoh"]
     exact_circle = _find(rows, "exact", "circle", "decoupling-compensated", "ideal")
@@ -332,7 +343,9 @@ def render_report(rows, summary, figures_written) -> str:
             "the start of each 1 ms period and the state moves during it. The same exact circle "
             f"controlled at 5 kHz: tracking max {_mm(_m(zoh[0], 'tracking_error_max_m'))} mm, "
             f"against {_mm(_m(exact_circle, 'tracking_error_max_m'))} mm at 1 kHz — the error is "
-            "first order in the control period, not a modelling error.",
+            "first order in the control period, not a modelling error. Evaluating the law at "
+            "the middle of the period it acts over (`trocar.control.zoh`, `+zoh` rows above) "
+            "cancels that first-order term at 1 kHz.",
         ]
     lines += ["", "## Our numbers beside the paper's", ""]
     lines += _comparison(rows, summary)
@@ -398,6 +411,13 @@ def _comparison(rows, summary) -> list[str]:
             f"{_mm(t_exact)} mm | "
             f"{verdict(t_exact < 1e-5, 'exact', law, 'ideal', '< 0.01 mm', '≥ 0.01 mm')} |"
         )
+        if law == "decoupling-compensated":
+            t_zoh = worst("exact-zoh", law, "ideal", "tracking_error_max_m")
+            out.append(
+                f"| the same with the zero-order hold compensated ({short}+zoh) | (exact: 0) | "
+                f"{_mm(t_zoh)} mm | "
+                f"{verdict(t_zoh < 1e-5, 'exact-zoh', law, 'ideal', '< 0.01 mm', '≥ 0.01 mm')} |"
+            )
         for noise in ("ideal", "noisy", "noisy+filter"):
             d = worst("grid", law, noise, "trocar_distance_max_m")
             t = worst("grid", law, noise, "tracking_error_max_m")
