@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pinocchio as pin
+import pytest
 
 from trocar.cli import main
 
@@ -143,3 +144,17 @@ def test_export_a_consistent_robot_uses_published_parameters(tmp_path, capsys):
 def test_export_without_a_target_is_an_error(capsys):
     assert main(["robot", "export", "d2m2"]) == 1
     assert "--mjcf FILE and/or --urdf FILE" in capsys.readouterr().err
+
+
+def test_robot_show_works_for_a_urdf_robot(capsys):
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    if not any((Path(p) / "cmeel.prefix/share/example-robot-data").exists() for p in sys.path):
+        if importlib.util.find_spec("example_robot_data") is None:
+            pytest.skip("example-robot-data is not installed (pip install 'trocar[robots]')")
+    assert main(["robot", "show", "panda", "--samples", "20"]) == 0
+    out = capsys.readouterr().out
+    assert "Joint placements at q = 0" in out and "panda_joint7" in out
+    assert "every link is physically consistent" in out

@@ -125,7 +125,7 @@ def _sym(M: np.ndarray) -> np.ndarray:
 def _dynamics_samples(description: RobotDescription, qs: np.ndarray, qds: np.ndarray):
     import pinocchio as pin
 
-    from trocar.robot.pinocchio_model import build_pinocchio_model
+    from trocar.robot.robot import build_model as build_pinocchio_model
 
     model = build_pinocchio_model(description)
     data = model.createData()
@@ -338,7 +338,7 @@ def mass_matrix_inertia_regressor(description: RobotDescription, qs: np.ndarray)
     regressor at q̇ = 0, q̈ = e_i, without gravity, gives column i of A)."""
     import pinocchio as pin
 
-    from trocar.robot.pinocchio_model import build_pinocchio_model
+    from trocar.robot.robot import build_model as build_pinocchio_model
 
     model = build_pinocchio_model(description)
     model.gravity = pin.Motion.Zero()

@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+import numpy as np
+
 from trocar.robot.description import INERTIA_KEYS, RobotDescription, load_description
 from trocar.robot.inertia import (
     check_description,
@@ -91,6 +93,42 @@ def parameter_lines(description: RobotDescription) -> list[str]:
     return _table(["link", *INERTIA_KEYS], rows)
 
 
+def placement_table_lines(description) -> list[str]:
+    """Joint placements (translation, RPY) and limits, for robots not described by DH rows."""
+    import pinocchio as pin
+
+    rows = []
+    for k, j in enumerate(description.joints, start=1):
+        T = np.asarray(j.placement, dtype=float)
+        rpy = pin.rpy.matrixToRpy(T[:3, :3])
+        rows.append(
+            [
+                f"{k} ({j.name})",
+                j.type,
+                " ".join(f"{v:+.4f}" for v in T[:3, 3]),
+                " ".join(f"{v:+.4f}" for v in rpy),
+                f"[{j.q_min:.4g}, {j.q_max:.4g}]",
+                f"{j.qd_max:.4g}",
+                f"{j.tau_max:.4g}",
+            ]
+        )
+    tool = description.tool
+    T = np.asarray(getattr(tool, "placement", np.eye(4)), dtype=float)
+    rows.append(
+        [
+            tool.name,
+            "fixed",
+            " ".join(f"{v:+.4f}" for v in T[:3, 3]),
+            " ".join(f"{v:+.4f}" for v in pin.rpy.matrixToRpy(T[:3, :3])),
+            "",
+            "",
+            "",
+        ]
+    )
+    header = ["joint", "type", "xyz [m]", "rpy [rad]", "q range", "qd max", "tau max"]
+    return _table(header, rows)
+
+
 def robot_report(name_or_path: str | Path | RobotDescription, samples: int = 200) -> str:
     """The full text of ``trocar robot show`` (``samples`` configurations measure the repair's
     change of A(q), b and g, and the definiteness of the published A(q))."""
@@ -100,11 +138,18 @@ def robot_report(name_or_path: str | Path | RobotDescription, samples: int = 200
         else load_description(name_or_path)
     )
     out = [f"robot {description.name!r} from {description.source}", ""]
-    out.append(
-        "Modified DH table (Khalil-Kleinfinger): T = RotX(alpha) TransX(d) RotZ(theta) TransZ(r); "
-        "lengths [m], angles [rad]"
-    )
-    out += dh_table_lines(description)
+    if all(hasattr(j, "theta") for j in description.joints):
+        out.append(
+            "Modified DH table (Khalil-Kleinfinger): T = RotX(alpha) TransX(d) RotZ(theta) "
+            "TransZ(r); lengths [m], angles [rad]"
+        )
+        out += dh_table_lines(description)
+    else:
+        out.append(
+            "Joint placements at q = 0 (each joint moves about / along its local z axis): "
+            "translation [m] and roll-pitch-yaw [rad] in the previous joint frame"
+        )
+        out += placement_table_lines(description)
     out.append(f"gravity: {list(description.gravity)} m/s²")
     out += ["", "SYMORO standard parameters, frame j (XX..ZZ about the frame ORIGIN) [SI]:"]
     out += parameter_lines(description)
