@@ -255,6 +255,19 @@ def _trocar_force(kin, q, p_tr, k_wall) -> tuple[np.ndarray, float]:
     return k_wall * (p_l - p_tr), float(np.linalg.norm(p_l - p_tr))
 
 
+def _warm_up(law, backend, p_tr) -> None:
+    """One law evaluation before the clock starts: a compiled law (numba) compiles on its first
+    call, which in a fresh environment takes seconds and would blow the first deadline. A law that
+    fails here fails again in the loop, which stops the session and keeps the log."""
+    from trocar.control.law import Reference
+
+    try:
+        q = np.asarray(backend.observe()[0], dtype=float)
+        law.compute(q, np.zeros_like(q), Reference.fixed(backend.kinematics.tip_position(q), p_tr))
+    except Exception:  # noqa: BLE001 - reported by the loop itself
+        pass
+
+
 def run_session(
     backend: Backend,
     law,
@@ -330,6 +343,8 @@ def run_session(
         "tick_busy_s": np.full(n, np.nan),
     }
     rk = RateKeeper(1.0 / period, mode=rate_mode, spin_margin_s=spin_margin_s, capacity=n + 1)
+    backend.reset()
+    _warm_up(law, backend, p_tr)
     law.reset()
     safety.reset()
     backend.reset()
