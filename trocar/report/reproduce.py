@@ -199,7 +199,19 @@ def alpha_trends(rows) -> dict:
                 key=lambda p: p[0],
             )
             if len(pts) < 2:
-                per[noise] = {"n": len(pts)}
+                stopped = [
+                    r
+                    for r in rows
+                    if r["group"] == "alpha-sweep"
+                    and r["config"]["law"] == law
+                    and r["config"]["noise"] == noise
+                    and r["status"] != "ok"
+                ]
+                per[noise] = {
+                    "n": len(pts),
+                    "stopped": len(stopped),
+                    "D_max_before_stop_m": [_m(r, "trocar_distance_max_m") for r in stopped],
+                }
                 continue
             a = np.array([p[0] for p in pts])
             dmax = np.array([_m(p[1], "trocar_distance_max_m") for p in pts])
@@ -487,7 +499,18 @@ def _trend_text(trends) -> list[str]:
         short = law.replace("decoupling-", "")
         for noise, t in per.items():
             if "D_decreases" not in t:
-                out.append(f"- {short}, {noise}: not enough finished runs to judge.")
+                if t.get("stopped"):
+                    d = [v for v in t["D_max_before_stop_m"] if np.isfinite(v)]
+                    out.append(
+                        f"- **{short}, {noise}**: {t['stopped']} of the sweep's "
+                        f"{t['stopped'] + t['n']} runs diverged (the uncompensated null space "
+                        "drifts off the trocar until a joint "
+                        f"leaves its range; D reached {min(d) * 1e3:.3g}–{max(d) * 1e3:.3g} mm "
+                        "before the stop), so no trend can be stated: the literal reading does "
+                        "not reproduce §3.4."
+                    )
+                else:
+                    out.append(f"- {short}, {noise}: not enough finished runs to judge.")
                 continue
             out.append(
                 f"- **{short}, {noise}**: D max "
