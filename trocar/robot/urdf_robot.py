@@ -49,7 +49,7 @@ import numpy as np
 import pinocchio as pin
 
 from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFileError
-from trocar.robot.description import LinkInertia, RobotDescription
+from trocar.robot.description import LinkInertia, RobotDescription, _check_keys, _notes
 from trocar.robot.tool import Tool
 
 __all__ = [
@@ -688,26 +688,7 @@ _TOOL_KEYS = {"mount_frame", "length"}, {"axis", "offset", "mass", "name", "note
 
 
 def _table(data: Any, where: str, keys: tuple[set[str], set[str]]) -> dict:
-    required, optional = keys
-    if not isinstance(data, dict):
-        raise RobotFileError(f"{where}: expected a table, got {type(data).__name__}")
-    unknown = set(data) - required - optional
-    if unknown:
-        raise RobotFileError(
-            f"{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(required | optional)}"
-        )
-    missing = required - set(data)
-    if missing:
-        raise RobotFileError(f"{where}: missing key(s) {sorted(missing)}")
-    return data
-
-
-def _notes(value: Any, where: str) -> tuple[str, ...]:
-    if isinstance(value, str):
-        return (value,)
-    if isinstance(value, list) and all(isinstance(v, str) for v in value):
-        return tuple(value)
-    raise RobotFileError(f"{where}: expected a string or a list of strings")
+    return _check_keys(data, where, *keys)
 
 
 def parse_urdf_robot_dict(data: dict, source: str = "<memory>") -> UrdfRobotDescription:
