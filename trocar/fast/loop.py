@@ -42,7 +42,6 @@ raises.
 from __future__ import annotations
 
 import ctypes
-import datetime as _dt
 import glob
 import os
 import time
@@ -56,15 +55,10 @@ from trocar.sim.loop import (
     RUNAWAY_FACTOR,
     Divergence,
     SimResult,
-    _describe,
-    _duration,
     _finish,
-    _robot_record,
-    _safe_params,
     _sample_path,
     _sample_trocar,
-    _start_configuration,
-    package_versions,
+    prepare_run,
 )
 from trocar.sim.metrics import compute_metrics
 from trocar.sim.plant import substep_count
@@ -301,35 +295,11 @@ def simulate_fast(
     law_kind = _law_kind(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
 
-    n = int(np.floor(_duration(path) / control_dt + 1e-9)) + 1
-    if max_steps is not None:
-        if max_steps < 1:
-            raise ConfigurationError(f"max_steps must be >= 1, got {max_steps}")
-        n = min(n, int(max_steps))
-    if q0 is None:
-        guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
-        q0 = _start_configuration(kin, path, trocar, guess)
-    q0 = np.array(q0, dtype=float)
-    qd0 = np.zeros(nq) if qd0 is None else np.array(qd0, dtype=float)
-
-    meta = {
-        "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "versions": package_versions(),
-        "control_dt_s": control_dt,
-        "n_ticks_planned": n,
-        "robot": _robot_record(kin),
-        "controller_robot": _robot_record(law.robot),
-        "law": {"name": getattr(law, "name", type(law).__name__), **_safe_params(law)},
-        "path": _describe(path),
-        "trocar": _describe(trocar),
-        "plant": _describe(plant),
-        "sensor": _describe(sensor),
-        "seed": getattr(sensor, "seed", None),
-        "q0": q0.tolist(),
-        "qd0": qd0.tolist(),
-        "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
-        "loop": "trocar.fast.loop.simulate_fast (one compiled call)",
-    }
+    n, q0, qd0, meta = prepare_run(
+        law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
+        runaway_factor, limit_margin,
+    )  # fmt: skip
+    meta["loop"] = "trocar.fast.loop.simulate_fast (one compiled call)"
     if metadata:
         meta.update(metadata)
     log = Log.allocate(n, nq, meta)

@@ -205,35 +205,10 @@ def simulate(
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
 
-    n = int(np.floor(_duration(path) / control_dt + 1e-9)) + 1
-    if max_steps is not None:
-        if max_steps < 1:
-            raise ConfigurationError(f"max_steps must be >= 1, got {max_steps}")
-        n = min(n, int(max_steps))
-
-    if q0 is None:
-        guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
-        q0 = _start_configuration(kin, path, trocar, guess)
-    q0 = np.array(q0, dtype=float)
-    qd0 = np.zeros(nq) if qd0 is None else np.array(qd0, dtype=float)
-
-    meta = {
-        "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
-        "versions": package_versions(),
-        "control_dt_s": control_dt,
-        "n_ticks_planned": n,
-        "robot": _robot_record(kin),
-        "controller_robot": _robot_record(law.robot),
-        "law": {"name": getattr(law, "name", type(law).__name__), **_safe_params(law)},
-        "path": _describe(path),
-        "trocar": _describe(trocar),
-        "plant": _describe(plant),
-        "sensor": _describe(sensor),
-        "seed": getattr(sensor, "seed", None),
-        "q0": q0.tolist(),
-        "qd0": qd0.tolist(),
-        "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
-    }
+    n, q0, qd0, meta = prepare_run(
+        law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
+        runaway_factor, limit_margin,
+    )  # fmt: skip
     if metadata:
         meta.update(metadata)
     log = Log.allocate(n, nq, meta)
@@ -343,6 +318,43 @@ def _guard_record(log, done: int, control_dt: float, law) -> dict | None:
         "holding_ticks": int(held.size),
         "reason": getattr(law, "trip_reason", None) or "the law reported a safe hold",
     }
+
+
+def prepare_run(
+    law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
+    runaway_factor, limit_margin,
+):  # fmt: skip
+    """What every closed loop (this one and ``trocar.fast.loop``) settles before the first tick:
+    the number of ticks, the initial state (solved when ``q0`` is None) and the log's metadata."""
+    kin = plant.kinematics
+    n = int(np.floor(_duration(path) / control_dt + 1e-9)) + 1
+    if max_steps is not None:
+        if max_steps < 1:
+            raise ConfigurationError(f"max_steps must be >= 1, got {max_steps}")
+        n = min(n, int(max_steps))
+    if q0 is None:
+        guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
+        q0 = _start_configuration(kin, path, trocar, guess)
+    q0 = np.array(q0, dtype=float)
+    qd0 = np.zeros(plant.nq) if qd0 is None else np.array(qd0, dtype=float)
+    meta = {
+        "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "versions": package_versions(),
+        "control_dt_s": control_dt,
+        "n_ticks_planned": n,
+        "robot": _robot_record(kin),
+        "controller_robot": _robot_record(law.robot),
+        "law": {"name": getattr(law, "name", type(law).__name__), **_safe_params(law)},
+        "path": _describe(path),
+        "trocar": _describe(trocar),
+        "plant": _describe(plant),
+        "sensor": _describe(sensor),
+        "seed": getattr(sensor, "seed", None),
+        "q0": q0.tolist(),
+        "qd0": qd0.tolist(),
+        "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
+    }
+    return n, q0, qd0, meta
 
 
 def _safe_params(law) -> dict:
