@@ -219,10 +219,14 @@ def build_law(config: RunConfig, robot):
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
     if config.fast:
-        if config.observer is not None or config.guard_d_limit is not None:
+        if (
+            config.observer is not None
+            or config.guard_d_limit is not None
+            or config.zoh_compensation
+        ):
             raise ConfigurationError(
-                "fast = true runs the compiled law alone: drop the observer and the guard, or "
-                "set fast = false"
+                "fast = true runs the compiled law alone: drop the observer, the guard and the "
+                "zero-order-hold compensation, or set fast = false"
             )
         from trocar.fast.registry import make_fast_law
 
