@@ -28,8 +28,14 @@ def register(sub) -> None:
     p.add_argument("--kp", type=float, help="law gain K_p [1/s²]")
     p.add_argument("--kd", type=float, help="law gain K_d [1/s]")
     p.add_argument("--alpha", type=float, help="law null-space gain α")
-    p.add_argument("--plant", default="pinocchio", choices=("pinocchio", "mujoco"))
-    p.add_argument("--plant-dt", type=float, default=5e-4, help="plant step [s] (default 5e-4)")
+    p.add_argument(
+        "--plant",
+        default="fast-chain",
+        choices=("fast-chain", "pinocchio", "mujoco"),
+        help="simulated plant: compiled RK4 on the published parameters (default), the same in "
+        "Python, or MuJoCo (repaired parameters)",
+    )
+    p.add_argument("--plant-dt", type=float, default=1e-3, help="plant step [s] (default 1e-3)")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
     p.add_argument(
         "--feedback-rate", type=float, default=500.0, help="feedback rate [Hz] (default 500)"

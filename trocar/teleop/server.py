@@ -39,6 +39,10 @@ from trocar.teleop.protocol import (
 from trocar.teleop.rate import RateKeeper, RateStats
 from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace
 
+PLANTS = ("fast-chain", "pinocchio", "mujoco")
+"""Simulated plants of ``serve``: the compiled RK4 twin of the Pinocchio plant (published
+parameters; the default, cheap enough to leave the 1 ms tick to the loop), the Python Pinocchio RK4
+plant, or MuJoCo (repaired parameters)."""
 DEFAULT_PORT = 47000
 
 
@@ -256,16 +260,21 @@ def _trocar_force(kin, q, p_tr, k_wall) -> tuple[np.ndarray, float]:
 
 
 def _warm_up(law, backend, p_tr) -> None:
-    """One law evaluation before the clock starts: a compiled law (numba) compiles on its first
-    call, which in a fresh environment takes seconds and would blow the first deadline. A law that
-    fails here fails again in the loop, which stops the session and keeps the log."""
+    """One law evaluation and one plant step before the clock starts (the caller resets the
+    backend afterwards): a compiled law or plant (numba) compiles on its first call, which in a
+    fresh environment takes seconds and would blow the first deadline. A law that fails here fails
+    again in the loop, which stops the session and keeps the log."""
     from trocar.control.law import Reference
 
+    q = np.asarray(backend.observe()[0], dtype=float)
+    tau = np.zeros_like(q)
     try:
-        q = np.asarray(backend.observe()[0], dtype=float)
-        law.compute(q, np.zeros_like(q), Reference.fixed(backend.kinematics.tip_position(q), p_tr))
+        tip = backend.kinematics.tip_position(q)
+        tau = np.asarray(law.compute(q, np.zeros_like(q), Reference.fixed(tip, p_tr)).tau, float)
     except Exception:  # noqa: BLE001 - reported by the loop itself
         pass
+    if np.all(np.isfinite(tau)):
+        backend.step(tau)
 
 
 def run_session(
@@ -679,8 +688,8 @@ def serve(
     law: str = "decoupling-compensated",
     law_options: dict | None = None,
     law_impl: str = "auto",
-    plant: str = "pinocchio",
-    plant_dt: float = 5e-4,
+    plant: str = "fast-chain",
+    plant_dt: float = 1e-3,
     rate_hz: float = 1000.0,
     feedback_hz: float = 500.0,
     start_path: str | None = None,
@@ -703,9 +712,10 @@ def serve(
     ``law_options``: a control law of ``trocar.control.registry``. ``law_impl``: ``"fast"`` (the
     compiled kernels of ``trocar.fast``, ~100× faster), ``"python"`` (``trocar.control``), or
     ``"auto"`` (fast when numba is installed and the law has a kernel). ``plant``: ``"pinocchio"``
-    (RK4, published parameters) or ``"mujoco"``; ``plant_dt`` [s] must divide the period (0.5 ms
-    by default so that the plant and the law fit in a 1 ms tick on a small machine; use 1e-4 for
-    the reference accuracy if the CPU allows). ``start_path``: start with the tip at the start of
+    (RK4, published parameters), ``"fast-chain"`` (its compiled twin, the default) or ``"mujoco"``;
+    ``plant_dt`` [s] must divide the period (1 ms by default: with RK4 the reference helix's
+    metrics equal those at 0.1 ms to 1e-8, ``docs/results/bench_quiet.txt``, and the plant then
+    leaves the 1 ms tick to the loop on a small machine). ``start_path``: start with the tip at the start of
     this scenario path (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the
     chain's options (its ``dt`` is set to the period). ``workspace_radius``: clamp the target to
     a sphere of this radius [m] around the start tip (overrides ``safety.workspace``). ``max_age_s``: stale-packet threshold [s].
@@ -725,13 +735,16 @@ def serve(
         raise ConfigurationError(f"feedback_hz must be in (0, {rate_hz}], got {feedback_hz}")
     rob = load_robot(robot)
     scenario = reference_scenario(rob)
+    if plant not in PLANTS:
+        raise ConfigurationError(f"plant must be one of {PLANTS}, got {plant!r}")
     config = RunConfig(
         robot=robot,
         law=law,
         law_options=dict(law_options or {}),
-        plant=plant,
+        plant="pinocchio" if plant == "fast-chain" else plant,
         plant_dt=plant_dt,
         control_dt=period,
+        fast=plant == "fast-chain",
     )
     controller, law_impl = _build_law(config, rob, law_impl)
     plant_obj = build_plant(config, rob)
