@@ -110,6 +110,9 @@ def main(argv=None) -> int:
     ap.add_argument(
         "--serve-args", default="", help="extra options for `trocar serve`, e.g. '--plant mujoco'"
     )
+    ap.add_argument(
+        "--pin", action="store_true", help="pin the server to CPU 0 and the master to CPU 1"
+    )
     args = ap.parse_args(argv)
     todo = args.only or ["rate", "nominal", "faulty", "silence"]
     out = Path(args.out)
@@ -118,7 +121,8 @@ def main(argv=None) -> int:
     key_file.write_text(secrets.token_hex(32))
     report: dict = {"cpus": os.cpu_count(), "load_avg_start": os.getloadavg()}
     rm = ["--rate-mode", args.rate_mode]
-    serve_extra = args.serve_args.split()
+    serve_extra = args.serve_args.split() + (["--cpu", "0"] if args.pin else [])
+    master_extra = ["--cpu", "1"] if args.pin else []
     print(f"teleop loopback benchmark; {os.cpu_count()} CPUs, load average {os.getloadavg()}")
 
     if "rate" in todo:
@@ -142,7 +146,7 @@ def main(argv=None) -> int:
             key_file,
             args.port,
             ["--start-at", "helix", *rm, *serve_extra],
-            ["helix", "--repeat", "--duration", str(d), *rm],
+            ["helix", "--repeat", "--duration", str(d), *rm, *master_extra],
             d + 3.0,
         )
         report["nominal"] = {"serve": s, "master": m}
@@ -177,7 +181,7 @@ def main(argv=None) -> int:
             key_file,
             args.port + 1,
             ["--start-at", "helix", *rm, *serve_extra],
-            ["helix", "--loss", "0.2", "--delay-ms", "50", "--seed", "1", *rm],
+            ["helix", "--loss", "0.2", "--delay-ms", "50", "--seed", "1", *rm, *master_extra],
             12.0,
         )
         ref = offline_reference(8.5)
@@ -215,7 +219,7 @@ def main(argv=None) -> int:
             key_file,
             args.port + 2,
             ["--start-at", "helix", *rm, *serve_extra],
-            ["helix", "--silence", "3.0", "0.5", *rm],
+            ["helix", "--silence", "3.0", "0.5", *rm, *master_extra],
             12.0,
         )
         report["silence"] = {"serve": s, "master": m}

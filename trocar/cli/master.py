@@ -51,10 +51,20 @@ def register(sub) -> None:
     p.add_argument("--record", metavar="FILE.npz", help="record what was sent (a master log)")
     p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
     p.add_argument("-v", "--verbose", action="store_true", help="print the feedback once a second")
+    p.add_argument(
+        "--cpu",
+        type=int,
+        metavar="N",
+        help="pin this process to CPU core N (Linux sched_setaffinity), away from the other side",
+    )
     p.set_defaults(func=_master)
 
 
 def _master(args) -> int:
+    if args.cpu is not None:
+        from trocar.teleop.rate import pin_to_cpu
+
+        pin_to_cpu(args.cpu)
     import dataclasses
     import json
 

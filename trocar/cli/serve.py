@@ -75,10 +75,20 @@ def register(sub) -> None:
     )
     p.add_argument("--log", metavar="FILE.npz", help="write the session log here")
     p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
+    p.add_argument(
+        "--cpu",
+        type=int,
+        metavar="N",
+        help="pin this process to CPU core N (Linux sched_setaffinity), away from the other side",
+    )
     p.set_defaults(func=_serve)
 
 
 def _serve(args) -> int:
+    if args.cpu is not None:
+        from trocar.teleop.rate import pin_to_cpu
+
+        pin_to_cpu(args.cpu)
     import json
 
     from trocar.teleop.protocol import load_key

@@ -188,3 +188,18 @@ class RateKeeper:
             skipped_ticks=self.skipped_ticks,
             late_fraction=self.late_ticks / max(self.ticks, 1),
         )
+
+
+def pin_to_cpu(cpu: int) -> None:
+    """Pin the calling process to CPU core ``cpu`` (Linux): a 1 kHz loop then does not share its
+    core with the other side of a loopback session. Clear errors where it cannot be done."""
+    import os
+
+    from trocar.errors import ConfigurationError
+
+    if not hasattr(os, "sched_setaffinity"):
+        raise ConfigurationError("--cpu needs os.sched_setaffinity (Linux)")
+    available = sorted(os.sched_getaffinity(0))
+    if cpu not in available:
+        raise ConfigurationError(f"--cpu {cpu}: not one of this process's CPUs {available}")
+    os.sched_setaffinity(0, {cpu})
