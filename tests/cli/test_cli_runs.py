@@ -170,3 +170,13 @@ def test_repaired_mujoco_plant_is_announced(capsys):
     out = capsys.readouterr().out
     assert rc == 0
     assert "REPAIRED inertial parameters" in out
+
+
+def test_run_accepts_the_law_variants_of_compare(capsys):
+    rc = main(["run", "line", "--law", "hierarchical+dob", "--duration", "0.02", "--json"])
+    assert rc == 0
+    doc = json.loads(capsys.readouterr().out.strip().splitlines()[0])
+    assert doc["config"]["law"] == "hierarchical"
+    assert doc["config"]["observer"] == "auto" and doc["config"]["observer_compensation"] is True
+    assert main(["run", "line", "--law", "hierarchical+foo", "--duration", "0.02"]) == 1
+    assert "unknown law variant" in capsys.readouterr().err

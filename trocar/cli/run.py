@@ -9,7 +9,11 @@ def add_run_options(p) -> None:
     """Options shared by ``run`` and the commands that run experiments."""
     p.add_argument("--robot", default="d2m2", help="plant robot: built-in name or file (d2m2)")
     p.add_argument("--controller-robot", help="controller's robot file, if it differs")
-    p.add_argument("--law", default="decoupling-compensated", help="control law (see --list-laws)")
+    p.add_argument(
+        "--law",
+        default="decoupling-compensated",
+        help="control law, optionally +observer or +dob (see --list-laws)",
+    )
     p.add_argument("--kp", type=float, help="tip stiffness K_p [1/s²] (paper: 3000)")
     p.add_argument("--kd", type=float, help="tip damping K_d [1/s] (paper: 25)")
     p.add_argument("--alpha", type=float, help="posture gain α (< 0; paper: -4600)")
@@ -97,10 +101,14 @@ def config_from_args(args, path: str | None = None):
         noise = "noisy+filter"
     elif args.noise:
         noise = "noisy"
+    from trocar.experiment import law_variant
+
+    variant = law_variant(args.law)  # NAME, NAME+observer or NAME+dob (as in trocar compare)
+    observer = args.observer if args.observer is not None else variant["observer"]
     kwargs = dict(
         robot=args.robot,
         path=path if path is not None else args.path,
-        law=args.law,
+        law=variant["law"],
         law_options=options,
         plant=args.plant,
         plant_dt=args.plant_dt,
@@ -114,7 +122,8 @@ def config_from_args(args, path: str | None = None):
         tau_limit=not args.no_tau_limit,
         guard_d_limit=None if args.guard is None else args.guard * 1e-3,
         duration=args.duration,
-        observer=args.observer,
+        observer=observer,
+        observer_compensation=variant["observer_compensation"],
         zoh_compensation=args.zoh_compensation,
     )
     if args.filter is not None:
@@ -131,6 +140,9 @@ def _run(args) -> int:
         from trocar.control.registry import law_names
 
         print("\n".join(law_names()))
+        print(
+            "(any of them +observer or +dob: on the model-based observer, e.g. hierarchical+observer)"
+        )
         return 0
     if not args.path:
         raise ConfigurationError("run: give a path: line, circle, helix or a CSV waypoint file")
