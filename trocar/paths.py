@@ -27,6 +27,8 @@ import numpy as np
 from trocar.errors import ConfigurationError, UnreachablePathError
 from trocar.instrument import trocar_distance, trocar_geometry
 from trocar.trocar_motion import TrocarMotion, as_trocar_motion
+from trocar.validate import finite_number as _number
+from trocar.validate import vector3 as _vec3
 
 __all__ = [
     "CirclePath",
@@ -55,32 +57,6 @@ DEFAULT_HOLD_S = 0.5
 
 
 # -- small validators ------------------------------------------------------------------------
-def _number(name: str, value, *, positive=False, nonnegative=False) -> float:
-    if isinstance(value, bool):
-        raise ConfigurationError(f"{name} must be a number, got {value!r}")
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(out):
-        raise ConfigurationError(f"{name} must be finite, got {value!r}")
-    if positive and out <= 0:
-        raise ConfigurationError(f"{name} must be > 0, got {out:g}")
-    if nonnegative and out < 0:
-        raise ConfigurationError(f"{name} must be >= 0, got {out:g}")
-    return out
-
-
-def _vec3(name: str, value) -> np.ndarray:
-    try:
-        out = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be 3 numbers, got {value!r}") from exc
-    if out.shape != (3,) or not np.all(np.isfinite(out)):
-        raise ConfigurationError(f"{name} must be 3 finite numbers, got {value!r}")
-    return out
-
-
 def _unit(name: str, value) -> np.ndarray:
     v = _vec3(name, value)
     n = float(np.linalg.norm(v))

@@ -18,6 +18,8 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import finite_number as _finite
+from trocar.validate import vector3 as _vec3
 
 __all__ = [
     "BreathingTrocar",
@@ -38,30 +40,6 @@ class TrocarState(NamedTuple):
     """``x_Tr`` [m] (3,)."""
     velocity: np.ndarray
     """``ẋ_Tr`` [m/s] (3,)."""
-
-
-def _vec3(name: str, value) -> np.ndarray:
-    try:
-        out = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be 3 numbers [m], got {value!r}") from exc
-    if out.shape != (3,) or not np.all(np.isfinite(out)):
-        raise ConfigurationError(f"{name} must be 3 finite numbers, got {value!r}")
-    return out
-
-
-def _finite(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
-    try:
-        out = float(value)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be a number, got {value!r}") from exc
-    if not math.isfinite(out):
-        raise ConfigurationError(f"{name} must be finite, got {value!r}")
-    if positive and out <= 0:
-        raise ConfigurationError(f"{name} must be > 0, got {out}")
-    if nonnegative and out < 0:
-        raise ConfigurationError(f"{name} must be >= 0, got {out}")
-    return out
 
 
 class TrocarMotion(ABC):

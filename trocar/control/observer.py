@@ -41,7 +41,7 @@ DEFAULT_TRACKING_INDEX = 0.1
 over one period to the measurement noise): σ_d = λ σ_m / T², i.e. 10.4 rad/s²/√s on a revolute
 joint and 1.0 m/s²/√s on a prismatic one with SPEC §7's encoders at 1 kHz. Chosen on measurement:
 on D2M2's reference paths with SPEC §7 noise it keeps the tracking error and D below 0.1 mm with a
-torque increment below eq. (15)'s (closing note of issue 4)."""
+torque increment below eq. (15)'s (``trocar compare``; ``benchmarks/best_law_tuning.py``)."""
 REVOLUTE_SIGMA = 1.04e-4
 """Default measurement noise on a revolute joint [rad]: σ = 1e-4 plus 16-bit quantization."""
 PRISMATIC_SIGMA = 1.0e-5

@@ -548,10 +548,11 @@ def _check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @njit(cache=True, inline="always")
-def _finish(P, K, qd, tau, X, n):
-    """Friction compensation, finiteness, saturation; keeps the raw torque; returns the status."""
+def _finish_with(P, K, qd, tau, X, n, i_fric, i_haslim, i_lim):
+    """Friction compensation, finiteness, saturation; keeps the raw torque; returns the status.
+    ``i_fric``, ``i_haslim``, ``i_lim``: where the law's constant layout keeps those options."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
-    if K[K_FRIC] != 0.0:
+    if K[i_fric] != 0.0:
         for i in range(n):
             v = qd[i]
             sg = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
@@ -562,11 +563,11 @@ def _finish(P, K, qd, tau, X, n):
     if bad != 0.0:
         return NONFINITE
     nsat = 0
-    limited = K[K_HASLIM] != 0.0
+    limited = K[i_haslim] != 0.0
     for i in range(n):
         X[rv + V_TAU_RAW, i] = tau[i]
         if limited:
-            lim = K[K_LIM + i]
+            lim = K[i_lim + i]
             if tau[i] > lim:
                 tau[i] = lim
                 nsat += 1
@@ -575,6 +576,12 @@ def _finish(P, K, qd, tau, X, n):
                 nsat += 1
     X[rs, S_NSAT] = nsat
     return OK
+
+
+@njit(cache=True, inline="always")
+def _finish(P, K, qd, tau, X, n):
+    """``_finish_with`` for the decoupling-law constant layout."""
+    return _finish_with(P, K, qd, tau, X, n, K_FRIC, K_HASLIM, K_LIM)
 
 
 @njit(cache=True)
@@ -780,32 +787,8 @@ def _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 @njit(cache=True, inline="always")
 def _trocar_law_finish(P, K, qd, tau, X, n):
-    """As ``_finish`` with the trocar-law constant layout; returns the status."""
-    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
-    if K[T_FRIC] != 0.0:
-        for i in range(n):
-            v = qd[i]
-            sg = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
-            tau[i] += P[i, C.FV] * v + P[i, C.FS] * sg
-    bad = 0.0
-    for i in range(n):
-        bad += tau[i] * 0.0
-    if bad != 0.0:
-        return NONFINITE
-    nsat = 0
-    limited = K[T_HASLIM] != 0.0
-    for i in range(n):
-        X[rv + V_TAU_RAW, i] = tau[i]
-        if limited:
-            lim = K[T_LIM + i]
-            if tau[i] > lim:
-                tau[i] = lim
-                nsat += 1
-            elif tau[i] < -lim:
-                tau[i] = -lim
-                nsat += 1
-    X[rs, S_NSAT] = nsat
-    return OK
+    """``_finish_with`` for the trocar-law constant layout."""
+    return _finish_with(P, K, qd, tau, X, n, T_FRIC, T_HASLIM, T_LIM)
 
 
 @njit(cache=True, inline="always")

@@ -55,6 +55,7 @@ from trocar.sim.loop import (
     RUNAWAY_FACTOR,
     Divergence,
     SimResult,
+    _check_state,
     _finish,
     _sample_path,
     _sample_trocar,
@@ -230,23 +231,14 @@ def _plant_arrays(plant, law_nq, control_dt) -> dict:
 
 
 def _divergence_reason(kind, j, q, qd, lo, hi, qd_lim, names, tau) -> tuple[str, str]:
-    """The kind and message of ``trocar.sim.loop`` for a divergence found by the kernel."""
+    """The kind and message of ``trocar.sim.loop`` for a divergence found by the kernel: the state
+    checks are ``trocar.sim.loop._check_state`` itself, so both loops word them identically."""
     from trocar.fast import loop_kernels as LK
 
-    if kind == LK.DIV_NONFINITE_STATE:
-        return "non-finite-state", f"non-finite state q={q.tolist()}, qd={qd.tolist()}"
-    if kind == LK.DIV_RUNAWAY:
-        return (
-            "runaway",
-            f"runaway joint {names[j]}: |q̇| = {abs(qd[j]):.4g} > {qd_lim[j]:.4g} "
-            "(runaway_factor × qd_max)",
-        )
-    if kind == LK.DIV_LIMIT:
-        return (
-            "limit",
-            f"joint {names[j]} beyond its limits: q = {q[j]:.4g} outside [{lo[j]:.4g}, {hi[j]:.4g}] "
-            "(limits widened by the margin)",
-        )
+    if kind != LK.DIV_NONFINITE_TORQUE:
+        problem = _check_state(q, qd, lo, hi, qd_lim, names)
+        if problem is not None:
+            return problem
     return (
         "non-finite-torque",
         f"the law returned a non-finite torque {np.asarray(tau).tolist()}",

@@ -148,12 +148,8 @@ def _duration(path) -> float:
 
 
 def _start_configuration(robot, path, trocar, q_guess) -> np.ndarray:
-    try:
-        from trocar.paths import solve_start_configuration
-    except ImportError as exc:  # pragma: no cover - until trocar.paths lands
-        raise ConfigurationError(
-            "q0 not given and trocar.paths.solve_start_configuration is not available: pass q0"
-        ) from exc
+    from trocar.paths import solve_start_configuration
+
     p_tr, _ = trocar.sample(0.0)
     return np.asarray(
         solve_start_configuration(robot, path.sample(0.0).position, p_tr, q_guess), dtype=float

@@ -1,0 +1,81 @@
+"""The measurements behind the best law's defaults and the Panda table of docs/urdf_robots.md.
+
+For each law spec (NAME, NAME+observer, NAME+dob) and optional gain set, on line, circle and helix,
+under SPEC §7 noise + filter and ±20 % plant masses/inertias: tracking max, D max [mm] and the
+relative torque increment Σ_j RMS Δτ_j / τ_max,j, worst over the paths.
+
+    .venv/bin/python benchmarks/best_law_tuning.py                       # D2M2, the default laws
+    .venv/bin/python benchmarks/best_law_tuning.py --robot panda --posture 20 \\
+        --law hierarchical+observer hierarchical+dob
+    .venv/bin/python benchmarks/best_law_tuning.py --robot panda --posture 20 \\
+        --law hierarchical+dob --gains kp=6000 kd=35 kp_trocar=6000 kd_trocar=35
+"""
+
+from __future__ import annotations
+
+import argparse
+import warnings
+
+import numpy as np
+
+from trocar.experiment import RunConfig, law_variant
+from trocar.report.batch import run_batch
+from trocar.robot import load_robot
+
+CONDITIONS = {
+    "noisy+filter": {},
+    "mass+20%": dict(mass_scale=1.2, inertia_scale=1.2),
+    "mass-20%": dict(mass_scale=0.8, inertia_scale=0.8),
+}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--robot", default="d2m2")
+    ap.add_argument("--law", nargs="+", default=["hierarchical", "hierarchical+observer"])
+    ap.add_argument("--paths", nargs="+", default=["line", "circle", "helix"])
+    ap.add_argument("--gains", nargs="*", default=[], metavar="NAME=VALUE")
+    ap.add_argument(
+        "--posture",
+        type=float,
+        help="joint-limit posture k: q_posture = mid-range, kp_posture = k / range² (7-dof arms)",
+    )
+    ap.add_argument("--workers", type=int)
+    args = ap.parse_args(argv)
+    warnings.simplefilter("ignore")
+    robot = load_robot(args.robot)
+    options = {"friction_compensation": True}
+    options.update({k: float(v) for k, v in (g.split("=", 1) for g in args.gains)})
+    if args.posture is not None:
+        span = robot.q_max - robot.q_min
+        options["q_posture"] = ((robot.q_min + robot.q_max) / 2).tolist()
+        options["kp_posture"] = (args.posture / span**2).tolist()
+    runs = [
+        (spec, cond, RunConfig(robot=args.robot, path=path, noise="noisy+filter",
+                               law_options=options, **law_variant(spec), **kw))
+        for spec in args.law
+        for cond, kw in CONDITIONS.items()
+        for path in args.paths
+    ]  # fmt: skip
+    rows = run_batch([c for _, _, c in runs], workers=args.workers, progress=False)
+    print(f"robot {args.robot}, options {options if args.posture is None else args.gains}")
+    print(
+        f"{'law':28s} {'condition':13s} {'tracking max':>13s} {'D max':>8s} {'Σ Δτ/τmax':>10s}  runs"
+    )
+    for spec in args.law:
+        for cond in CONDITIONS:
+            sel = [r for (s, c, _), r in zip(runs, rows, strict=True) if s == spec and c == cond]
+            done = [r for r in sel if r.get("metrics")]
+            t = max(r["metrics"]["tracking_error_max_m"] for r in done) * 1e3
+            d = max(r["metrics"]["trocar_distance_max_m"] for r in done) * 1e3
+            inc = max(
+                float(np.sum(np.asarray(r["metrics"]["torque_increment_rms"]) / robot.tau_max))
+                for r in done
+            )
+            status = "/".join(sorted({r["status"] for r in sel}))
+            print(f"{spec:28s} {cond:13s} {t:10.4f} mm {d:8.4f} {inc:10.5f}  {status}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
