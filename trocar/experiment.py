@@ -81,6 +81,12 @@ class RunConfig:
     the zero-order hold."""
     observer_compensation: bool = False
     """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
+    observer_tracking_index: float | None = None
+    """With ``observer = "auto"``: the observer's tracking index λ = σ_d T²/σ_m (None: the
+    default, ``trocar.control.observer.DEFAULT_TRACKING_INDEX``) [-]."""
+    observer_cutoff_hz: float = 2.0
+    """With ``observer_compensation``: cut-off of the low-pass on the estimated model error before
+    it is cancelled [Hz]."""
     duration: float | None = None
     """Cap on the simulated time [s] (None: the whole path and its hold)."""
     check_reachable: bool = True
@@ -106,7 +112,14 @@ class RunConfig:
                 "duration must be a finite time > 0 [s] (or None for the whole path), "
                 f"got {self.duration!r}"
             )
-        for name in ("plant_dt", "control_dt", "filter_cutoff_hz"):
+        if self.observer_tracking_index is not None and not (
+            np.isfinite(self.observer_tracking_index) and self.observer_tracking_index > 0
+        ):
+            raise ConfigurationError(
+                f"observer_tracking_index must be finite and > 0 (or None for the default), "
+                f"got {self.observer_tracking_index!r}"
+            )
+        for name in ("plant_dt", "control_dt", "filter_cutoff_hz", "observer_cutoff_hz"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v > 0):
                 raise ConfigurationError(f"{name} must be finite and > 0, got {v!r}")
@@ -240,8 +253,16 @@ def build_law(config: RunConfig, robot):
         from trocar.control.observer import ModelObserver, ObservedLaw
 
         sigma_d = None if config.observer == "auto" else config.observer
-        observer = ModelObserver(robot, config.control_dt, sigma_disturbance=sigma_d)
-        law = ObservedLaw(law, observer, compensate_disturbance=config.observer_compensation)
+        index = {}
+        if config.observer_tracking_index is not None:
+            index["tracking_index"] = config.observer_tracking_index
+        observer = ModelObserver(robot, config.control_dt, sigma_disturbance=sigma_d, **index)
+        law = ObservedLaw(
+            law,
+            observer,
+            compensate_disturbance=config.observer_compensation,
+            compensation_cutoff_hz=config.observer_cutoff_hz,
+        )
     if config.guard_d_limit is not None:
         law = TrocarGuard(law, d_limit=config.guard_d_limit)
     return law
