@@ -9,6 +9,12 @@ relative torque increment Σ_j RMS Δτ_j / τ_max,j, worst over the paths.
         --law hierarchical+observer hierarchical+dob
     .venv/bin/python benchmarks/best_law_tuning.py --robot panda --posture 20 \\
         --law hierarchical+dob --gains kp=6000 kd=35 kp_trocar=6000 kd_trocar=35
+    .venv/bin/python benchmarks/best_law_tuning.py --robot panda --posture 20 \\
+        --law hierarchical+kdob --gains kp=2000 kd=45 kp_trocar=2000 kd_trocar=45   # Panda's best
+
+The last line printed is the baseline of the torque-increment target: eq. (15) with null-space
+compensation (``decoupling-compensated``, friction compensated, the paper's gains) under the same
+noise, worst over the same paths (``--no-baseline`` skips it).
 """
 
 from __future__ import annotations
@@ -41,6 +47,14 @@ def main(argv=None) -> int:
         help="joint-limit posture k: q_posture = mid-range, kp_posture = k / range² (7-dof arms)",
     )
     ap.add_argument("--workers", type=int)
+    ap.add_argument("--no-baseline", action="store_true", help="skip the eq. (15) baseline runs")
+    ap.add_argument(
+        "--settle",
+        type=float,
+        default=0.0,
+        help="engage the controller this long before the path [s] (RunConfig.settle_s; 0: SPEC)",
+    )
+    ap.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     args = ap.parse_args(argv)
     warnings.simplefilter("ignore")
     robot = load_robot(args.robot)
@@ -52,28 +66,42 @@ def main(argv=None) -> int:
         options["kp_posture"] = (args.posture / span**2).tolist()
     runs = [
         (spec, cond, RunConfig(robot=args.robot, path=path, noise="noisy+filter",
-                               law_options=options, **law_variant(spec), **kw))
+                               law_options=options, settle_s=args.settle, seed=args.seed,
+                               **law_variant(spec), **kw))
         for spec in args.law
         for cond, kw in CONDITIONS.items()
         for path in args.paths
     ]  # fmt: skip
-    rows = run_batch([c for _, _, c in runs], workers=args.workers, progress=False)
-    print(f"robot {args.robot}, options {options if args.posture is None else args.gains}")
+    baseline = [
+        ("decoupling-compensated", "noisy+filter",
+         RunConfig(robot=args.robot, path=path, noise="noisy+filter", law="decoupling-compensated",
+                   law_options={"friction_compensation": True}, settle_s=args.settle,
+                   seed=args.seed))
+        for path in ([] if args.no_baseline else args.paths)
+    ]  # fmt: skip
+    rows = run_batch([c for _, _, c in runs + baseline], workers=args.workers, progress=False)
+    runs = runs + baseline
+    print(
+        f"robot {args.robot}, options {options if args.posture is None else args.gains}, "
+        f"settle {args.settle:g} s, seed {args.seed}"
+    )
     print(
         f"{'law':28s} {'condition':13s} {'tracking max':>13s} {'D max':>8s} {'Σ Δτ/τmax':>10s}  runs"
     )
-    for spec in args.law:
-        for cond in CONDITIONS:
-            sel = [r for (s, c, _), r in zip(runs, rows, strict=True) if s == spec and c == cond]
-            done = [r for r in sel if r.get("metrics")]
-            t = max(r["metrics"]["tracking_error_max_m"] for r in done) * 1e3
-            d = max(r["metrics"]["trocar_distance_max_m"] for r in done) * 1e3
-            inc = max(
-                float(np.sum(np.asarray(r["metrics"]["torque_increment_rms"]) / robot.tau_max))
-                for r in done
-            )
-            status = "/".join(sorted({r["status"] for r in sel}))
-            print(f"{spec:28s} {cond:13s} {t:10.4f} mm {d:8.4f} {inc:10.5f}  {status}")
+    table = [(spec, cond) for spec in args.law for cond in CONDITIONS]
+    if baseline:
+        table.append(("decoupling-compensated", "noisy+filter"))
+    for spec, cond in table:
+        sel = [r for (s, c, _), r in zip(runs, rows, strict=True) if s == spec and c == cond]
+        done = [r for r in sel if r.get("metrics")]
+        t = max(r["metrics"]["tracking_error_max_m"] for r in done) * 1e3
+        d = max(r["metrics"]["trocar_distance_max_m"] for r in done) * 1e3
+        inc = max(
+            float(np.sum(np.asarray(r["metrics"]["torque_increment_rms"]) / robot.tau_max))
+            for r in done
+        )
+        status = "/".join(sorted({r["status"] for r in sel}))
+        print(f"{spec:28s} {cond:13s} {t:10.4f} mm {d:8.4f} {inc:10.5f}  {status}")
     return 0
 
 

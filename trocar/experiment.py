@@ -87,8 +87,15 @@ class RunConfig:
     observer_cutoff_hz: float = 2.0
     """With ``observer_compensation``: cut-off of the low-pass on the estimated model error before
     it is cancelled [Hz]."""
+    settle_s: float = 0.0
+    """Engage the controller this long [s] before the path starts: the tip reference is held at
+    the path's start (and a moving trocar's motion delayed) for ``settle_s``, then the path runs
+    as usual. The log keeps the settle phase (its time axis starts at the engagement); the
+    metrics cover the path only (``t ≥ settle_s``). 0: SPEC §7, the controller is engaged at the
+    path's start (its engagement transient counts)."""
     duration: float | None = None
-    """Cap on the simulated time [s] (None: the whole path and its hold)."""
+    """Cap on the path's simulated time [s], after the settle phase (None: the whole path and its
+    hold)."""
     check_reachable: bool = True
     """Before the run, check that the whole path is reachable within the joint limits with the
     instrument through the trocar (``UnreachablePathError`` otherwise)."""
@@ -116,7 +123,7 @@ class RunConfig:
             np.isfinite(self.observer_tracking_index) and self.observer_tracking_index > 0
         ):
             raise ConfigurationError(
-                f"observer_tracking_index must be finite and > 0 (or None for the default), "
+                "observer_tracking_index must be finite and > 0 (or None for the default), "
                 f"got {self.observer_tracking_index!r}"
             )
         for name in ("plant_dt", "control_dt", "filter_cutoff_hz", "observer_cutoff_hz"):
@@ -133,6 +140,10 @@ class RunConfig:
                 raise ConfigurationError(
                     f"{name} must be finite and > 0 (a scalar or one factor per link), got {v!r}"
                 )
+        if not (np.isfinite(self.settle_s) and self.settle_s >= 0):
+            raise ConfigurationError(
+                f"settle_s must be finite and >= 0 [s] (0: no settle phase), got {self.settle_s!r}"
+            )
         for name in ("noise_sigma_scale", "trocar_depth"):
             v = getattr(self, name)
             if not np.isfinite(v) or (name == "noise_sigma_scale" and v < 0):
@@ -163,6 +174,8 @@ class RunConfig:
             parts.append("dob" if self.observer_compensation else "observer")
         if self.zoh_compensation:
             parts.append("zoh")
+        if self.settle_s:
+            parts.append(f"settle{self.settle_s:g}")
         return "_".join(parts)
 
 
@@ -318,18 +331,25 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
         )
     path = scenario.path(config.path)
     trocar = build_trocar_motion(config.trocar_motion, scenario.p_tr)
+    if config.settle_s > 0:
+        from trocar.paths import DelayedPath
+        from trocar.trocar_motion import DelayedTrocar
+
+        path = DelayedPath(path, config.settle_s)
+        trocar = DelayedTrocar(trocar, config.settle_s)
     law = build_law(config, controller)
     plant = build_plant(config, plant_robot)
     sensor = build_sensor(config, controller)
     max_steps = None
     if config.duration is not None:
-        max_steps = int(np.floor(config.duration / config.control_dt + 1e-9)) + 1
+        capped = config.duration + config.settle_s  # the cap counts path time
+        max_steps = int(np.floor(capped / config.control_dt + 1e-9)) + 1
     q0 = None
     if config.check_reachable:
         q0 = check_reachable(controller, path, trocar, scenario.q_nom)
     if config.fast:
         from trocar.fast.loop import simulate_fast as simulate
-    return simulate(
+    result = simulate(
         law,
         plant,
         path,
@@ -340,5 +360,19 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
         q_guess=scenario.q_nom,
         max_steps=max_steps,
         log_path=log_path,
-        metadata={"config": config.as_dict(), "scenario": scenario.describe()},
+        metadata={
+            "config": config.as_dict(),
+            "scenario": scenario.describe(),
+            "metrics_from_s": config.settle_s,
+        },
     )
+    if config.settle_s > 0:
+        from trocar.sim.metrics import compute_metrics
+
+        t = np.asarray(result.log.t)
+        if result.log.n and t[-1] >= config.settle_s - 1e-9:
+            metrics = compute_metrics(result.log, from_s=config.settle_s)
+        else:
+            metrics = None  # stopped (diverged or capped) before the path started
+        result = replace(result, metrics=metrics)
+    return result

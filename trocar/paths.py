@@ -32,6 +32,7 @@ from trocar.validate import vector3 as _vec3
 
 __all__ = [
     "CirclePath",
+    "DelayedPath",
     "HelixPath",
     "LinePath",
     "MinimumJerkTiming",
@@ -1097,3 +1098,26 @@ def __getattr__(name: str):
 
         return getattr(scenario, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+class DelayedPath(Path):
+    """``inner`` started ``delay`` [s] late: the tip is held at rest at ``inner``'s start for
+    ``delay`` seconds, then follows ``inner`` (time ``t − delay``). ``RunConfig.settle_s`` uses it
+    to engage the controller before the motion starts."""
+
+    kind = "delayed"
+
+    def __init__(self, inner: Path, delay: float) -> None:
+        if not isinstance(inner, Path):
+            raise ConfigurationError(f"DelayedPath takes a Path, got {inner!r}")
+        d = _number("settle delay [s]", delay, nonnegative=True)
+        super().__init__(inner.name, inner.duration + d, inner.hold)
+        self.inner = inner
+        self.delay = d
+
+    def _motion(self, t):
+        s = self.inner.sample_many(np.asarray(t, dtype=float) - self.delay)
+        return s.position, s.velocity, s.acceleration
+
+    def describe(self) -> dict:
+        return {**self._base_description(), "delay_s": self.delay, "inner": self.inner.describe()}

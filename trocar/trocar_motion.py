@@ -24,6 +24,7 @@ from trocar.validate import vector3 as _vec3
 __all__ = [
     "BreathingTrocar",
     "ComposedTrocar",
+    "DelayedTrocar",
     "FixedTrocar",
     "StepTrocar",
     "TrocarMotion",
@@ -240,3 +241,28 @@ def as_trocar_motion(trocar) -> TrocarMotion:
     if isinstance(trocar, TrocarMotion):
         return trocar
     return FixedTrocar(trocar)
+
+
+class DelayedTrocar(TrocarMotion):
+    """``inner`` run ``delay`` [s] late (``inner`` at ``t − delay``): the trocar motion keeps its
+    timing relative to a ``trocar.paths.DelayedPath``."""
+
+    def __init__(self, inner: TrocarMotion, delay: float) -> None:
+        if not isinstance(inner, TrocarMotion):
+            raise ConfigurationError(f"DelayedTrocar takes a TrocarMotion, got {inner!r}")
+        delay = float(delay)
+        if not (np.isfinite(delay) and delay >= 0):
+            raise ConfigurationError(f"settle delay must be finite and >= 0 [s], got {delay!r}")
+        self.inner = inner
+        self.delay = delay
+        self.p0 = inner.p0.copy()
+
+    def _evaluate(self, t):
+        return self.inner._evaluate(t - self.delay)
+
+    @property
+    def is_fixed(self) -> bool:
+        return self.inner.is_fixed
+
+    def describe(self) -> dict:
+        return {"kind": "delayed", "delay_s": self.delay, "inner": self.inner.describe()}

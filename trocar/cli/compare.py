@@ -16,6 +16,13 @@ def register(sub) -> None:
     p.add_argument("--paths", nargs="+", default=["line", "circle", "helix"])
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
     p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
+    p.add_argument(
+        "--settle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="engage each controller S seconds before its path; metrics over the path (0)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_compare)
 
@@ -32,6 +39,7 @@ def _compare(args) -> int:
         progress=not args.no_progress,
         duration=args.duration,
         robot=args.robot,
+        settle_s=args.settle,
     )
     print(render_markdown(result["rows"], result["summary"]))
     print(f"written: {result['out']}/compare.md, compare.json, compare.png, logs/")

@@ -47,6 +47,13 @@ def add_run_options(p) -> None:
     p.add_argument("--guard", type=float, metavar="MM", help="safe hold when D exceeds MM mm")
     p.add_argument("--duration", type=float, help="stop after this simulated time [s]")
     p.add_argument(
+        "--settle",
+        type=float,
+        default=0.0,
+        metavar="S",
+        help="engage the controller S seconds before the path starts; metrics over the path (0)",
+    )
+    p.add_argument(
         "--zoh-compensation",
         action="store_true",
         help="evaluate the law at mid-period (cancels the first-order zero-order-hold error)",
@@ -122,6 +129,7 @@ def config_from_args(args, path: str | None = None):
         tau_limit=not args.no_tau_limit,
         guard_d_limit=None if args.guard is None else args.guard * 1e-3,
         duration=args.duration,
+        settle_s=args.settle,
         observer=observer,
         observer_compensation=variant["observer_compensation"],
         zoh_compensation=args.zoh_compensation,

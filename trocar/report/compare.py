@@ -94,12 +94,14 @@ def compare(
     progress=True,
     duration=None,
     robot: str = "d2m2",
+    settle_s: float = 0.0,
 ):
     """Run the comparison on ``robot``; write the table (Markdown, JSON), the figure and the
-    logs."""
+    logs. ``settle_s``: engage every controller this long before its path (``RunConfig``)."""
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
-    runs = plan(laws, paths, duration, robot=robot)
+    base = RunConfig(robot=robot, duration=duration, settle_s=settle_s)
+    runs = plan(laws, paths, duration, base=base)
     logs = [
         str(out / "logs" / f"{c.path}_{spec.replace('+', '-')}_{cond.replace('%', 'pct')}.npz")
         for spec, cond, c in runs

@@ -57,24 +57,38 @@ def _max(v: np.ndarray) -> float:
     return float(np.max(v)) if v.size else float("nan")
 
 
-def compute_metrics(log) -> Metrics:
-    """Metrics of ``log`` (a ``trocar.sim.log.Log``); raises ``ConfigurationError`` when empty."""
+def compute_metrics(log, from_s: float | None = None) -> Metrics:
+    """Metrics of ``log`` (a ``trocar.sim.log.Log``); raises ``ConfigurationError`` when empty.
+    ``from_s`` [s]: only the ticks at ``t ≥ from_s`` (a run's settle phase left out)."""
     n = log.n
     if n == 0:
         raise ConfigurationError("cannot compute metrics of an empty log (0 samples)")
     t = np.asarray(log.t, dtype=float)
     dt = float(log.metadata.get("control_dt_s", t[1] - t[0] if n > 1 else 0.0))
-    tau = np.asarray(log.tau, dtype=float)
+    keep = slice(None)
+    if from_s is not None:
+        if not np.isfinite(from_s):
+            raise ConfigurationError(f"metrics from_s must be finite [s], got {from_s!r}")
+        first = int(np.searchsorted(t, float(from_s) - 1e-9))
+        if first >= n:
+            raise ConfigurationError(
+                f"no tick at or after t = {from_s} s in the log (it ends at {t[-1]:.4f} s)"
+            )
+        keep = slice(first, None)
+        t = t[keep]
+        n = t.size
+    e, D = np.asarray(log.e)[keep], np.asarray(log.D)[keep]
+    tau = np.asarray(log.tau, dtype=float)[keep]
     dtau = np.diff(tau, axis=0)
-    ct = np.asarray(log.compute_time_s, dtype=float)
-    n_sat = np.asarray(log.n_saturated)
+    ct = np.asarray(log.compute_time_s, dtype=float)[keep]
+    n_sat = np.asarray(log.n_saturated)[keep]
     return Metrics(
         n_samples=n,
         duration_s=float(t[-1] - t[0] + dt),
-        tracking_error_max_m=_max(log.e),
-        tracking_error_rms_m=_rms(log.e),
-        trocar_distance_max_m=_max(log.D),
-        trocar_distance_rms_m=_rms(log.D),
+        tracking_error_max_m=_max(e),
+        tracking_error_rms_m=_rms(e),
+        trocar_distance_max_m=_max(D),
+        trocar_distance_rms_m=_rms(D),
         peak_torque=tuple(float(v) for v in np.max(np.abs(tau), axis=0)),
         torque_increment_rms=tuple(
             float(v) for v in (np.sqrt(np.mean(dtau**2, axis=0)) if n > 1 else np.zeros(log.nq))
