@@ -145,6 +145,20 @@ def test_compare_smoke(tmp_path, capsys):
     assert (out / "compare.png").exists() and (out / "compare.md").exists()
 
 
+def test_compare_settle_is_applied_and_said(tmp_path, capsys):
+    out = tmp_path / "cmp"
+    rc = main(
+        ["compare", "--out", str(out), "--duration", "0.02", "--settle", "0.05", "--laws",
+         "hierarchical", "--paths", "line", "--workers", "1", "--no-progress"]
+    )  # fmt: skip
+    assert rc == 0
+    doc = json.loads((out / "compare.json").read_text())
+    assert {r["config"]["settle_s"] for r in doc["rows"]} == {0.05}
+    # 0.05 s of settle + 0.02 s of path: the metrics count the path's ticks only
+    assert {r["metrics"]["n_samples"] for r in doc["rows"] if r["metrics"]} == {21}
+    assert "Settle phase: every controller engaged 0.05 s" in (out / "compare.md").read_text()
+
+
 def test_unreachable_path_is_refused_before_simulating(tmp_path, capsys):
     """The end of this path is 0.5 m below the trocar: the check before the run says when and
     which joint, and nothing is simulated (no log written)."""

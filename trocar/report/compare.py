@@ -227,6 +227,16 @@ def render_markdown(rows, summary) -> str:
         "criterion of the torque target; compute = median µs per step of the law "
         "(straightforward Python implementation).",
         "",
+    ]
+    settles = sorted({float(r["config"].get("settle_s", 0.0)) for r in rows})
+    if any(settles):
+        lines += [
+            f"**Settle phase: every controller engaged {', '.join(f'{x:g}' for x in settles)} s "
+            "before its path** (`RunConfig.settle_s`); the metrics cover the path only, so the "
+            "engagement transient is not in them (SPEC §7 engages at the path's start).",
+            "",
+        ]
+    lines += [
         "| law | path | condition | tracking max | tracking RMS | D max | D RMS | peak |τ| "
         "(max joint) | Σ RMS Δτ | sat. | compute [µs] | status |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
