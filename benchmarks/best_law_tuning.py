@@ -12,8 +12,8 @@ relative torque increment Σ_j RMS Δτ_j / τ_max,j, worst over the paths.
     .venv/bin/python benchmarks/best_law_tuning.py --robot panda --posture 20 \\
         --law hierarchical+kdob --gains kp=2000 kd=45 kp_trocar=2000 kd_trocar=45   # Panda's best
 
-The last line printed is the baseline of the torque-increment target: eq. (15) with null-space
-compensation (``decoupling-compensated``, friction compensated, the paper's gains) under the same
+The last line printed (``eq15-baseline``) is the baseline of the torque-increment target: eq. (15)
+with null-space compensation (``decoupling-compensated``, friction compensated, the paper's gains) under the same
 noise, worst over the same paths (``--no-baseline`` skips it).
 """
 
@@ -73,7 +73,7 @@ def main(argv=None) -> int:
         for path in args.paths
     ]  # fmt: skip
     baseline = [
-        ("decoupling-compensated", "noisy+filter",
+        ("eq15-baseline", "noisy+filter",
          RunConfig(robot=args.robot, path=path, noise="noisy+filter", law="decoupling-compensated",
                    law_options={"friction_compensation": True}, settle_s=args.settle,
                    seed=args.seed))
@@ -90,17 +90,20 @@ def main(argv=None) -> int:
     )
     table = [(spec, cond) for spec in args.law for cond in CONDITIONS]
     if baseline:
-        table.append(("decoupling-compensated", "noisy+filter"))
+        table.append(("eq15-baseline", "noisy+filter"))
     for spec, cond in table:
         sel = [r for (s, c, _), r in zip(runs, rows, strict=True) if s == spec and c == cond]
         done = [r for r in sel if r.get("metrics")]
+        status = "/".join(sorted({r["status"] for r in sel}))
+        if not done:
+            print(f"{spec:28s} {cond:13s} {'—':>13s} {'—':>8s} {'—':>10s}  {status}")
+            continue
         t = max(r["metrics"]["tracking_error_max_m"] for r in done) * 1e3
         d = max(r["metrics"]["trocar_distance_max_m"] for r in done) * 1e3
         inc = max(
             float(np.sum(np.asarray(r["metrics"]["torque_increment_rms"]) / robot.tau_max))
             for r in done
         )
-        status = "/".join(sorted({r["status"] for r in sel}))
         print(f"{spec:28s} {cond:13s} {t:10.4f} mm {d:8.4f} {inc:10.5f}  {status}")
     return 0
 

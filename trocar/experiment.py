@@ -144,6 +144,23 @@ class RunConfig:
             raise ConfigurationError(
                 f"settle_s must be finite and >= 0 [s] (0: no settle phase), got {self.settle_s!r}"
             )
+        good_dt = np.isfinite(self.control_dt) and self.control_dt > 0
+        ticks = self.settle_s / self.control_dt if good_dt else 0.0
+        if abs(ticks - round(ticks)) > 1e-9 * max(1.0, ticks):
+            raise ConfigurationError(
+                f"settle_s must be a whole number of control periods ({self.control_dt} s), "
+                f"got {self.settle_s!r}"
+            )
+        if self.observer_tracking_index is not None and self.observer != "auto":
+            raise ConfigurationError(
+                "observer_tracking_index needs observer = 'auto' (a number for observer is its "
+                "σ_d already; None runs no observer)"
+            )
+        if self.observer_cutoff_hz != 2.0 and not self.observer_compensation:
+            raise ConfigurationError(
+                "observer_cutoff_hz is the low-pass of the disturbance compensation: it needs "
+                "observer_compensation = true"
+            )
         for name in ("noise_sigma_scale", "trocar_depth"):
             v = getattr(self, name)
             if not np.isfinite(v) or (name == "noise_sigma_scale" and v < 0):

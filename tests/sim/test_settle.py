@@ -35,6 +35,9 @@ def test_delayed_trocar_shifts_the_motion():
         np.testing.assert_allclose(moved.position(t), inner.position(t - 0.5))
         np.testing.assert_allclose(moved.velocity(t), inner.velocity(t - 0.5))
     assert not moved.is_fixed
+    # during the settle phase a breathing trocar keeps breathing, phase-shifted
+    np.testing.assert_allclose(moved.position(0.1), inner.position(-0.4))
+    assert abs(moved.position(0.1)[2] - inner.p0[2]) > 1e-4
     with pytest.raises(ConfigurationError, match="settle delay"):
         DelayedTrocar(inner, float("nan"))
 
@@ -46,6 +49,12 @@ def test_settle_config_is_validated():
         RunConfig(observer_tracking_index=0.0)
     with pytest.raises(ConfigurationError, match="observer_cutoff_hz"):
         RunConfig(observer_cutoff_hz=float("inf"))
+    with pytest.raises(ConfigurationError, match="whole number of control periods"):
+        RunConfig(settle_s=0.0005)
+    with pytest.raises(ConfigurationError, match="needs observer = 'auto'"):
+        RunConfig(observer_tracking_index=0.3)
+    with pytest.raises(ConfigurationError, match="needs observer_compensation"):
+        RunConfig(observer="auto", observer_cutoff_hz=5.0)
 
 
 def test_observer_options_reach_the_law():
@@ -79,11 +88,15 @@ def test_settle_phase_is_logged_but_left_out_of_the_metrics():
     assert settled.diverged is None and plain.diverged is None
     log = settled.log
     t = np.asarray(log.t)
-    assert t[-1] == pytest.approx(0.8, abs=1.5e-3)  # the cap counts path time
+    assert (
+        log.n == 801
+    )  # 200 settle ticks + the 0.6 s path cap (601 ticks): the cap counts path time
     assert log.metadata["metrics_from_s"] == 0.2
     x_d = np.asarray(log.x_d)
     np.testing.assert_allclose(x_d[t < 0.2], np.tile(x_d[0], (int(np.sum(t < 0.2)), 1)))
-    whole = compute_metrics(log)
+    whole = compute_metrics(log, from_s=0.0)
+    # a reloaded log gives the run's own metrics by default (its metrics_from_s)
+    assert compute_metrics(log).tracking_error_max_m == settled.metrics.tracking_error_max_m
     m = settled.metrics
     assert m.n_samples == int(np.sum(t >= 0.2 - 1e-9))
     e = np.asarray(log.e)
@@ -97,3 +110,13 @@ def test_metrics_window_errors():
     r = run_experiment(RunConfig(path="line", plant_dt=1e-3, duration=0.05))
     with pytest.raises(ConfigurationError, match="no tick at or after"):
         compute_metrics(r.log, from_s=10.0)
+
+
+def test_a_run_that_diverges_in_the_settle_phase_has_no_path_metrics():
+    """The literal reading of eq. (15) diverges within ~1 s on D2M2 (docs/results): with a 5 s
+    settle phase it stops before the path starts; the log is kept, there are no path metrics."""
+    r = run_experiment(
+        RunConfig(path="line", law="decoupling-literal", plant_dt=1e-3, settle_s=5.0)
+    )
+    assert r.diverged is not None and r.diverged.time_s < 5.0
+    assert r.metrics is None and r.log.n > 0

@@ -15,7 +15,9 @@ def register(sub) -> None:
     )
     p.add_argument("--paths", nargs="+", default=["line", "circle", "helix"])
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
-    p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
+    p.add_argument(
+        "--duration", type=float, help="cap each run at this much path time [s] (after --settle)"
+    )
     p.add_argument(
         "--settle",
         type=float,

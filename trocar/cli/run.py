@@ -45,7 +45,9 @@ def add_run_options(p) -> None:
     p.add_argument("--trocar-motion", choices=("fixed", "breathing", "step"), default="fixed")
     p.add_argument("--no-tau-limit", action="store_true", help="do not saturate torques")
     p.add_argument("--guard", type=float, metavar="MM", help="safe hold when D exceeds MM mm")
-    p.add_argument("--duration", type=float, help="stop after this simulated time [s]")
+    p.add_argument(
+        "--duration", type=float, help="stop after this much path time [s] (after any --settle)"
+    )
     p.add_argument(
         "--settle",
         type=float,

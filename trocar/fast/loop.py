@@ -404,7 +404,7 @@ def simulate_fast(
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,
-        metrics=compute_metrics(out_log) if out_log.n else None,
+        metrics=compute_metrics(out_log, from_s=0.0) if out_log.n else None,
         diverged=diverged,
         log_path=written,
         q_final=q_f,

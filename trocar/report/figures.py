@@ -443,10 +443,18 @@ def run_figure(log, *, robot=None, title: str | None = None) -> Figure:
         ax.legend(fontsize="small", ncol=2)
     ax_p = fig.add_subplot(grid[2, :], projection="3d")
     _draw_path_3d(ax_p, log)
-    finite_e, finite_d = e[np.isfinite(e)], D[np.isfinite(D)]
+    settle = float(log.metadata.get("metrics_from_s", 0.0) or 0.0)
+    on_path = t >= settle - 1e-9
+    if settle > 0:
+        for ax in fig.axes:
+            if ax is not ax_p:
+                ax.axvspan(t[0], settle, color="0.85", alpha=0.5, lw=0)
+    e_p, d_p = e[on_path], D[on_path]
+    finite_e, finite_d = e_p[np.isfinite(e_p)], d_p[np.isfinite(d_p)]
+    where = f"path only, after a {settle:g} s settle phase (shaded)" if settle > 0 else ""
     summary = (
         f"max tracking error {finite_e.max() * 1e3:.4g} mm, max D {finite_d.max() * 1e3:.4g} mm, "
-        f"{t[-1] - t[0]:.3f} s"
+        f"{t[-1] - t[0]:.3f} s" + (f"; {where}" if where else "")
         if finite_e.size and finite_d.size
         else "no finite samples"
     )

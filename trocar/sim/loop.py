@@ -69,7 +69,8 @@ class SimResult:
     log: Log
     """The log of the complete ticks (``log.n`` of them)."""
     metrics: Metrics | None
-    """``compute_metrics(log)``; None when no tick completed."""
+    """``compute_metrics(log, from_s=0)`` (``run_experiment`` recomputes it over the path when
+    there is a settle phase); None when no tick completed."""
     diverged: Divergence | None
     """None for a run that went to the end; else what stopped it."""
     log_path: Path | None
@@ -292,7 +293,7 @@ def simulate(
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,
-        metrics=compute_metrics(out_log) if out_log.n else None,
+        metrics=compute_metrics(out_log, from_s=0.0) if out_log.n else None,
         diverged=diverged,
         log_path=written,
         q_final=q_f,

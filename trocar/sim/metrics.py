@@ -59,14 +59,17 @@ def _max(v: np.ndarray) -> float:
 
 def compute_metrics(log, from_s: float | None = None) -> Metrics:
     """Metrics of ``log`` (a ``trocar.sim.log.Log``); raises ``ConfigurationError`` when empty.
-    ``from_s`` [s]: only the ticks at ``t ≥ from_s`` (a run's settle phase left out)."""
+    ``from_s`` [s]: only the ticks at ``t ≥ from_s``; None: the log's own ``metrics_from_s``
+    (the end of a run's settle phase, ``RunConfig.settle_s``; 0 without one)."""
     n = log.n
     if n == 0:
         raise ConfigurationError("cannot compute metrics of an empty log (0 samples)")
     t = np.asarray(log.t, dtype=float)
     dt = float(log.metadata.get("control_dt_s", t[1] - t[0] if n > 1 else 0.0))
     keep = slice(None)
-    if from_s is not None:
+    if from_s is None:
+        from_s = float(log.metadata.get("metrics_from_s", 0.0) or 0.0)
+    if from_s:
         if not np.isfinite(from_s):
             raise ConfigurationError(f"metrics from_s must be finite [s], got {from_s!r}")
         first = int(np.searchsorted(t, float(from_s) - 1e-9))

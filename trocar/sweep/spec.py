@@ -155,17 +155,30 @@ def _canonical(obj):
     return obj
 
 
+_ADDED_LATER = {"settle_s": 0.0, "observer_tracking_index": None, "observer_cutoff_hz": 2.0}
+"""RunConfig fields added after sweeps were first written, with their defaults: left out of the
+key and the seed while at the default, so the keys and seeds of older sweep files do not change."""
+
+
+def _config_dict(config) -> dict:
+    d = config.as_dict()
+    for name, default in _ADDED_LATER.items():
+        if name in d and d[name] == default:
+            del d[name]
+    return d
+
+
 def run_key(config) -> str:
     """16 hex digits of SHA-256 of the canonical JSON of ``config.as_dict()``: the same
     parameters give the same key on every machine and in every order."""
-    text = json.dumps(_canonical(config.as_dict()), sort_keys=True, separators=(",", ":"))
+    text = json.dumps(_canonical(_config_dict(config)), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def derive_seed(sweep_seed: int, config, replicate: int) -> int:
     """The noise seed of a run: a hash of the sweep seed, the run's parameters (its seed left out)
     and its replicate number, in [0, 2³²). Never depends on the order runs execute in."""
-    d = config.as_dict()
+    d = _config_dict(config)
     d.pop("seed", None)
     text = json.dumps(
         [int(sweep_seed), _canonical(d), int(replicate)], sort_keys=True, separators=(",", ":")
