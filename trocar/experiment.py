@@ -89,10 +89,12 @@ class RunConfig:
     it is cancelled [Hz]."""
     settle_s: float = 0.0
     """Engage the controller this long [s] before the path starts: the tip reference is held at
-    the path's start (and a moving trocar's motion delayed) for ``settle_s``, then the path runs
-    as usual. The log keeps the settle phase (its time axis starts at the engagement); the
-    metrics cover the path only (``t ≥ settle_s``). 0: SPEC §7, the controller is engaged at the
-    path's start (its engagement transient counts)."""
+    the path's start for ``settle_s``, then the path runs as usual. A moving trocar's motion is
+    shifted by ``settle_s`` too (a step comes ``settle_s`` later; a breathing trocar keeps
+    breathing during the settle phase, phase-shifted so the path sees the same breathing as
+    without it). The log keeps the settle phase (its time axis starts at the engagement); the
+    metrics cover the path only (``t ≥ settle_s``). A whole number of control periods. 0: SPEC
+    §7, the controller is engaged at the path's start (its engagement transient counts)."""
     duration: float | None = None
     """Cap on the path's simulated time [s], after the settle phase (None: the whole path and its
     hold)."""
