@@ -368,7 +368,7 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
         q0 = check_reachable(controller, path, trocar, scenario.q_nom)
     if config.fast:
         from trocar.fast.loop import simulate_fast as simulate
-    result = simulate(
+    return simulate(
         law,
         plant,
         path,
@@ -385,13 +385,3 @@ def run_experiment(config: RunConfig, log_path=None, robots=None):
             "metrics_from_s": config.settle_s,
         },
     )
-    if config.settle_s > 0:
-        from trocar.sim.metrics import compute_metrics
-
-        t = np.asarray(result.log.t)
-        if result.log.n and t[-1] >= config.settle_s - 1e-9:
-            metrics = compute_metrics(result.log, from_s=config.settle_s)
-        else:
-            metrics = None  # stopped (diverged or capped) before the path started
-        result = replace(result, metrics=metrics)
-    return result

@@ -250,11 +250,8 @@ class DelayedTrocar(TrocarMotion):
     def __init__(self, inner: TrocarMotion, delay: float) -> None:
         if not isinstance(inner, TrocarMotion):
             raise ConfigurationError(f"DelayedTrocar takes a TrocarMotion, got {inner!r}")
-        delay = float(delay)
-        if not (np.isfinite(delay) and delay >= 0):
-            raise ConfigurationError(f"settle delay must be finite and >= 0 [s], got {delay!r}")
         self.inner = inner
-        self.delay = delay
+        self.delay = _finite("settle delay [s]", delay, nonnegative=True)
         self.p0 = inner.p0.copy()
 
     def _evaluate(self, t):

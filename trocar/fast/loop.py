@@ -61,7 +61,7 @@ from trocar.sim.loop import (
     _sample_trocar,
     prepare_run,
 )
-from trocar.sim.metrics import compute_metrics
+from trocar.sim.metrics import path_metrics
 from trocar.sim.plant import substep_count
 from trocar.sim.sensors import IdealSensor, Sensor
 
@@ -404,7 +404,7 @@ def simulate_fast(
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,
-        metrics=compute_metrics(out_log, from_s=0.0) if out_log.n else None,
+        metrics=path_metrics(out_log),
         diverged=diverged,
         log_path=written,
         q_final=q_f,

@@ -35,7 +35,7 @@ import numpy as np
 from trocar.control.law import Reference
 from trocar.errors import ConfigurationError, SimulationDiverged
 from trocar.sim.log import Log
-from trocar.sim.metrics import Metrics, compute_metrics
+from trocar.sim.metrics import Metrics, path_metrics
 from trocar.sim.plant import substep_count
 from trocar.sim.sensors import IdealSensor
 
@@ -69,8 +69,8 @@ class SimResult:
     log: Log
     """The log of the complete ticks (``log.n`` of them)."""
     metrics: Metrics | None
-    """``compute_metrics(log, from_s=0)`` (``run_experiment`` recomputes it over the path when
-    there is a settle phase); None when no tick completed."""
+    """``path_metrics(log)``: over the path (after a settle phase, ``metrics_from_s`` in the
+    metadata); None when no tick completed, or none reached the path."""
     diverged: Divergence | None
     """None for a run that went to the end; else what stopped it."""
     log_path: Path | None
@@ -293,7 +293,7 @@ def simulate(
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,
-        metrics=compute_metrics(out_log, from_s=0.0) if out_log.n else None,
+        metrics=path_metrics(out_log),
         diverged=diverged,
         log_path=written,
         q_final=q_f,

@@ -103,6 +103,17 @@ def compute_metrics(log, from_s: float | None = None) -> Metrics:
     )
 
 
+def path_metrics(log) -> Metrics | None:
+    """``compute_metrics(log)`` over the log's path part (after its ``metrics_from_s``); None
+    when no tick reached it (an empty log, or a run stopped during its settle phase)."""
+    if log.n == 0:
+        return None
+    start = float(log.metadata.get("metrics_from_s", 0.0) or 0.0)
+    if float(np.asarray(log.t)[-1]) < start - 1e-9:
+        return None
+    return compute_metrics(log)
+
+
 def format_metrics(metrics: Metrics, joint_names=None, title: str | None = None) -> str:
     """A plain-text table of ``metrics`` (mm, µs, N/N·m) for the terminal."""
     nq = len(metrics.peak_torque)
