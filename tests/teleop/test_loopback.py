@@ -35,7 +35,7 @@ def session(tmp_path_factory):
         # garbage and a packet under the wrong key first: both must be counted and dropped
         s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         s.sendto(b"\x00" * 10, ("127.0.0.1", port))
-        bad = CommandPacket(1, 0, (0.0, 0.0, 0.0))
+        bad = CommandPacket(1, 0, (0.0, 0.0, 0.0), session=1)
         s.sendto(Codec(b"another-key-0123456789").encode(bad), ("127.0.0.1", port))
         s.close()
         result["master"] = stream_master(

@@ -8,7 +8,8 @@ import pytest
 
 from trocar.control.law import ControlOutput
 from trocar.errors import SimulationDiverged
-from trocar.teleop.protocol import Codec, PacketValidator
+from trocar.teleop.protocol import Codec
+from trocar.teleop.session import SessionGate
 from trocar.teleop.safety import SafetyConfig, TeleopSafety
 from trocar.teleop.server import Backend, Observation, run_session
 
@@ -75,7 +76,7 @@ class SilentSocket:
 def session(robot, law, **kw):
     backend = FakeBackend(robot)
     safety = TeleopSafety(SafetyConfig(), robot.tip_position(backend.q))
-    validator = PacketValidator(Codec(KEY))
+    validator = SessionGate(Codec(KEY))
     stats = run_session(
         backend,
         law,

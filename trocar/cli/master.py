@@ -2,23 +2,27 @@
 
 from __future__ import annotations
 
+import argparse
+
 
 def register(sub) -> None:
     p = sub.add_parser(
         "master",
         help="stream a path (line, circle, helix, CSV) or a recorded master log to `trocar serve`",
-        description="A simulated master: streams the tip path at --rate to the robot over UDP, "
-        "with optional delay, jitter, loss, duplication and reordering (seeded).",
+        description="A simulated master: connects (protocol version 2 handshake), then streams "
+        "the tip path at --rate to the robot over UDP, with optional delay, jitter, loss, "
+        "duplication and reordering (seeded). Reconnects by itself when the robot's feedback stops.",
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     p.add_argument(
         "source",
         help="line | circle | helix | FILE.csv (waypoints) | FILE.npz (recorded master log)",
     )
-    p.add_argument("--host", default="127.0.0.1", help="robot address (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=47000, help="robot UDP port (default 47000)")
+    p.add_argument("--host", default="127.0.0.1", help="robot address")
+    p.add_argument("--port", type=int, default=47000, help="robot UDP port")
     p.add_argument("--key-file", help="pre-shared key file (else $TROCAR_TELEOP_KEY)")
     p.add_argument("--robot", default="d2m2", help="robot whose scenario defines the paths")
-    p.add_argument("--rate", type=float, default=1000.0, help="command rate [Hz] (default 1000)")
+    p.add_argument("--rate", type=float, default=1000.0, help="command rate [Hz]")
     p.add_argument("--duration", type=float, help="stream this long [s] (default: the source's)")
     p.add_argument("--delay-ms", type=float, default=0.0, help="fixed one-way delay [ms]")
     p.add_argument("--jitter-ms", type=float, default=0.0, help="uniform extra delay [0, J] ms")
@@ -43,7 +47,7 @@ def register(sub) -> None:
         "--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"), help="rate keeper"
     )
     p.add_argument(
-        "--wait", type=float, default=10.0, help="wait this long for the robot [s] (default 10)"
+        "--wait", type=float, default=10.0, help="wait this long for the robot [s]"
     )
     p.add_argument(
         "--repeat", action="store_true", help="play the path forward and back until --duration"
@@ -72,6 +76,9 @@ def _master(args) -> int:
     from trocar.teleop.master import RecordedMaster, stream_master
     from trocar.teleop.protocol import load_key
 
+    from trocar.teleop.server import check_port
+
+    check_port(args.port)
     key = load_key(key_file=args.key_file)
     if args.source.lower().endswith(".npz"):
         source = RecordedMaster(args.source)
@@ -113,8 +120,10 @@ def _master(args) -> int:
     )
     print(stats.summary())
     if args.json:
+        from trocar.teleop.stats import json_safe
+
         d = dataclasses.asdict(stats)
         d["rate"] = stats.rate._asdict()
         with open(args.json, "w") as fh:
-            json.dump(d, fh, indent=2, default=str)
+            json.dump(json_safe(d), fh, indent=2, allow_nan=False)
     return 0

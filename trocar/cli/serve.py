@@ -2,22 +2,32 @@
 
 from __future__ import annotations
 
+import argparse
+
+EXIT_CODES = """exit status: 0 the session ended (its duration, or SIGINT / SIGTERM: statistics and log
+are written either way), 1 a bad option or the robot failed (the log is still written)."""
+
 
 def register(sub) -> None:
     p = sub.add_parser(
         "serve",
         help="run the robot side of teleoperation: 1 kHz control loop on the simulated plant",
-        description="Listen for master commands over UDP (docs/teleop_protocol.md) and run the "
-        "control law on the simulated plant in real time. Binds 127.0.0.1 unless --allow-remote.",
+        description="Listen for master commands over UDP (docs/teleop_protocol.md, protocol "
+        "version 2) and run the control law on the simulated plant in real time. Binds 127.0.0.1 "
+        "unless --allow-remote.",
+        epilog=EXIT_CODES,
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
-    p.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
-    p.add_argument("--port", type=int, default=47000, help="UDP port (default 47000)")
+    p.add_argument("--host", default="127.0.0.1", help="bind address")
+    p.add_argument("--port", type=int, default=47000, help="UDP port")
     p.add_argument(
         "--allow-remote", action="store_true", help="allow binding a non-loopback address"
     )
-    p.add_argument("--key-file", help="pre-shared key file (else $TROCAR_TELEOP_KEY)")
-    p.add_argument("--duration", type=float, default=60.0, help="session length [s] (default 60)")
-    p.add_argument("--robot", default="d2m2", help="robot name or file (default d2m2)")
+    p.add_argument(
+        "--key-file", help="pre-shared key file (else $TROCAR_TELEOP_KEY; there is no default key)"
+    )
+    p.add_argument("--duration", type=float, default=60.0, help="session length [s]")
+    p.add_argument("--robot", default="d2m2", help="robot name or file")
     p.add_argument("--law", default="decoupling-compensated", help="control law name")
     p.add_argument(
         "--law-impl",
@@ -35,10 +45,10 @@ def register(sub) -> None:
         help="simulated plant: compiled RK4 on the published parameters (default), the same in "
         "Python, or MuJoCo (repaired parameters)",
     )
-    p.add_argument("--plant-dt", type=float, default=1e-3, help="plant step [s] (default 1e-3)")
-    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz] (default 1000)")
+    p.add_argument("--plant-dt", type=float, default=1e-3, help="plant step [s]")
+    p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     p.add_argument(
-        "--feedback-rate", type=float, default=500.0, help="feedback rate [Hz] (default 500)"
+        "--feedback-rate", type=float, default=500.0, help="feedback rate [Hz]"
     )
     p.add_argument(
         "--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"), help="rate keeper"
@@ -48,18 +58,33 @@ def register(sub) -> None:
         metavar="PATH",
         help="start with the tip at the start of this scenario path (line, circle, helix)",
     )
-    p.add_argument("--scale", type=float, default=1.0, help="motion scale master → robot")
+    p.add_argument("--scale", type=float, default=1.0, help="motion scale master → robot [-]")
     p.add_argument("--v-max", type=float, default=0.25, help="tip speed limit [m/s]")
     p.add_argument("--a-max", type=float, default=3.0, help="tip acceleration limit [m/s²]")
-    p.add_argument("--j-max", type=float, help="tip jerk limit [m/s³] (default none)")
-    p.add_argument("--watchdog-ms", type=float, default=30.0, help="watchdog timeout [ms]")
+    p.add_argument("--j-max", type=float, help="tip jerk limit [m/s³]")
     p.add_argument(
-        "--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms] (default 100)"
+        "--watchdog-ms",
+        type=float,
+        default=30.0,
+        help="no valid command for this long: hold [ms]; also the silence after which a new "
+        "master session may take over",
     )
     p.add_argument(
-        "--workspace-radius",
+        "--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms]"
+    )
+    p.add_argument(
+        "--workspace",
+        default="auto",
+        metavar="auto|none|sphere:X,Y,Z,R|box:X0,Y0,Z0,X1,Y1,Z1",
+        help="where the tip target may go (base frame, metres); auto: the box bounding the "
+        "scenario's reference paths, grown by 2 cm (printed at start); none: no limit",
+    )
+    p.add_argument(
+        "--workspace-margin",
         type=float,
-        help="clamp the target to a sphere of this radius [m] around the start tip",
+        default=0.05,
+        help="targets up to this far outside the workspace are clamped, farther ones refused "
+        "(hold, fault workspace) [m]",
     )
     p.add_argument(
         "--hold-through-overruns",
@@ -71,10 +96,14 @@ def register(sub) -> None:
         "--torque-step",
         type=float,
         default=0.05,
-        help="torque slew limit per tick, as a fraction of tau_max (default 0.05; 0: none)",
+        help="torque slew limit per tick, as a fraction of tau_max",
     )
-    p.add_argument("--log", metavar="FILE.npz", help="write the session log here")
-    p.add_argument("--json", metavar="FILE", help="write the statistics as JSON here")
+    p.add_argument(
+        "--log", metavar="FILE.npz", help="write the session log here (also on SIGINT / SIGTERM)"
+    )
+    p.add_argument(
+        "--json", metavar="FILE", help="write the statistics here (strict JSON, null for undefined)"
+    )
     p.add_argument(
         "--cpu",
         type=int,
@@ -85,50 +114,87 @@ def register(sub) -> None:
 
 
 def _serve(args) -> int:
+    from trocar.errors import SimulationDiverged
+    from trocar.teleop.protocol import load_key
+    from trocar.teleop.safety import SafetyConfig
+    from trocar.teleop.server import StopEvent, check_port, serve, stop_on_signals
+
+    check_port(args.port)
     if args.cpu is not None:
         from trocar.teleop.rate import pin_to_cpu
 
         pin_to_cpu(args.cpu)
-    import json
-
-    from trocar.teleop.protocol import load_key
-    from trocar.teleop.safety import SafetyConfig
-    from trocar.teleop.server import serve
-
     key = load_key(key_file=args.key_file)
     options = {k: getattr(args, k) for k in ("kp", "kd", "alpha") if getattr(args, k) is not None}
-    safety = SafetyConfig(
-        scale=args.scale,
-        v_max=args.v_max,
-        a_max=args.a_max,
-        j_max=args.j_max,
-        watchdog_s=args.watchdog_ms * 1e-3,
-    )
-    stats = serve(
-        key=key,
-        host=args.host,
-        port=args.port,
-        allow_remote=args.allow_remote,
-        duration_s=args.duration,
-        robot=args.robot,
-        law=args.law,
-        law_options=options,
-        law_impl=args.law_impl,
-        plant=args.plant,
-        plant_dt=args.plant_dt,
-        rate_hz=args.rate,
-        feedback_hz=args.feedback_rate,
-        start_path=args.start_at,
-        safety=safety,
-        workspace_radius=args.workspace_radius,
-        max_age_s=args.max_age_ms * 1e-3,
-        rate_mode=args.rate_mode,
-        log_path=args.log,
-        hold_through_overruns=args.hold_through_overruns,
-        torque_step_fraction=args.torque_step or None,
-    )
-    print(stats.summary())
-    if args.json:
-        with open(args.json, "w") as fh:
-            json.dump(stats.as_dict(), fh, indent=2, default=str)
+    safety = _safety(SafetyConfig, args)
+    with stop_on_signals(StopEvent()) as stop:
+        try:
+            stats = serve(
+                key=key,
+                host=args.host,
+                port=args.port,
+                allow_remote=args.allow_remote,
+                duration_s=args.duration,
+                robot=args.robot,
+                law=args.law,
+                law_options=options,
+                law_impl=args.law_impl,
+                plant=args.plant,
+                plant_dt=args.plant_dt,
+                rate_hz=args.rate,
+                feedback_hz=args.feedback_rate,
+                start_path=args.start_at,
+                safety=safety,
+                workspace=args.workspace,
+                max_age_s=args.max_age_ms * 1e-3,
+                rate_mode=args.rate_mode,
+                log_path=args.log,
+                hold_through_overruns=args.hold_through_overruns,
+                torque_step_fraction=args.torque_step or None,
+                stop=stop,
+            )
+        except SimulationDiverged as exc:
+            stats = getattr(exc, "stats", None)
+            if stats is not None:
+                _report(stats, args.json)
+            raise
+    _report(stats, args.json)
     return 0
+
+
+def _report(stats, json_path) -> None:
+    import json
+
+    print(stats.summary())
+    if json_path:
+        with open(json_path, "w") as fh:
+            json.dump(stats.as_dict(), fh, indent=2, allow_nan=False)
+
+
+def _safety(SafetyConfig, args):
+    """The safety options, each error naming its flag."""
+    from trocar.errors import ConfigurationError
+
+    flags = {
+        "scale": "--scale",
+        "v_max": "--v-max",
+        "a_max": "--a-max",
+        "j_max": "--j-max",
+        "watchdog_s": "--watchdog-ms",
+        "workspace_margin": "--workspace-margin",
+    }
+    try:
+        return SafetyConfig(
+            scale=args.scale,
+            v_max=args.v_max,
+            a_max=args.a_max,
+            j_max=args.j_max,
+            watchdog_s=args.watchdog_ms * 1e-3,
+            workspace_margin=args.workspace_margin,
+        )
+    except ConfigurationError as exc:
+        text = str(exc)
+        for name, flag in flags.items():
+            if f"option {name} " in text or text.startswith(f"{name} "):
+                raise ConfigurationError(f"{flag}: {text}") from None
+        raise

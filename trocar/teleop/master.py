@@ -12,6 +12,7 @@ on one machine the robot side can therefore measure the true send → torque lat
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from dataclasses import dataclass, field
@@ -23,13 +24,20 @@ import numpy as np
 from trocar.errors import ConfigurationError, TrocarError
 from trocar.teleop.faults import FaultConfig, FaultInjector
 from trocar.teleop.protocol import (
+    NONCE_SIZE,
+    ClockCheck,
     Codec,
     CommandPacket,
+    DropReason,
     FaultCode,
     FeedbackPacket,
+    HelloPacket,
     PacketType,
-    PacketValidator,
     RobotState,
+    SequenceWindow,
+    WelcomePacket,
+    check_stream,
+    new_counts,
 )
 from trocar.teleop.rate import RateKeeper, RateStats
 
@@ -126,40 +134,136 @@ def source_duration(source) -> float:
 
 
 class CommandSender:
-    """Packs, numbers, timestamps and sends command packets; reads feedback. Non-blocking.
+    """Handshake, packing, sequence numbers, timestamps and sending of commands; reads feedback.
+    Non-blocking: call ``send`` once per master tick and ``poll`` to read what came back.
 
     ``sock``: a UDP socket (made if None). ``address``: the robot's ``(host, port)``.
     ``faults``: an optional ``FaultInjector`` on the outgoing path.
+
+    Sessions: until the robot's WELCOME arrives, ``send`` sends a HELLO (at most one per
+    ``hello_interval_s``) instead of the command and returns False. Once it has a session, it
+    sends commands in it, with ``enable`` forced off until the first feedback of the session
+    (the robot only then drives from it, and it wants an enable rising edge). It starts a new
+    handshake by itself when the WELCOME is not followed by feedback within
+    ``handshake_timeout_s``, or when the feedback stops for ``resync_after_s`` (the robot
+    restarted, the session was replaced, the clocks jumped): a master is never locked out.
     """
 
-    def __init__(self, codec: Codec, address, *, faults: FaultInjector | None = None, sock=None):
+    def __init__(
+        self,
+        codec: Codec,
+        address,
+        *,
+        faults: FaultInjector | None = None,
+        sock=None,
+        hello_interval_s: float = 0.02,
+        handshake_timeout_s: float = 1.0,
+        resync_after_s: float = 0.5,
+        feedback_max_age_s: float = 1.0,
+    ):
         self.codec = codec
         self.address = address
         self.faults = faults
         self.sock = sock or socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
+        self.hello_interval_ns = int(hello_interval_s * 1e9)
+        self.handshake_timeout_ns = int(handshake_timeout_s * 1e9)
+        self.resync_after_ns = int(resync_after_s * 1e9)
+        self.feedback_max_age_ns = int(feedback_max_age_s * 1e9)
+        self.session: int | None = None
+        """The session id of the robot's WELCOME (None: not connected)."""
+        self.confirmed = False
+        """A feedback of this session arrived: the robot drives from it."""
+        self.busy = False
+        """The last WELCOME said another master session holds the robot."""
         self.sequence = 0
+        self.commands = 0
         self.sent = 0
         self.send_errors = 0
-        self.feedback = PacketValidator(codec, expected=PacketType.FEEDBACK, max_age_ns=10**12)
+        self.handshakes = 0
+        self.resyncs = 0
+        self.feedback_counts = new_counts()
         self.last_feedback: FeedbackPacket | None = None
         self.feedback_received = 0
         self.rtt_ns: list[int] = []
+        self._hellos: dict[bytes, int] = {}  # outstanding nonce → HELLO time [ns]
+        self._hello_seq = 0
+        self._last_hello_ns: int | None = None
+        self._session_ns = 0
+        self._last_feedback_ns = 0
+        self._window: SequenceWindow | None = None
+        self._clock: ClockCheck | None = None
 
-    def send(self, position, velocity=None, *, enable=True, clutch=False, now_ns=None) -> None:
-        """Send the master position [m] (and velocity [m/s]) with the enable/clutch buttons."""
+    # -- the handshake ---------------------------------------------------------------------------
+    def _drop_session(self) -> None:
+        self.session = None
+        self.confirmed = False
+        self._window = None
+        self._clock = None
+
+    def _maintain(self, now_ns: int) -> None:
+        if self.session is None:
+            return
+        if not self.confirmed and now_ns - self._session_ns > self.handshake_timeout_ns:
+            self._drop_session()
+        elif self.confirmed and now_ns - self._last_feedback_ns > self.resync_after_ns:
+            self.resyncs += 1
+            self._drop_session()
+
+    def _hello(self, now_ns: int) -> None:
+        if self._last_hello_ns is not None and now_ns - self._last_hello_ns < self.hello_interval_ns:
+            return
+        self._hello_seq += 1
+        nonce = os.urandom(NONCE_SIZE)
+        self._hellos[nonce] = now_ns
+        while len(self._hellos) > 16:
+            self._hellos.pop(next(iter(self._hellos)))
+        self._last_hello_ns = now_ns
+        self._emit(self.codec.encode(HelloPacket(self._hello_seq, now_ns, nonce)), now_ns)
+
+    def _welcome(self, w: WelcomePacket, now_ns: int) -> None:
+        hello_ns = self._hellos.pop(w.nonce, None)
+        if hello_ns is None or hello_ns != w.echo_master_time_ns or self.confirmed:
+            self.feedback_counts[DropReason.UNKNOWN_SESSION] += 1  # a replay, or not needed
+            return
+        self._hellos.clear()
+        self.session = w.session
+        self.busy = w.busy
+        self.confirmed = False
+        self.sequence = 0
+        self.handshakes += 1
+        self._session_ns = now_ns
+        self._window = SequenceWindow()
+        # the WELCOME was made after our HELLO: θ (our clock − robot's) ≥ HELLO time − its stamp
+        self._clock = ClockCheck(
+            hello_ns - w.robot_time_ns, now_ns, max_age_ns=self.feedback_max_age_ns
+        )
+
+    # -- sending -----------------------------------------------------------------------------------
+    def send(self, position, velocity=None, *, enable=True, clutch=False, now_ns=None) -> bool:
+        """Send the master position [m] (and velocity [m/s]) with the enable/clutch buttons.
+        Returns False when a HELLO went out instead (not connected yet)."""
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
+        self._maintain(now_ns)
+        if self.session is None:
+            self._hello(now_ns)
+            return False
         self.sequence += 1
+        self.commands += 1
         pkt = CommandPacket(
             self.sequence,
             now_ns,
             tuple(float(x) for x in position),
             (0.0, 0.0, 0.0) if velocity is None else tuple(float(x) for x in velocity),
-            bool(enable),
+            bool(enable) and self.confirmed,
             bool(clutch),
             velocity is not None,
+            self.session,
         )
-        data = self.codec.encode(pkt)
+        self._emit(self.codec.encode(pkt), now_ns)
+        return True
+
+    def _emit(self, data: bytes, now_ns: int) -> None:
         if self.faults is None:
             self._sendto(data)
         else:
@@ -180,8 +284,10 @@ class CommandSender:
         except OSError:
             self.send_errors += 1
 
+    # -- receiving ---------------------------------------------------------------------------------
     def poll(self) -> FeedbackPacket | None:
-        """Read every pending feedback datagram; returns the newest valid one (or None)."""
+        """Read every pending datagram (WELCOMEs and feedback); returns the newest valid feedback
+        of the session (or None)."""
         newest = None
         while True:
             try:
@@ -192,18 +298,43 @@ class CommandSender:
                 self.send_errors += 1
                 break
             now = time.monotonic_ns()
-            acc = self.feedback.accept(data, now)
-            if acc is not None:
-                newest = acc.packet
-                self.feedback_received += 1
-                if newest.echo_sequence:
-                    self.rtt_ns.append(now - newest.echo_master_time_ns)
+            fb = self._receive(data, now)
+            if fb is not None:
+                newest = fb
         if newest is not None:
             self.last_feedback = newest
         return newest
 
+    def _receive(self, data: bytes, now: int) -> FeedbackPacket | None:
+        packet = self.codec.decode(data, _MASTER_SIDE)
+        if isinstance(packet, DropReason):
+            self.feedback_counts[packet] += 1
+            return None
+        if isinstance(packet, WelcomePacket):
+            self._welcome(packet, now)
+            return None
+        if self.session is None:
+            self.feedback_counts[DropReason.UNKNOWN_SESSION] += 1
+            return None
+        got = check_stream(packet, self.session, self._window, self._clock, now)
+        if isinstance(got, DropReason):
+            self.feedback_counts[got] += 1
+            return None
+        self.confirmed = True
+        self._last_feedback_ns = now
+        self.feedback_received += 1
+        if packet.echo_sequence:
+            self.rtt_ns.append(now - packet.echo_master_time_ns)
+        return packet
+
+    def drop_counts(self) -> dict[str, int]:
+        return {r.value: n for r, n in self.feedback_counts.items()}
+
     def close(self) -> None:
         self.sock.close()
+
+
+_MASTER_SIDE = frozenset((PacketType.FEEDBACK, PacketType.WELCOME))
 
 
 # -- the streaming loop ---------------------------------------------------------------------
@@ -230,6 +361,10 @@ class MasterStats:
     max_trocar_distance_m: float = float("nan")
     """Largest D reported by the robot [m]."""
     send_errors: int = 0
+    handshakes: int = 0
+    """Sessions the robot gave this master (1 unless it had to reconnect)."""
+    resyncs: int = 0
+    """New handshakes started because the feedback stopped."""
 
     def summary(self) -> str:
         lines = [
@@ -248,7 +383,8 @@ class MasterStats:
         )
         lines.append(
             f"  robot: last state {self.last_state}, max D reported "
-            f"{self.max_trocar_distance_m * 1e3:.3f} mm, re-enables {self.reenables}"
+            f"{self.max_trocar_distance_m * 1e3:.3f} mm, re-enables {self.reenables}, "
+            f"handshakes {self.handshakes} (resyncs {self.resyncs})"
         )
         return "\n".join(lines)
 
@@ -368,31 +504,46 @@ def stream_master(
         duration_s=duration_s,
         rate=rk.stats(),
         packets_sent=sender.sent,
-        commands=sender.sequence,
+        commands=sender.commands,
         faults=injector.counters() if injector else {},
         feedback_received=sender.feedback_received,
-        feedback_dropped=sender.feedback.drop_counts(),
+        feedback_dropped=sender.drop_counts(),
         rtt_median_s=float(np.median(rtt)) if rtt.size else float("nan"),
         rtt_p99_s=float(np.percentile(rtt, 99)) if rtt.size else float("nan"),
         reenables=reenables,
         last_state=sender.last_feedback.state.name.lower() if sender.last_feedback else "none",
         max_trocar_distance_m=max_d if sender.feedback_received else float("nan"),
         send_errors=sender.send_errors,
+        handshakes=sender.handshakes,
+        resyncs=sender.resyncs,
     )
 
 
 def _wait_for_robot(sender: CommandSender, position, rate_hz, timeout_s, host, port) -> None:
-    """Send ``enable = 0`` commands until the robot answers; raise ``TeleopTimeoutError`` if not."""
+    """Handshake, then send ``enable = 0`` commands until the robot's first feedback of the
+    session; raise ``TeleopTimeoutError`` if that does not happen within ``timeout_s``."""
     deadline = time.monotonic() + timeout_s
     period = 1.0 / rate_hz
     while time.monotonic() < deadline:
         sender.send(position, enable=False)
-        if sender.poll() is not None:
+        sender.poll()
+        if sender.confirmed:
             return
         time.sleep(max(period, 1e-3))
+    if sender.handshakes and sender.busy:
+        why = (
+            "the robot answered the handshake but another master session holds it: stop that "
+            "master (the robot takes the new session once the old one is silent for its watchdog "
+            "time)"
+        )
+    elif sender.handshakes:
+        why = "the robot answered the handshake but sent no feedback of the session"
+    else:
+        why = (
+            "no answer to the handshake: is `trocar serve` running on that port, with the same "
+            "key (--key-file / $TROCAR_TELEOP_KEY) and protocol version 2?"
+        )
     raise TeleopTimeoutError(
-        f"no feedback from the robot at {host}:{port} within {timeout_s:g} s: is `trocar serve` "
-        "running on that port, with the same key (--key-file / $TROCAR_TELEOP_KEY)? "
-        "Dropped feedback: "
-        + str({k: v for k, v in sender.feedback.drop_counts().items() if v} or "none")
+        f"no session with the robot at {host}:{port} within {timeout_s:g} s: {why}. Dropped "
+        "replies: " + str({k: v for k, v in sender.drop_counts().items() if v} or "none")
     )

@@ -10,10 +10,17 @@ State machine (``TeleopSafety.state``), with the robot-state codes of the wire p
 - ``WAITING`` at start: hold the start tip until a command with ``enable`` set arrives.
 - ``RUNNING``: follow the master. A rising edge of ``enable`` anchors the mapping.
 - ``HOLDING``: decelerate the reference to rest within ``a_max`` and stay there. Entered when the
-  master clears ``enable`` (fault ``DISABLED``), holds the clutch (fault ``NONE``), or falls silent
-  for ``watchdog_s`` (fault ``WATCHDOG``). After a watchdog trip the robot resumes only on a new
-  rising edge of ``enable`` (a valid command with ``enable`` cleared, then one with it set);
-  releasing the clutch re-anchors and resumes.
+  master clears ``enable`` (fault ``DISABLED``), holds the clutch (fault ``NONE``), falls silent
+  for ``watchdog_s`` (fault ``WATCHDOG``), sends a target beyond the workspace and its margin
+  (fault ``WORKSPACE``), or when the control law fails (fault ``CONTROL``, raised by the loop
+  through ``control_fault``). After any fault the robot resumes only on a new rising edge of
+  ``enable`` (a valid command with ``enable`` cleared, then one with it set), which re-anchors
+  the mapping where the robot stands; releasing the clutch re-anchors and resumes. A new master
+  session (``new_session``) also needs that edge.
+
+Every input is bounded before it gets here (the protocol's ``MAX_POSITION_M`` and
+``MAX_SPEED_M_S``), and every option is bounded by ``SafetyConfig``, so no arithmetic of the chain
+can overflow: the reference is finite whatever the packets.
 """
 
 from __future__ import annotations
@@ -65,6 +72,15 @@ class Workspace:
             raise ConfigurationError(f"workspace radius must be > 0 [m], got {radius}")
         return Workspace(center=_vec3(center, "center"), radius=float(radius))
 
+    def distance_outside(self, p: np.ndarray) -> float:
+        """How far ``p`` lies outside the workspace (0 inside) [m]."""
+        if self.lower is not None:
+            return float(np.linalg.norm(p - np.clip(p, self.lower, self.upper)))
+        return max(0.0, float(np.linalg.norm(p - self.center)) - self.radius)
+
+    def contains(self, p) -> bool:
+        return self.distance_outside(np.asarray(p, float)) == 0.0
+
     def clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
         """The nearest point of the workspace to ``p`` [m], and whether ``p`` was outside."""
         if self.lower is not None:
@@ -80,6 +96,14 @@ class Workspace:
         if self.lower is not None:
             return {"box": [self.lower.tolist(), self.upper.tolist()]}
         return {"sphere": {"center": self.center.tolist(), "radius": self.radius}}
+
+    def summary(self) -> str:
+        """One line in millimetres, for the start-up message."""
+        if self.lower is not None:
+            lo, hi = (np.round(1e3 * v, 1).tolist() for v in (self.lower, self.upper))
+            return f"box {lo} .. {hi} mm (base frame)"
+        c = np.round(1e3 * self.center, 1).tolist()
+        return f"sphere centre {c} mm, radius {1e3 * self.radius:.1f} mm (base frame)"
 
 
 # -- smoother ---------------------------------------------------------------------------------
@@ -238,14 +262,40 @@ class SafetyConfig:
     """With ``velocity_valid``, the target is extrapolated this long after the last command at most
     (covers a few lost packets) [s]; then it waits."""
     workspace: Workspace | None = None
+    """Where the target may go; None: anywhere (``trocar serve --workspace none``)."""
+    workspace_margin: float = 0.05
+    """A target up to this far outside the workspace is clamped to it; farther, the command is
+    refused and the robot holds (fault ``WORKSPACE``) [m]."""
 
     def __post_init__(self) -> None:
-        if not np.isfinite(self.watchdog_s) or self.watchdog_s <= 0:
-            raise ConfigurationError(f"watchdog_s must be > 0 [s], got {self.watchdog_s}")
-        if not np.isfinite(self.extrapolation_s) or self.extrapolation_s < 0:
+        for name, low, high, unit in _CONFIG_BOUNDS:
+            v = getattr(self, name)
+            if v is None and name == "j_max":
+                continue
+            if not (isinstance(v, int | float) and np.isfinite(v) and low < v <= high):
+                raise ConfigurationError(
+                    f"safety option {name} must be in ({low:g}, {high:g}] {unit}, got {v!r}"
+                )
+        if not np.isfinite(self.extrapolation_s) or not 0 <= self.extrapolation_s <= 0.1:
             raise ConfigurationError(
-                f"extrapolation_s must be >= 0 [s], got {self.extrapolation_s}"
+                f"extrapolation_s must be in [0, 0.1] [s], got {self.extrapolation_s}"
             )
+        if not np.isfinite(self.workspace_margin) or not 0 <= self.workspace_margin <= 1.0:
+            raise ConfigurationError(
+                f"workspace_margin must be in [0, 1] [m], got {self.workspace_margin}"
+            )
+
+
+_CONFIG_BOUNDS = (
+    ("dt", 0.0, 0.1, "[s]"),
+    ("scale", 0.0, 10.0, "[-]"),
+    ("v_max", 0.0, 2.0, "[m/s]"),
+    ("a_max", 0.0, 100.0, "[m/s²]"),
+    ("j_max", 0.0, 1e5, "[m/s³]"),
+    ("watchdog_s", 0.0, 1.0, "[s]"),
+)
+"""(option, exclusive lower bound, upper bound, unit) of ``SafetyConfig``: what a surgical
+teleoperation can sensibly ask for, and what keeps the chain's arithmetic far from overflow."""
 
 
 class SafeReference(NamedTuple):
@@ -281,24 +331,70 @@ class TeleopSafety:
         self.last_command_time_s: float | None = None
         self._last_enable = False
         self._clutched = False
+        self._rebase = False
+        self.measured_tip_in_base: np.ndarray | None = None
+        """The loop's latest measured tip [m]; a re-engage after a control fault starts there."""
         self.watchdog_trips = 0
         self.engagements = 0
         self.clamped_commands = 0
+        self.refused_commands = 0
+        self.control_faults = 0
+        self.sessions = 0
         self.hold_started_s: float | None = None
         """Time of the last entry into HOLDING by the watchdog [s]."""
 
     # -- events -----------------------------------------------------------------------------
     def _engage(self, cmd: CommandPacket) -> None:
+        if self._rebase and self.measured_tip_in_base is not None:
+            # after a control fault the reference starts where the robot is, at rest
+            self.smoother.reset(self.measured_tip_in_base)
+        self._rebase = False
         self.mapping.anchor(self.smoother.x, cmd.position_in_base)
         self.state = RobotState.RUNNING
         self.fault = FaultCode.NONE
         self.engagements += 1
 
-    def on_command(self, cmd: CommandPacket, receive_time_s: float) -> None:
-        """Take a newly accepted command, read at ``receive_time_s`` (the loop's clock) [s]."""
+    def _fault_hold(self, fault: FaultCode) -> None:
+        """Hold on a fault: resume only on a new rising edge of ``enable``."""
+        self.state, self.fault = RobotState.HOLDING, fault
+        self._last_enable = True
+
+    def new_session(self) -> None:
+        """A new master session took over: hold (if moving) and demand an enable edge."""
+        self.sessions += 1
+        if self.state is RobotState.RUNNING:
+            self.state, self.fault = RobotState.HOLDING, FaultCode.DISABLED
+        self._last_enable = True
+        self._clutched = False
+
+    def control_fault(self) -> None:
+        """The law failed: safe hold (fault ``CONTROL``); the next engage restarts the reference at
+        the measured tip."""
+        self.control_faults += 1
+        self._rebase = True
+        self.smoother.reset(self.smoother.x)  # the reference stops where it is
+        self._fault_hold(FaultCode.CONTROL)
+
+    def _outside(self, cmd: CommandPacket) -> bool:
+        """Whether the command's target lies beyond the workspace and its margin."""
+        ws = self.config.workspace
+        if ws is None or self.state is not RobotState.RUNNING:
+            return False
+        x = self.mapping.position(cmd.position_in_base)
+        return ws.distance_outside(x) > self.config.workspace_margin
+
+    def on_command(self, cmd: CommandPacket, receive_time_s: float) -> bool:
+        """Take a newly accepted command, read at ``receive_time_s`` (the loop's clock) [s].
+
+        Returns False when the command was refused (its target beyond the workspace and its
+        margin): the robot then holds with fault ``WORKSPACE`` until re-enabled."""
+        rising = cmd.enable and not self._last_enable
+        if cmd.enable and not rising and not cmd.clutch and self._outside(cmd):
+            self.refused_commands += 1
+            self._fault_hold(FaultCode.WORKSPACE)
+            return False
         self.last_command = cmd
         self.last_command_time_s = receive_time_s
-        rising = cmd.enable and not self._last_enable
         self._last_enable = cmd.enable
         if not cmd.enable:
             if self.state is RobotState.RUNNING or (
@@ -306,13 +402,13 @@ class TeleopSafety:
             ):
                 self.state, self.fault = RobotState.HOLDING, FaultCode.DISABLED
             self._clutched = cmd.clutch
-            return
+            return True
         if rising:
             self._clutched = cmd.clutch
             self._engage(cmd)
             if cmd.clutch:
                 self.state = RobotState.HOLDING
-            return
+            return True
         if self.state is RobotState.RUNNING and cmd.clutch and not self._clutched:
             self.state, self.fault = RobotState.HOLDING, FaultCode.NONE
         elif (
@@ -323,6 +419,7 @@ class TeleopSafety:
         ):
             self._engage(cmd)  # clutch released: re-anchor where the robot stands
         self._clutched = cmd.clutch
+        return True
 
     def _target(self, now_s: float) -> tuple[np.ndarray, np.ndarray]:
         cmd = self.last_command
@@ -369,4 +466,51 @@ class TeleopSafety:
             "watchdog_trips": self.watchdog_trips,
             "engagements": self.engagements,
             "clamped_commands": self.clamped_commands,
+            "refused_commands": self.refused_commands,
+            "control_faults": self.control_faults,
+            "sessions": self.sessions,
         }
+
+
+def scenario_workspace(scenario, margin: float = 0.02, n_samples: int = 200) -> Workspace:
+    """The default workspace of ``trocar serve``: the box that bounds the scenario's reference
+    paths (line, circle, helix: positions the robot reaches with the instrument through the
+    trocar), grown by ``margin`` [m] on every side. ``tests/teleop/test_workspace.py`` checks, for
+    the built-in robots, that every corner and face centre of the box is reachable with the
+    instrument through the trocar within the joint limits."""
+    from trocar.scenario import PATH_NAMES
+
+    if not np.isfinite(margin) or margin < 0:
+        raise ConfigurationError(f"workspace margin must be >= 0 [m], got {margin}")
+    points = []
+    for name in PATH_NAMES:
+        path = scenario.path(name)
+        t = np.linspace(0.0, path.total_duration, int(n_samples))
+        points.append(path.sample_many(t).position)
+    p = np.concatenate(points)
+    return Workspace.box(p.min(axis=0) - margin, p.max(axis=0) + margin)
+
+
+def parse_workspace(text: str, scenario=None) -> Workspace | None:
+    """``--workspace`` of ``trocar serve``: ``auto`` (``scenario_workspace``), ``none``,
+    ``sphere:X,Y,Z,R`` or ``box:X0,Y0,Z0,X1,Y1,Z1`` (base frame, metres)."""
+    t = text.strip().lower()
+    if t == "none":
+        return None
+    if t == "auto":
+        if scenario is None:
+            raise ConfigurationError("--workspace auto needs the robot's scenario")
+        return scenario_workspace(scenario)
+    kind, _, rest = t.partition(":")
+    try:
+        values = [float(v) for v in rest.split(",")] if rest else []
+    except ValueError:
+        values = None
+    if kind == "sphere" and values is not None and len(values) == 4:
+        return Workspace.sphere(values[:3], values[3])
+    if kind == "box" and values is not None and len(values) == 6:
+        return Workspace.box(values[:3], values[3:])
+    raise ConfigurationError(
+        f"--workspace {text!r}: give auto, none, sphere:X,Y,Z,R or box:X0,Y0,Z0,X1,Y1,Z1 "
+        "(base frame, metres)"
+    )

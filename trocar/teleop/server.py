@@ -1,287 +1,408 @@
 """The robot side of teleoperation: a real-time 1 kHz control loop fed by UDP commands.
 
-Each tick (``run_session``): read every pending datagram (non-blocking) through the
-``PacketValidator``; feed the accepted commands to the safety chain (``TeleopSafety``: scale,
-clutch, workspace, smoother, watchdog); build the ``Reference`` (the trocar from the scenario);
-``law.compute`` on the backend's measured state; send the torque to the backend; log; every
-``feedback_every`` ticks send a feedback packet to the address of the last authenticated command.
-At the end: ``SessionStats`` (loop timing, compute time, packets by drop reason, command → torque
-latency, tracking error and D), and the session log in the standard format (``trocar.sim.log``)
-with a sidecar ``<log>.teleop.npz`` of the teleoperation-only arrays.
+Each tick (``run_session``, steps of ``_Loop``): read every pending datagram (non-blocking) through
+the ``SessionGate`` (handshake, sessions, replay window, freshness), answer HELLOs; feed the
+accepted commands to the safety chain (``TeleopSafety``: scale, clutch, workspace, smoother,
+watchdog); build the ``Reference`` (the trocar from the scenario); ``law.compute`` on the
+backend's measured state; check the torque (finite, within the limits: otherwise the safe hold of
+``backend.hold_torque`` takes over, fault ``CONTROL``, and the session goes on); limit its slew;
+send it to the backend; log; every ``feedback_every`` ticks send feedback to the address of the
+active session's last accepted command. At the end: ``SessionStats`` and the session log in the
+standard format (``trocar.sim.log``) with a sidecar ``<log>.teleop.npz``.
 
-The plant sits behind ``Backend`` (``reset / observe / step / close``, as upkie's backends): the
-loop does not know whether it drives ``SimulatedBackend`` or a real robot.
+No packet can end the session. It ends at ``duration_s``, when ``stop`` is set (``serve`` sets it
+on SIGINT and SIGTERM), or when the robot itself fails (the simulated plant diverges, the backend
+raises): then the log and statistics are still written, and ``SimulationDiverged`` says why.
 """
 
 from __future__ import annotations
 
 import gc
 import ipaddress
+import signal
 import socket
+import threading
 import time
-from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
-from typing import NamedTuple
+from contextlib import contextmanager
+from dataclasses import replace
 
 import numpy as np
 
 from trocar.control.law import Reference
 from trocar.errors import ConfigurationError, SimulationDiverged
-from trocar.teleop.protocol import (
-    DEFAULT_TAG_SIZE,
-    Codec,
-    FaultCode,
-    FeedbackPacket,
-    PacketType,
-    PacketValidator,
-    RobotState,
-)
-from trocar.teleop.rate import RateKeeper, RateStats
-from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace
+from trocar.teleop.backend import Backend, Observation, SimulatedBackend, hold_torque
+from trocar.teleop.protocol import DEFAULT_TAG_SIZE, Codec, FaultCode, FeedbackPacket, RobotState
+from trocar.teleop.rate import RateKeeper
+from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace, scenario_workspace
+from trocar.teleop.session import SessionGate
+from trocar.teleop.stats import SessionStats, hold_events, session_stats
 
 PLANTS = ("fast-chain", "pinocchio", "mujoco")
 """Simulated plants of ``serve``: the compiled RK4 twin of the Pinocchio plant (published
 parameters; the default, cheap enough to leave the 1 ms tick to the loop), the Python Pinocchio RK4
 plant, or MuJoCo (repaired parameters)."""
 DEFAULT_PORT = 47000
+MAX_CONTROL_FAULT_EVENTS = 20
+TORQUE_LIMIT_TOLERANCE = 1e-9
+"""Relative slack on ``tau_max`` before a law output counts as beyond the limits."""
 
 
-# -- backend ------------------------------------------------------------------------------------
-
-
-class Observation(NamedTuple):
-    """The robot's state at one tick."""
-
-    q_measured: np.ndarray
-    """Joint positions as the controller sees them [m, rad] (nq,)."""
-    qd_measured: np.ndarray
-    """Joint velocities as the controller sees them [m/s, rad/s] (nq,)."""
-    q: np.ndarray
-    """True joint positions (a real robot: = measured) [m, rad] (nq,)."""
-    qd: np.ndarray
-    """True joint velocities [m/s, rad/s] (nq,)."""
-
-
-class Backend(ABC):
-    """What the loop needs from a robot, simulated or real. ``period_s``: the control period [s];
-    ``kinematics``: a ``trocar.Robot`` with the robot's geometry (true tip and D for the log)."""
-
-    period_s: float
-    kinematics: object
-
-    @abstractmethod
-    def reset(self) -> Observation:
-        """Bring the robot to its start state (simulation) or read it (real robot)."""
-
-    @abstractmethod
-    def observe(self) -> Observation:
-        """The state now."""
-
-    @abstractmethod
-    def step(self, tau: np.ndarray, periods: int = 1) -> None:
-        """Apply the joint torque ``tau`` [N, N·m] (simulation: integrate it over ``periods``
-        control periods; real robot: send it and return). The loop passes ``periods > 1`` when it
-        skipped late ticks, so that a simulated robot keeps pace with the clock, holding the torque
-        as a real one would."""
-
-    def close(self) -> None:
-        """Release the robot (real robot: zero torque / brakes). Nothing to do in simulation."""
-        return None
-
-    def describe(self) -> dict:
-        return {"backend": type(self).__name__}
-
-
-class SimulatedBackend(Backend):
-    """A ``trocar.sim`` plant with a sensor: ``step`` integrates one control period."""
-
-    def __init__(self, plant, q0, *, period_s: float = 1e-3, sensor=None) -> None:
-        from trocar.sim.plant import substep_count
-        from trocar.sim.sensors import IdealSensor
-
-        substep_count(period_s, plant.dt)  # the plant step must divide the period
-        self.plant = plant
-        self.kinematics = plant.kinematics
-        self.period_s = float(period_s)
-        self.sensor = IdealSensor() if sensor is None else sensor
-        self.q0 = np.array(q0, dtype=float)
-        self._q = np.zeros(plant.nq)
-        self._qd = np.zeros(plant.nq)
-
-    def reset(self) -> Observation:
-        self.plant.reset(self.q0, np.zeros_like(self.q0))
-        self.sensor.reset(self.period_s, self.q0, np.zeros_like(self.q0))
-        return self.observe()
-
-    def observe(self) -> Observation:
-        self.plant.read_state(self._q, self._qd)
-        m = self.sensor.measure(self._q, self._qd)
-        return Observation(m.q, m.qd, self._q.copy(), self._qd.copy())
-
-    def step(self, tau, periods: int = 1) -> None:
-        self.plant.step(tau, self.period_s * int(periods))
-
-    def describe(self) -> dict:
-        d = {"backend": "simulated", "plant": self.plant.describe()}
-        if hasattr(self.sensor, "describe"):
-            d["sensor"] = self.sensor.describe()
-        return d
-
-
-# -- statistics -------------------------------------------------------------------------------
-
-
-def _pct(a, q) -> float:
-    a = np.asarray(a, float)
-    a = a[np.isfinite(a)]
-    return float(np.percentile(a, q)) if a.size else float("nan")
-
-
-@dataclass
-class SessionStats:
-    """What a teleoperation session measured. Times [s], lengths [m], torques [N, N·m]."""
-
-    ticks: int
-    rate: RateStats
-    compute_median_s: float
-    """``law.compute`` wall time, median [s]."""
-    compute_p99_s: float
-    tick_busy_p99_s: float
-    """Whole tick (receive, safety, law, plant, log, feedback), p99 [s]."""
-    packets_received: int
-    packets_accepted: int
-    dropped: dict
-    """Drop reason → count."""
-    latency_median_s: float
-    """Command read → torque computed from it, median [s]."""
-    latency_p99_s: float
-    latency_e2e_median_s: float
-    """Master send → torque, median [s]; meaningful only when the master shares this machine's
-    monotonic clock (loopback)."""
-    latency_e2e_p99_s: float
-    tracking_error_max_m: float
-    tracking_error_rms_m: float
-    """‖x − x_d‖ while running (true tip vs the smoothed reference) [m]."""
-    trocar_distance_max_m: float
-    trocar_distance_rms_m: float
-    torque_step_max: list
-    """Largest |τ[k] − τ[k−1]| per joint [N, N·m]."""
-    saturated_ticks: int
-    watchdog_trips: int
-    engagements: int
-    clamped_commands: int
-    feedback_sent: int
-    final_state: str
-    torque_limited_ticks: int = 0
-    """Ticks where the torque slew limit clipped the law's torque."""
-    hold_events: list = field(default_factory=list)
-    """Per watchdog trip: ``{"t_s", "since_last_command_s", "tip_motion_after_m"}``."""
-    log_path: str | None = None
-
-    def summary(self) -> str:
-        ms, mm = 1e3, 1e3
-        r = self.rate
-        drops = {k: v for k, v in self.dropped.items() if v}
-        lines = [
-            f"robot: {self.ticks} ticks, final state {self.final_state}",
-            f"  loop period: median {r.period_median_s * ms:.3f} ms, p99 {r.period_p99_s * ms:.3f} "
-            f"ms, max {r.period_max_s * ms:.3f} ms; |error| p99 {r.period_error_p99_s * ms:.3f} ms",
-            f"  deadline misses: {r.late_ticks} ({100 * r.late_fraction:.3f} %), skipped ticks "
-            f"{r.skipped_ticks}",
-            f"  compute per step: law median {self.compute_median_s * ms:.3f} ms, p99 "
-            f"{self.compute_p99_s * ms:.3f} ms; whole tick p99 {self.tick_busy_p99_s * ms:.3f} ms",
-            f"  packets: {self.packets_received} received, {self.packets_accepted} accepted, "
-            f"dropped {drops or 0}",
-            f"  command → torque latency: read→torque median {self.latency_median_s * ms:.3f} ms, "
-            f"p99 {self.latency_p99_s * ms:.3f} ms; send→torque (same clock) median "
-            f"{self.latency_e2e_median_s * ms:.3f} ms, p99 {self.latency_e2e_p99_s * ms:.3f} ms",
-            f"  tracking error (running): max {self.tracking_error_max_m * mm:.3f} mm, RMS "
-            f"{self.tracking_error_rms_m * mm:.3f} mm",
-            f"  trocar distance D: max {self.trocar_distance_max_m * mm:.3f} mm, RMS "
-            f"{self.trocar_distance_rms_m * mm:.3f} mm",
-            "  max torque step per tick: "
-            + ", ".join(f"{x:.2f}" for x in self.torque_step_max)
-            + f"; saturated ticks {self.saturated_ticks}, slew-limited ticks "
-            f"{self.torque_limited_ticks}",
-            f"  safety: engagements {self.engagements}, watchdog trips {self.watchdog_trips}, "
-            f"clamped commands {self.clamped_commands}; feedback sent {self.feedback_sent}",
-        ]
-        for ev in self.hold_events:
-            lines.append(
-                f"  hold at t={ev['t_s']:.3f} s, {ev['since_last_command_s'] * ms:.1f} ms (robot "
-                f"clock; wall {ev['since_last_command_wall_s'] * ms:.1f} ms) after the last command, held {ev['hold_length_s']:.3f} s; tip motion during the hold: "
-                f"{ev['tip_motion_after_m'] * mm:.3f} mm"
-            )
-        if self.log_path:
-            lines.append(f"  log: {self.log_path}")
-        return "\n".join(lines)
-
-    def as_dict(self) -> dict:
-        d = {k: v for k, v in self.__dict__.items() if k != "rate"}
-        d["rate"] = self.rate._asdict()
-        return d
-
-
-# -- the loop ----------------------------------------------------------------------------------
+# -- sockets ------------------------------------------------------------------------------------
 
 
 def is_loopback(host: str) -> bool:
-    if host in ("localhost",):
-        return True
+    """Whether ``host`` (a name or an address) resolves to a loopback address."""
     try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
+        return ipaddress.ip_address(resolve_host(host)).is_loopback
+    except ConfigurationError:
         return False
+
+
+def resolve_host(host: str) -> str:
+    """The IPv4 address of ``host``; ``ConfigurationError`` naming ``--host`` when it has none."""
+    try:
+        return socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0]
+    except (socket.gaierror, UnicodeError, IndexError) as exc:
+        raise ConfigurationError(
+            f"--host {host!r}: cannot resolve this name to an IPv4 address ({exc}); give an "
+            "address such as 127.0.0.1"
+        ) from None
+
+
+def check_port(port, flag: str = "--port") -> int:
+    if not isinstance(port, int) or isinstance(port, bool) or not 0 <= port <= 65535:
+        raise ConfigurationError(
+            f"{flag} {port!r}: a UDP port is an integer in [0, 65535] (0: any free port)"
+        )
+    return port
 
 
 def open_socket(host: str = "127.0.0.1", port: int = DEFAULT_PORT, *, allow_remote=False):
     """A non-blocking UDP socket bound to ``host:port``. A non-loopback ``host`` needs
-    ``allow_remote=True`` (the robot then listens to the network: use a strong key)."""
-    if not is_loopback(host) and not allow_remote:
+    ``allow_remote=True`` (``trocar serve --allow-remote``: the robot then listens to the network;
+    use a strong key)."""
+    check_port(port)
+    address = resolve_host(host)
+    if not ipaddress.ip_address(address).is_loopback and not allow_remote:
         raise ConfigurationError(
-            f"refusing to bind {host!r}: not a loopback address. Pass allow_remote=True "
-            "(trocar serve --allow-remote) to listen on the network, with a strong key"
+            f"--host {host!r} ({address}) is not a loopback address: add --allow-remote to "
+            "listen on the network (with a strong key)"
         )
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
-        sock.bind((host, int(port)))
+        sock.bind((address, port))
     except OSError as exc:
         sock.close()
-        raise ConfigurationError(f"cannot bind UDP {host}:{port}: {exc}") from exc
+        raise ConfigurationError(
+            f"--host {host} --port {port}: cannot bind UDP ({exc.strerror or exc}); choose "
+            "another port, or stop what holds it"
+        ) from None
     sock.setblocking(False)
     return sock
 
 
-def _trocar_force(kin, q, p_tr, k_wall) -> tuple[np.ndarray, float]:
+def drain(sock, limit: int = 1_000_000) -> int:
+    """Read and discard every datagram queued on ``sock``; returns how many."""
+    n = 0
+    while n < limit:
+        try:
+            sock.recvfrom(2048)
+        except (BlockingIOError, InterruptedError):
+            break
+        except OSError:
+            break
+        n += 1
+    return n
+
+
+# -- the loop ------------------------------------------------------------------------------------
+
+
+def _trocar_force(kin, q, p_tr, k_wall) -> np.ndarray:
     line = kin.instrument_line(q)
     u = line.direction_in_base
     p_l = line.origin_in_base + float((p_tr - line.origin_in_base) @ u) * u
-    return k_wall * (p_l - p_tr), float(np.linalg.norm(p_l - p_tr))
+    return k_wall * (p_l - p_tr)
 
 
 def _warm_up(law, backend, p_tr) -> None:
     """One law evaluation and one plant step before the clock starts (the caller resets the
     backend afterwards): a compiled law or plant (numba) compiles on its first call, which in a
-    fresh environment takes seconds and would blow the first deadline. A law that fails here fails
-    again in the loop, which stops the session and keeps the log."""
-    from trocar.control.law import Reference
-
+    fresh environment takes seconds and would blow the first deadline."""
     q = np.asarray(backend.observe()[0], dtype=float)
     tau = np.zeros_like(q)
     try:
         tip = backend.kinematics.tip_position(q)
         tau = np.asarray(law.compute(q, np.zeros_like(q), Reference.fixed(tip, p_tr)).tau, float)
-    except Exception:  # noqa: BLE001 - reported by the loop itself
+    except Exception:  # noqa: BLE001 - the loop's control-fault path handles a failing law
         pass
-    if np.all(np.isfinite(tau)):
-        backend.step(tau)
+    if not np.all(np.isfinite(tau)):
+        tau = np.zeros_like(q)
+    backend.step(tau)
+    hold_torque(backend.kinematics, q, np.zeros_like(q))
+
+
+class _Stop(Exception):
+    """The robot itself failed: end the session (log and statistics are still written)."""
+
+
+class _Loop:
+    """The per-tick steps of ``run_session``, with the state they share."""
+
+    def __init__(self, backend, law, safety, gate, sock, p_tr, options: dict, log, ext):
+        self.backend, self.law, self.safety, self.gate, self.sock = backend, law, safety, gate, sock
+        self.kin = backend.kinematics
+        self.p_tr = p_tr
+        self.period = backend.period_s
+        self.log, self.ext = log, ext
+        self.feedback_every = options["feedback_every"]
+        self.k_wall = options["k_wall"]
+        self.max_datagrams = options["max_datagrams_per_tick"]
+        self.tau_max = options["tau_max"]
+        self.step_limit = options["torque_step_limit"]
+        self.hold_through = options["hold_through_overruns"]
+        nq = self.kin.nq
+        self.received = 0
+        self.last = None  # last accepted command of the active session
+        self.fb_seq = 0
+        self.feedback_sent = 0
+        self.tau_prev: np.ndarray | None = None
+        self.dtau_max = np.zeros(nq)
+        self.torque_limited_ticks = 0
+        self.hold_marks: list = []
+        self.fault_events: list = []
+        self.v1_reported = False
+        self.in_control_hold = False
+        self.workspace_excursion = 0.0
+        self.mono = time.monotonic_ns
+
+    # -- receive ---------------------------------------------------------------------------------
+    def receive(self, t_robot: float):
+        """Read what is pending; returns the newest accepted command of this tick (or None)."""
+        newest = None
+        gate, safety = self.gate, self.safety
+        for _ in range(self.max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(2048)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP errors surfacing on the socket
+                break
+            self.received += 1
+            res = gate.receive(data, addr, self.mono())
+            if res.reply is not None:
+                try:
+                    self.sock.sendto(res.reply, addr)
+                except OSError:
+                    pass
+            if res.command is None:
+                continue
+            if res.new_session:
+                safety.new_session()
+                self.last = None
+                self.fb_seq = 0
+            safety.on_command(res.command.packet, t_robot)
+            newest = res.command
+        if newest is not None:
+            self.last = newest
+        return newest
+
+    # -- safety, law, torque -------------------------------------------------------------------
+    def reference(self, k: int, t_robot: float, skipped: int, now_ns: int):
+        safety = self.safety
+        trips = safety.watchdog_trips
+        ref = safety.step(t_robot, periods=1 + skipped)
+        if safety.watchdog_trips != trips:
+            last = self.last
+            wall_gap = (now_ns - last.receive_time_ns) * 1e-9 if last else float("nan")
+            self.hold_marks.append((k, t_robot - safety.last_command_time_s, wall_gap))
+        return ref
+
+    def observe(self, k: int) -> Observation:
+        try:
+            obs = self.backend.observe()
+        except Exception as exc:  # noqa: BLE001
+            raise _Stop(f"the robot's observe() raised at tick {k}: {type(exc).__name__}: {exc}")
+        if not (np.all(np.isfinite(obs.q_measured)) and np.all(np.isfinite(obs.qd_measured))):
+            raise _Stop(
+                f"the robot's measured state is not finite at tick {k} (q {obs.q_measured}, "
+                f"qd {obs.qd_measured}): the simulated plant diverged or a sensor failed"
+            )
+        return obs
+
+    def law_torque(self, obs: Observation, reference: Reference):
+        """(output or None, why it failed or None). Never raises."""
+        try:
+            out = self.law.compute(obs.q_measured, obs.qd_measured, reference)
+            tau = np.asarray(out.tau, dtype=float)
+        except Exception as exc:  # noqa: BLE001 — a failing law is a control fault, not an exit
+            return None, f"the law raised {type(exc).__name__}: {exc}"
+        if tau.shape != obs.q_measured.shape or not np.all(np.isfinite(tau)):
+            return None, f"the law returned a non-finite or misshapen torque {tau.tolist()}"
+        tmax = self.tau_max
+        if tmax is not None and np.any(np.abs(tau) > tmax * (1 + TORQUE_LIMIT_TOLERANCE)):
+            j = int(np.argmax(np.abs(tau) / tmax))
+            return None, f"the law's torque {tau[j]:.4g} on joint {j + 1} exceeds ±{tmax[j]:.4g}"
+        return out, None
+
+    def control(self, k: int, t_robot: float, obs: Observation, reference: Reference):
+        """(the law's output, None) or (None, why) when the safe hold acts this tick: the law just
+        failed, or failed earlier and the operator has not re-enabled yet."""
+        safety = self.safety
+        if safety.fault is FaultCode.CONTROL:
+            safety.measured_tip_in_base = self.kin.tip_position(obs.q_measured)
+            self.in_control_hold = True
+            return None, "holding after a control fault"
+        if self.in_control_hold:  # re-enabled after a control fault: the law starts afresh
+            self.in_control_hold = False
+            self.law.reset()
+        out, why = self.law_torque(obs, reference)
+        if why is None:
+            return out, None
+        safety.control_fault()
+        safety.measured_tip_in_base = self.kin.tip_position(obs.q_measured)
+        self.in_control_hold = True
+        if len(self.fault_events) < MAX_CONTROL_FAULT_EVENTS:
+            self.fault_events.append({"tick": k, "t_s": t_robot, "why": why})
+        return None, why
+
+    def limit(self, tau: np.ndarray) -> np.ndarray:
+        """Clip to ±tau_max and to the slew limit: what reaches the backend."""
+        if self.tau_max is not None:
+            tau = np.clip(tau, -self.tau_max, self.tau_max)
+        prev = self.tau_prev
+        if self.step_limit is not None and prev is not None:
+            dtau = tau - prev
+            limited = np.clip(dtau, -self.step_limit, self.step_limit)
+            if np.any(limited != dtau):
+                self.torque_limited_ticks += 1
+                tau = prev + limited
+        if not np.all(np.isfinite(tau)):  # cannot happen: both inputs are finite; belt and braces
+            tau = np.zeros_like(tau) if prev is None else prev.copy()
+        return tau
+
+    def apply(self, k: int, tau: np.ndarray) -> None:
+        try:
+            self.backend.step(tau)
+        except Exception as exc:  # noqa: BLE001
+            raise _Stop(f"the robot's step() raised at tick {k}: {type(exc).__name__}: {exc}")
+
+    # -- log and feedback ------------------------------------------------------------------------
+    def record(self, k, t_robot, obs, ref, out, tau, compute_s, tick_s, lateness_s) -> None:
+        log, ext, p_tr = self.log, self.ext, self.p_tr
+        line = self.kin.instrument_line(obs.q)
+        log.t[k] = t_robot
+        log.q[k] = obs.q
+        log.qd[k] = obs.qd
+        log.q_measured[k] = obs.q_measured
+        log.qd_measured[k] = obs.qd_measured
+        log.tau[k] = tau
+        log.tau_unsaturated[k] = tau if out is None else out.tau_unsaturated
+        log.n_saturated[k] = 0 if out is None else out.n_saturated
+        log.holding[k] = ref.state is not RobotState.RUNNING
+        log.x[k] = line.tip_in_base
+        log.x_measured[k] = line.tip_in_base if out is None else out.tip_in_base
+        log.x_d[k] = ref.position
+        log.xd_d[k] = ref.velocity
+        log.xdd_d[k] = ref.acceleration
+        log.p_tr[k] = p_tr
+        u = line.direction_in_base
+        w = p_tr - line.origin_in_base
+        log.D[k] = float(np.linalg.norm(w - (w @ u) * u))
+        log.D_measured[k] = log.D[k] if out is None else out.trocar_distance
+        log.e[k] = float(np.linalg.norm(line.tip_in_base - ref.position))
+        log.compute_time_s[k] = compute_s
+        ext["tick_time_s"][k] = tick_s
+        ext["lateness_s"][k] = lateness_s
+        ext["state"][k] = int(self.safety.state)
+        ext["fault"][k] = int(self.safety.fault)
+        ext["command_sequence"][k] = ref.command_sequence
+        ws = self.safety.config.workspace
+        if ws is not None:
+            self.workspace_excursion = max(
+                self.workspace_excursion, ws.distance_outside(line.tip_in_base)
+            )
+        if self.tau_prev is not None:
+            np.maximum(self.dtau_max, np.abs(tau - self.tau_prev), out=self.dtau_max)
+        self.tau_prev = tau
+
+    def feedback(self, k: int, obs, ref, out) -> None:
+        active = self.gate.active
+        if active is None or active.address is None or k % self.feedback_every:
+            return
+        tip = self.log.x[k] if out is None else out.tip_in_base
+        dist = self.log.D[k] if out is None else out.trocar_distance
+        force = _trocar_force(self.kin, obs.q_measured, self.p_tr, self.k_wall)
+        self.fb_seq += 1
+        last = self.last
+        pkt = FeedbackPacket(
+            self.fb_seq,
+            self.mono(),
+            last.packet.sequence if last else 0,
+            last.packet.master_time_ns if last else 0,
+            tuple(float(v) for v in tip),
+            tuple(float(v) for v in ref.position),
+            float(dist),
+            tuple(float(v) for v in force),
+            self.safety.state,
+            self.safety.fault,
+            active.session,
+        )
+        try:
+            self.sock.sendto(self.gate.codec.encode(pkt), active.address)
+            self.feedback_sent += 1
+        except Exception:  # noqa: BLE001 — OSError, or a value beyond the wire's bounds: skip it
+            pass
+
+    def report_v1(self, announce) -> None:
+        if not self.v1_reported and self.gate.v1_address is not None and announce:
+            self.v1_reported = True
+            announce(
+                f"trocar serve: dropped a protocol-version-1 datagram from {self.gate.v1_address}: "
+                "this robot speaks version 2 (HELLO/WELCOME handshake); update the master"
+            )
+
+
+def _allocate(n: int, nq: int, meta: dict):
+    from trocar.sim.log import Log
+
+    log = Log.allocate(n, nq, meta)
+    ext = {
+        "tick_time_s": np.full(n, np.nan),
+        "lateness_s": np.full(n, np.nan),
+        "state": np.zeros(n, np.int8),
+        "fault": np.zeros(n, np.int8),
+        "command_sequence": np.zeros(n, np.uint64),
+        "latency_s": np.full(n, np.nan),
+        "latency_e2e_s": np.full(n, np.nan),
+        "tick_busy_s": np.full(n, np.nan),
+    }
+    return log, ext
+
+
+def _metadata(backend, law, safety, p_tr, rate_mode, hold_through_overruns, n, extra) -> dict:
+    meta = {
+        "kind": "teleoperation",
+        "control_dt_s": backend.period_s,
+        "n_ticks_planned": n,
+        "law": {"name": getattr(law, "name", type(law).__name__), **_params(law)},
+        "backend": backend.describe(),
+        "safety": _safety_record(safety.config),
+        "p_tr": p_tr.tolist(),
+        "rate_mode": rate_mode,
+        "hold_through_overruns": hold_through_overruns,
+        "time_note": "t is the robot (plant) time: k·control_dt, plus the periods of skipped late "
+        "ticks when hold_through_overruns (the previous torque held over them)",
+    }
+    meta.update(extra or {})
+    return meta
 
 
 def run_session(
     backend: Backend,
     law,
     safety: TeleopSafety,
-    validator: PacketValidator,
+    gate: SessionGate,
     sock,
     p_tr,
     *,
@@ -295,253 +416,187 @@ def run_session(
     max_datagrams_per_tick: int = 64,
     hold_through_overruns: bool = False,
     torque_step_limit=None,
+    tau_max=None,
     ready=None,
+    stop: threading.Event | None = None,
+    announce=None,
 ) -> SessionStats:
     """Run the real-time loop for ``duration_s`` [s] at ``1 / backend.period_s``.
 
     ``p_tr``: the trocar point [m] (fixed). ``feedback_every``: send feedback every this many ticks.
     ``k_wall``: stiffness of the virtual abdominal wall for the feedback force [N/m].
+    ``tau_max``: joint torque limits [N, N·m] (nq,) or None: a law output beyond them is a
+    control fault (safe hold), and what reaches the backend is clipped to them.
     ``torque_step_limit``: largest change of each joint torque per tick [N, N·m] (nq,) or None;
-    steps beyond it are clipped and counted (``torque_limited_ticks``). ``ready``:
-    called once, just before the first tick (tests start their master from it).
+    steps beyond it are clipped and counted (``torque_limited_ticks``). ``ready``: called once,
+    after the warm-up and the discarding of whatever was queued, just before the first tick.
+    ``stop``: an event that ends the session cleanly at the next tick.
 
-    Overruns: when a tick starts so late that whole periods were skipped (``RateStats.skipped_ticks``),
-    by default the simulated robot and the smoother advance one period per executed tick
-    (lockstep: the simulated world pauses during the overrun, and the statistics say how often).
-    ``hold_through_overruns=True`` instead integrates the held torque over the skipped periods, as
-    a real robot would experience them; on an overloaded machine that destabilises the loop,
-    which is the honest answer for a real robot, but not a useful simulation. The safety chain
-    (watchdog, extrapolation, smoother) runs on the robot's clock (``log.t``), so that in lockstep
-    the watchdog's 30 ms are 30 ms of the simulated world. Never raises on
-    bad packets; a non-finite torque stops the session (state ``fault``), writes the log and raises
-    ``SimulationDiverged``.
+    Overruns: when a tick starts so late that whole periods were skipped, by default the
+    simulated robot and the smoother advance one period per executed tick (lockstep: the
+    simulated world pauses during the overrun, and the statistics say how often).
+    ``hold_through_overruns=True`` integrates the held torque over the skipped periods instead, as
+    a real robot would live them. The safety chain (watchdog, extrapolation, smoother) runs on the
+    robot's clock (``log.t``). Never raises on packets or on a failing law; raises
+    ``SimulationDiverged`` (after writing the log) only when the robot itself fails.
     """
-    from trocar.sim.log import Log
-
     period = backend.period_s
     n = int(round(duration_s / period))
-    if n < 1:
+    if not np.isfinite(duration_s) or n < 1:
         raise ConfigurationError(f"duration_s must be at least one period, got {duration_s}")
     kin = backend.kinematics
     nq = kin.nq
     p_tr = np.asarray(p_tr, dtype=float)
-    codec = validator.codec
-    meta = {
-        "kind": "teleoperation",
-        "control_dt_s": period,
-        "n_ticks_planned": n,
-        "law": {"name": getattr(law, "name", type(law).__name__), **_params(law)},
-        "backend": backend.describe(),
-        "safety": _safety_record(safety.config),
-        "p_tr": p_tr.tolist(),
-        "rate_mode": rate_mode,
-        "hold_through_overruns": hold_through_overruns,
-        "time_note": "t is the robot (plant) time: k·control_dt, plus the periods of skipped late "
-        "ticks when hold_through_overruns (the previous torque held over them)",
+    options = {
+        "feedback_every": max(1, int(feedback_every)),
+        "k_wall": float(k_wall),
+        "max_datagrams_per_tick": int(max_datagrams_per_tick),
+        "hold_through_overruns": bool(hold_through_overruns),
+        "tau_max": _per_joint(tau_max, nq, "tau_max"),
+        "torque_step_limit": _per_joint(torque_step_limit, nq, "torque_step_limit"),
     }
-    meta.update(metadata or {})
-    log = Log.allocate(n, nq, meta)
-    ext = {
-        "tick_time_s": np.full(n, np.nan),
-        "lateness_s": np.full(n, np.nan),
-        "state": np.zeros(n, np.int8),
-        "fault": np.zeros(n, np.int8),
-        "command_sequence": np.zeros(n, np.uint64),
-        "latency_s": np.full(n, np.nan),
-        "latency_e2e_s": np.full(n, np.nan),
-        "tick_busy_s": np.full(n, np.nan),
-    }
+    meta = _metadata(backend, law, safety, p_tr, rate_mode, hold_through_overruns, n, metadata)
+    log, ext = _allocate(n, nq, meta)
     rk = RateKeeper(1.0 / period, mode=rate_mode, spin_margin_s=spin_margin_s, capacity=n + 1)
     backend.reset()
     _warm_up(law, backend, p_tr)
     law.reset()
     safety.reset()
     backend.reset()
-    reply_to = None
-    fb_seq = 0
-    feedback_sent = 0
-    received = 0
-    last = None  # last accepted command
-    tau_prev = None
-    dtau_max = np.zeros(nq)
+    loop = _Loop(backend, law, safety, gate, sock, p_tr, options, log, ext)
     failure = None
+    stopped_by = "duration"
     done = 0
-    hold_marks = []  # (tick index, since last command)
-    skipped_before = 0
     sim_time = 0.0
-    torque_limited_ticks = 0
-    if torque_step_limit is not None:
-        torque_step_limit = np.broadcast_to(np.asarray(torque_step_limit, float), (nq,)).copy()
-        if not np.all(torque_step_limit > 0):
-            raise ConfigurationError(f"torque_step_limit must be > 0, got {torque_step_limit}")
-    mono = time.monotonic_ns
-    # A collection of the cyclic garbage collector can take milliseconds: freeze what exists and
-    # collect only after the session (the loop allocates little and nothing cyclic).
-    gc_was_enabled = gc.isenabled()
-    gc.collect()
-    gc.freeze()
-    gc.disable()
-    if ready is not None:
-        ready()
-    rk.reset()
-    t0 = rk.next_deadline_s
-    try:
-        for k in range(n):
-            tick = rk.wait()
-            if tick - t0 >= duration_s:  # late ticks were skipped: stop on the clock
-                break
-            busy0 = time.perf_counter()
-            now_ns = mono()
-            skipped = rk.skipped_ticks - skipped_before
-            skipped_before = rk.skipped_ticks
-            if not hold_through_overruns:
-                skipped = 0  # lockstep: the simulated world pauses during an overrun
-            elif skipped and tau_prev is not None:
-                # late tick: the held torque acted over the missed periods too (ZOH, as on a robot)
-                backend.step(tau_prev, skipped)
-            sim_time += skipped * period
-            # the safety chain (watchdog, extrapolation, smoother) runs on the robot's clock
-            t_robot = sim_time
-            # -- receive ------------------------------------------------------------------
-            newest = None
-            for _ in range(max_datagrams_per_tick):
-                try:
-                    data, addr = sock.recvfrom(2048)
-                except (BlockingIOError, InterruptedError):
+    skipped_before = 0
+    with _gc_paused():
+        gate.discard(drain(sock))  # what was queued while warming up is too old to act on
+        if ready is not None:
+            ready()
+        rk.reset()
+        t0 = rk.next_deadline_s
+        try:
+            for k in range(n):
+                tick = rk.wait()
+                if tick - t0 >= duration_s:  # late ticks were skipped: stop on the clock
                     break
-                except OSError:  # e.g. ICMP errors surfacing on the socket
+                if stop is not None and stop.is_set():
+                    stopped_by = getattr(stop, "reason", "stop")
                     break
-                received += 1
-                rx_ns = mono()
-                acc = validator.accept(data, rx_ns)
-                if acc is None:
-                    continue
-                safety.on_command(acc.packet, t_robot)
-                newest = acc
-                reply_to = addr
-            if newest is not None:
-                last = newest
-            # -- safety → reference → law → torque ----------------------------------------
-            trips = safety.watchdog_trips
-            ref = safety.step(t_robot, periods=1 + skipped)
-            if safety.watchdog_trips != trips:
-                wall_gap = (now_ns - last.receive_time_ns) * 1e-9 if last else float("nan")
-                hold_marks.append((k, t_robot - safety.last_command_time_s, wall_gap))
-            obs = backend.observe()
-            reference = Reference(ref.position, ref.velocity, ref.acceleration, p_tr)
-            c0 = time.perf_counter()
-            try:
-                out = law.compute(obs.q_measured, obs.qd_measured, reference)
-            except Exception as exc:  # noqa: BLE001 — stop safely, write the log, then raise
-                failure = f"the law raised at tick {k}: {type(exc).__name__}: {exc}"
-                safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
-                break
-            c1 = time.perf_counter()
-            tau = out.tau
-            tau_ns = mono()
-            if newest is not None:
-                ext["latency_s"][k] = (tau_ns - newest.receive_time_ns) * 1e-9
-                ext["latency_e2e_s"][k] = (tau_ns - newest.packet.master_time_ns) * 1e-9
-            if not np.all(np.isfinite(tau)):
-                failure = (
-                    f"the law returned a non-finite torque {np.asarray(tau).tolist()} at tick {k}"
+                busy0 = time.perf_counter()
+                now_ns = loop.mono()
+                skipped = rk.skipped_ticks - skipped_before
+                skipped_before = rk.skipped_ticks
+                if not loop.hold_through:
+                    skipped = 0  # lockstep: the simulated world pauses during an overrun
+                elif skipped and loop.tau_prev is not None:
+                    backend.step(loop.tau_prev, skipped)  # the held torque over missed periods
+                sim_time += skipped * period
+                t_robot = sim_time
+                newest = loop.receive(t_robot)
+                loop.report_v1(announce)
+                ref = loop.reference(k, t_robot, skipped, now_ns)
+                obs = loop.observe(k)
+                reference = Reference(ref.position, ref.velocity, ref.acceleration, p_tr)
+                c0 = time.perf_counter()
+                out, why = loop.control(k, t_robot, obs, reference)
+                c1 = time.perf_counter()
+                if out is None:  # safe hold: gravity compensation and joint damping
+                    tau = hold_torque(kin, obs.q_measured, obs.qd_measured, options["tau_max"])
+                else:
+                    tau = np.asarray(out.tau, dtype=float)
+                tau = loop.limit(tau)
+                tau_ns = loop.mono()
+                if newest is not None:
+                    ext["latency_s"][k] = (tau_ns - newest.receive_time_ns) * 1e-9
+                    ext["latency_e2e_s"][k] = (tau_ns - newest.packet.master_time_ns) * 1e-9
+                loop.apply(k, tau)
+                loop.record(
+                    k, t_robot, obs, ref, out, tau, c1 - c0, tick - t0, rk.last_lateness_s
                 )
-                safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
-                break
-            if torque_step_limit is not None and tau_prev is not None:
-                # last line of defence: the torque slews at most torque_step_limit per tick
-                dtau = tau - tau_prev
-                limited = np.clip(dtau, -torque_step_limit, torque_step_limit)
-                if np.any(limited != dtau):
-                    torque_limited_ticks += 1
-                    tau = tau_prev + limited
-            backend.step(tau)
-            sim_time_next = sim_time + period
-            # -- log ------------------------------------------------------------------------
-            line = kin.instrument_line(obs.q)
-            log.t[k] = sim_time  # = k · period unless ticks were skipped (hold-through)
-            log.q[k] = obs.q
-            log.qd[k] = obs.qd
-            log.q_measured[k] = obs.q_measured
-            log.qd_measured[k] = obs.qd_measured
-            log.tau[k] = tau
-            log.tau_unsaturated[k] = out.tau_unsaturated
-            log.n_saturated[k] = out.n_saturated
-            log.holding[k] = ref.state is not RobotState.RUNNING
-            log.x[k] = line.tip_in_base
-            log.x_measured[k] = out.tip_in_base
-            log.x_d[k] = ref.position
-            log.xd_d[k] = ref.velocity
-            log.xdd_d[k] = ref.acceleration
-            log.p_tr[k] = p_tr
-            u = line.direction_in_base
-            w = p_tr - line.origin_in_base
-            log.D[k] = float(np.linalg.norm(w - (w @ u) * u))
-            log.D_measured[k] = out.trocar_distance
-            log.e[k] = float(np.linalg.norm(line.tip_in_base - ref.position))
-            log.compute_time_s[k] = c1 - c0
-            ext["tick_time_s"][k] = tick - t0
-            ext["lateness_s"][k] = rk.last_lateness_s
-            ext["state"][k] = int(ref.state)
-            ext["fault"][k] = int(ref.fault)
-            ext["command_sequence"][k] = ref.command_sequence
-            if tau_prev is not None:
-                np.maximum(dtau_max, np.abs(tau - tau_prev), out=dtau_max)
-            tau_prev = tau
-            # -- feedback -------------------------------------------------------------------
-            if reply_to is not None and k % feedback_every == 0:
-                force, _ = _trocar_force(kin, obs.q_measured, p_tr, k_wall)
-                fb_seq += 1
-                pkt = FeedbackPacket(
-                    fb_seq,
-                    mono(),
-                    last.packet.sequence if last else 0,
-                    last.packet.master_time_ns if last else 0,
-                    tuple(out.tip_in_base),
-                    tuple(ref.position),
-                    float(out.trocar_distance),
-                    tuple(force),
-                    ref.state,
-                    ref.fault,
-                )
-                try:
-                    sock.sendto(codec.encode(pkt), reply_to)
-                    feedback_sent += 1
-                except OSError:
-                    pass
-            ext["tick_busy_s"][k] = time.perf_counter() - busy0
-            sim_time = sim_time_next
-            done = k + 1
-    finally:
-        if gc_was_enabled:
-            gc.enable()
-        gc.unfreeze()
-        backend.close()
-    if failure is not None and reply_to is not None:
-        _send_fault(codec, sock, reply_to, fb_seq + 1, safety)
-    written = None
-    used = log.truncated(done)
+                loop.feedback(k, obs, ref, out)
+                ext["tick_busy_s"][k] = time.perf_counter() - busy0
+                sim_time += period
+                done = k + 1
+        except _Stop as exc:
+            failure = str(exc)
+            stopped_by = "failure"
+            safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
+        finally:
+            backend.close()
+    if failure is not None and gate.active is not None and gate.active.address is not None:
+        _send_fault(gate, sock, safety)
+    return _finish(loop, rk, done, failure, stopped_by, log_path)
+
+
+def _finish(loop: _Loop, rk, done, failure, stopped_by, log_path) -> SessionStats:
+    """Write the log and the sidecar, build the statistics; raise if the robot failed."""
+    used = loop.log.truncated(done)
     used.metadata["ticks_done"] = done
     used.metadata["failure"] = failure
+    used.metadata["stopped_by"] = stopped_by
+    written = None
     if log_path is not None:
         written = used.save(log_path)
         side = written.with_name(written.name[: -len(".npz")] + ".teleop.npz")
-        np.savez(side, **{k: v[:done] for k, v in ext.items()})
-    stats = _session_stats(
-        used, ext, done, rk, validator, received, safety, dtau_max, feedback_sent
+        np.savez(side, **{k: v[:done] for k, v in loop.ext.items()})
+    stats = session_stats(
+        used,
+        loop.ext,
+        done,
+        rk,
+        loop.gate,
+        loop.received,
+        loop.safety,
+        loop.dtau_max,
+        loop.feedback_sent,
     )
-    stats.torque_limited_ticks = torque_limited_ticks
-    stats.hold_events = _hold_events(used, hold_marks, ext["state"][:done])
+    stats.torque_limited_ticks = loop.torque_limited_ticks
+    stats.hold_events = hold_events(used, loop.hold_marks, loop.ext["state"][:done])
+    stats.control_fault_events = loop.fault_events
+    ws = loop.safety.config.workspace
+    stats.workspace = None if ws is None else ws.describe()
+    stats.workspace_excursion_max_m = loop.workspace_excursion
+    stats.stopped_by = stopped_by
+    stats.failure = failure
     stats.log_path = None if written is None else str(written)
     if failure is not None:
-        raise SimulationDiverged(failure, step=done, log_path=stats.log_path)
+        exc = SimulationDiverged(failure, step=done, log_path=stats.log_path)
+        exc.stats = stats  # type: ignore[attr-defined]  (the CLI still writes them)
+        raise exc
     return stats
 
 
-def _send_fault(codec, sock, addr, seq, safety) -> None:
-    x = tuple(float(v) for v in safety.smoother.x)
+@contextmanager
+def _gc_paused():
+    """A collection of the cyclic garbage collector can take milliseconds: freeze what exists and
+    collect only after the session (the loop allocates little and nothing cyclic)."""
+    was_enabled = gc.isenabled()
+    gc.collect()
+    gc.freeze()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+        gc.unfreeze()
+
+
+def _per_joint(value, nq: int, name: str) -> np.ndarray | None:
+    if value is None:
+        return None
+    a = np.broadcast_to(np.asarray(value, float), (nq,)).copy()
+    if not np.all(np.isfinite(a)) or not np.all(a > 0):
+        raise ConfigurationError(f"{name} must be > 0 per joint, got {a}")
+    return a
+
+
+def _send_fault(gate: SessionGate, sock, safety) -> None:
+    x = tuple(float(np.clip(v, -10.0, 10.0)) for v in safety.smoother.x)
+    active = gate.active
     pkt = FeedbackPacket(
-        seq,
+        2**63,
         time.monotonic_ns(),
         0,
         0,
@@ -551,10 +606,11 @@ def _send_fault(codec, sock, addr, seq, safety) -> None:
         (0.0, 0.0, 0.0),
         RobotState.FAULT,
         FaultCode.CONTROL,
+        active.session,
     )
     try:
-        sock.sendto(codec.encode(pkt), addr)
-    except OSError:
+        sock.sendto(gate.codec.encode(pkt), active.address)
+    except Exception:  # noqa: BLE001 — best effort on the way out
         pass
 
 
@@ -562,11 +618,12 @@ LAW_IMPLS = ("auto", "fast", "python")
 
 
 def _build_law(config, robot, impl: str):
-    """The law of ``config`` and the implementation used (``"fast"`` or ``"python"``)."""
+    """The law of ``config`` and the implementation used (``"fast"`` or ``"python"``). The plant
+    is chosen elsewhere: ``config.fast`` is ignored here."""
     from trocar.experiment import build_law
 
     if impl not in LAW_IMPLS:
-        raise ConfigurationError(f"law_impl must be one of {LAW_IMPLS}, got {impl!r}")
+        raise ConfigurationError(f"--law-impl must be one of {LAW_IMPLS}, got {impl!r}")
     if impl in ("auto", "fast"):
         try:
             import numba  # noqa: F401
@@ -575,7 +632,7 @@ def _build_law(config, robot, impl: str):
         except ImportError as exc:
             if impl == "fast":
                 raise ConfigurationError(
-                    f"law_impl='fast' needs numba ({exc}): pip install numba, or use 'python'"
+                    f"--law-impl fast needs numba ({exc}): pip install numba, or use python"
                 ) from exc
         else:
             if config.law in fast_law_names():
@@ -585,10 +642,10 @@ def _build_law(config, robot, impl: str):
                 return make_fast_law(config.law, robot, **options), "fast"
             if impl == "fast":
                 raise ConfigurationError(
-                    f"no fast implementation of {config.law!r}; fast laws: "
-                    f"{', '.join(fast_law_names())}"
+                    f"--law-impl fast: no compiled implementation of {config.law!r}; compiled "
+                    f"laws: {', '.join(fast_law_names())}"
                 )
-    return build_law(config, robot), "python"
+    return build_law(replace(config, fast=False), robot), "python"
 
 
 def _params(law) -> dict:
@@ -608,70 +665,38 @@ def _safety_record(c: SafetyConfig) -> dict:
         "watchdog_s": c.watchdog_s,
         "extrapolation_s": c.extrapolation_s,
         "workspace": None if c.workspace is None else c.workspace.describe(),
+        "workspace_margin_m": c.workspace_margin,
     }
 
 
-def _hold_events(log, marks, state) -> list:
-    """Per watchdog trip: when, how long after the last command (robot clock, and wall clock),
-    and how far the true tip moved from the trip until the hold ended (re-enable) or the session
-    did [m]."""
-    events = []
-    holding = int(RobotState.HOLDING)
-    for k, since, wall_gap in marks:
-        if k >= log.n:
-            continue
-        end = k
-        while end < log.n and state[end] == holding:
-            end += 1
-        seg = log.x[k : max(end, k + 1)]
-        motion = float(np.max(np.linalg.norm(seg - seg[0], axis=1)))
-        events.append(
-            {
-                "t_s": float(log.t[k]),
-                "since_last_command_s": since,
-                "since_last_command_wall_s": wall_gap,
-                "tip_motion_after_m": motion,
-                "hold_length_s": float(log.t[end - 1] - log.t[k]) if end > k else 0.0,
-            }
-        )
-    return events
+# -- signals -------------------------------------------------------------------------------------
 
 
-def _session_stats(log, ext, done, rk, validator, received, safety, dtau_max, fb_sent):
-    running = ext["state"][:done] == int(RobotState.RUNNING)
-    e = log.e[running] if np.any(running) else np.array([np.nan])
-    D = log.D if log.n else np.array([np.nan])
-    lat = ext["latency_s"][:done]
-    e2e = ext["latency_e2e_s"][:done]
-    return SessionStats(
-        ticks=done,
-        rate=rk.stats(),
-        compute_median_s=_pct(log.compute_time_s, 50),
-        compute_p99_s=_pct(log.compute_time_s, 99),
-        tick_busy_p99_s=_pct(ext["tick_busy_s"][:done], 99),
-        packets_received=received,
-        packets_accepted=validator.accepted,
-        dropped=validator.drop_counts(),
-        latency_median_s=_pct(lat, 50),
-        latency_p99_s=_pct(lat, 99),
-        latency_e2e_median_s=_pct(e2e, 50),
-        latency_e2e_p99_s=_pct(e2e, 99),
-        tracking_error_max_m=float(np.nanmax(e)) if np.any(np.isfinite(e)) else float("nan"),
-        tracking_error_rms_m=float(np.sqrt(np.nanmean(e**2)))
-        if np.any(np.isfinite(e))
-        else float("nan"),
-        trocar_distance_max_m=float(np.nanmax(D)) if np.any(np.isfinite(D)) else float("nan"),
-        trocar_distance_rms_m=float(np.sqrt(np.nanmean(D**2)))
-        if np.any(np.isfinite(D))
-        else float("nan"),
-        torque_step_max=[float(x) for x in dtau_max],
-        saturated_ticks=int(np.count_nonzero(log.n_saturated)),
-        watchdog_trips=safety.watchdog_trips,
-        engagements=safety.engagements,
-        clamped_commands=safety.clamped_commands,
-        feedback_sent=fb_sent,
-        final_state=safety.state.name.lower(),
-    )
+class StopEvent(threading.Event):
+    """An event that remembers why it was set (``reason``: ``SIGINT``, ``SIGTERM``...)."""
+
+    reason = "stop"
+
+    def stop(self, reason: str) -> None:
+        self.reason = reason
+        self.set()
+
+
+@contextmanager
+def stop_on_signals(event: StopEvent, signals=(signal.SIGINT, signal.SIGTERM)):
+    """While inside, SIGINT and SIGTERM set ``event`` (the loop ends cleanly at the next tick)
+    instead of interrupting; the previous handlers come back on exit. Only in the main thread."""
+    if threading.current_thread() is not threading.main_thread():
+        yield event
+        return
+    previous = {}
+    for s in signals:
+        previous[s] = signal.signal(s, lambda signum, _frame: event.stop(signal.Signals(signum).name))
+    try:
+        yield event
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 # -- the whole thing, from names ------------------------------------------------------------------
@@ -694,7 +719,7 @@ def serve(
     feedback_hz: float = 500.0,
     start_path: str | None = None,
     safety: SafetyConfig | None = None,
-    workspace_radius: float | None = None,
+    workspace: Workspace | str | None = "auto",
     max_age_s: float = 0.1,
     tag_size: int = DEFAULT_TAG_SIZE,
     rate_mode: str = "hybrid",
@@ -705,38 +730,47 @@ def serve(
     sock=None,
     ready=None,
     announce=print,
+    stop: threading.Event | None = None,
 ) -> SessionStats:
     """Build the robot side from names and run one session (``run_session``).
 
     ``robot``: built-in name or robot file (the plant and the controller's model). ``law`` /
-    ``law_options``: a control law of ``trocar.control.registry``. ``law_impl``: ``"fast"`` (the
-    compiled kernels of ``trocar.fast``, ~100× faster), ``"python"`` (``trocar.control``), or
-    ``"auto"`` (fast when numba is installed and the law has a kernel). ``plant``: ``"pinocchio"``
-    (RK4, published parameters), ``"fast-chain"`` (its compiled twin, the default) or ``"mujoco"``;
-    ``plant_dt`` [s] must divide the period (1 ms by default: with RK4 the reference helix's
-    metrics equal those at 0.1 ms to 1e-8, ``docs/results/bench_quiet.txt``, and the plant then
-    leaves the 1 ms tick to the loop on a small machine). ``start_path``: start with the tip at the start of
-    this scenario path (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the
-    chain's options (its ``dt`` is set to the period). ``workspace_radius``: clamp the target to
-    a sphere of this radius [m] around the start tip (overrides ``safety.workspace``). ``max_age_s``: stale-packet threshold [s].
-    ``hold_through_overruns``: see ``run_session``. ``torque_step_fraction``: the torque slew
-    limit per tick as a fraction of the robot file's ``tau_max`` (None or 0: none). ``sock``: an already bound socket (tests),
-    else one bound to ``host:port``.
+    ``law_options``: a control law of ``trocar.control.registry``, always saturated at the robot
+    file's ``tau_max``. ``law_impl``: ``"fast"`` (the compiled kernels of ``trocar.fast``),
+    ``"python"`` (``trocar.control``), or ``"auto"`` (fast when numba is installed and the law has
+    a kernel); chosen independently of the plant. ``plant``: ``"fast-chain"`` (compiled RK4 twin of
+    the Pinocchio plant, the default), ``"pinocchio"`` or ``"mujoco"``; ``plant_dt`` [s] must divide
+    the period. ``start_path``: start with the tip at the start of this scenario path
+    (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the chain's options (its
+    ``dt`` is set to the period). ``workspace``: ``"auto"`` (the default: the box bounding the
+    scenario's reference paths, grown by 2 cm, ``scenario_workspace``), None or ``"none"`` (no
+    limit), or a ``Workspace``; it overrides ``safety.workspace``. ``max_age_s``: stale-packet
+    threshold [s]. ``torque_step_fraction``: the torque slew limit per tick as a fraction of
+    ``tau_max`` (None or 0: none). ``sock``: an already bound socket (tests), else one bound to
+    ``host:port``. ``stop``: an event that ends the session cleanly (the CLI sets it on SIGINT /
+    SIGTERM). ``announce``: where the start-up lines go (None: nowhere); "ready" is announced only
+    once the law and the plant are warm and the socket has been emptied.
     """
-    from dataclasses import replace
-
     from trocar.experiment import RunConfig, build_plant
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
 
     codec = Codec(key, tag_size)
+    for name, value in (("--rate", rate_hz), ("--feedback-rate", feedback_hz)):
+        if not np.isfinite(value) or value <= 0:
+            raise ConfigurationError(f"{name} must be > 0 [Hz], got {value}")
+    if feedback_hz > rate_hz:
+        raise ConfigurationError(
+            f"--feedback-rate must be in (0, {rate_hz:g}] Hz (at most the control rate), "
+            f"got {feedback_hz:g}"
+        )
+    if not np.isfinite(max_age_s) or max_age_s <= 0:
+        raise ConfigurationError(f"--max-age-ms must be > 0, got {max_age_s * 1e3:g}")
     period = 1.0 / float(rate_hz)
-    if feedback_hz <= 0 or feedback_hz > rate_hz:
-        raise ConfigurationError(f"feedback_hz must be in (0, {rate_hz}], got {feedback_hz}")
     rob = load_robot(robot)
     scenario = reference_scenario(rob)
     if plant not in PLANTS:
-        raise ConfigurationError(f"plant must be one of {PLANTS}, got {plant!r}")
+        raise ConfigurationError(f"--plant must be one of {PLANTS}, got {plant!r}")
     config = RunConfig(
         robot=robot,
         law=law,
@@ -754,20 +788,27 @@ def serve(
         q0 = np.array(scenario.q_nom, dtype=float)
     backend = SimulatedBackend(plant_obj, q0, period_s=period)
     safety = replace(safety or SafetyConfig(), dt=period)
+    if isinstance(workspace, str):
+        from trocar.teleop.safety import parse_workspace
+
+        workspace = parse_workspace(workspace, scenario)
+    safety = replace(safety, workspace=workspace)
     start_tip = rob.tip_position(q0)
-    if workspace_radius is not None:
-        safety = replace(safety, workspace=Workspace.sphere(start_tip, workspace_radius))
+    if workspace is not None and not workspace.contains(start_tip):
+        raise ConfigurationError(
+            f"the start tip {np.round(start_tip, 4).tolist()} m lies outside the workspace "
+            f"({workspace.summary()}): widen --workspace or choose another --start-at"
+        )
     chain = TeleopSafety(safety, start_tip)
-    validator = PacketValidator(codec, PacketType.COMMAND, max_age_ns=int(max_age_s * 1e9))
+    gate = SessionGate(
+        codec,
+        max_age_ns=int(max_age_s * 1e9),
+        takeover_after_ns=int(safety.watchdog_s * 1e9),
+    )
     own_sock = sock is None
     if own_sock:
         sock = open_socket(host, port, allow_remote=allow_remote)
     bound = sock.getsockname()
-    if announce:
-        announce(
-            f"trocar serve: listening on {bound[0]}:{bound[1]} (UDP), {rate_hz:g} Hz, "
-            f"{duration_s:g} s, law {controller.name} ({law_impl}), plant {plant} dt {plant_dt:g} s"
-        )
     meta = {
         "scenario": scenario.describe(),
         "start_path": start_path,
@@ -776,17 +817,30 @@ def serve(
         "robot": rob.name,
         "teleop": {
             "port": bound[1],
+            "protocol_version": 2,
             "feedback_hz": feedback_hz,
             "max_age_s": max_age_s,
             "torque_step_fraction": torque_step_fraction,
         },
     }
+
+    def on_ready() -> None:
+        if announce:
+            announce(
+                f"trocar serve: ready on {bound[0]}:{bound[1]} (UDP, protocol 2), {rate_hz:g} Hz, "
+                f"{duration_s:g} s, law {controller.name} ({law_impl}), plant {plant} dt "
+                f"{plant_dt:g} s\n  workspace: "
+                + ("none" if workspace is None else workspace.summary())
+            )
+        if ready is not None:
+            ready()
+
     try:
         return run_session(
             backend,
             controller,
             chain,
-            validator,
+            gate,
             sock,
             scenario.p_tr,
             duration_s=duration_s,
@@ -801,7 +855,10 @@ def serve(
                 if torque_step_fraction
                 else None
             ),
-            ready=ready,
+            tau_max=np.asarray(rob.tau_max, float),
+            ready=on_ready,
+            stop=stop,
+            announce=announce,
         )
     finally:
         if own_sock:
@@ -813,7 +870,9 @@ __all__ = [
     "Observation",
     "SessionStats",
     "SimulatedBackend",
+    "StopEvent",
     "open_socket",
     "run_session",
     "serve",
+    "stop_on_signals",
 ]
