@@ -171,13 +171,61 @@ def test_scaling_and_clutch_reanchor():
     assert np.allclose(r.position, held + [0.01, 0, 0], atol=1e-6)
 
 
-def test_workspace_clamps_and_counts():
+def test_workspace_clamps_within_the_margin_and_counts():
     ws = Workspace.sphere(START, 0.02)
     s = Session(workspace=ws)
     s.settle([0, 0, 0], n=1)
-    r = s.settle([0.5, 0, 0])
+    r = s.settle([0.06, 0, 0])  # 4 cm outside: within the 5 cm margin, clamped
+    assert r.state is RobotState.RUNNING
     assert np.linalg.norm(r.position - START) <= 0.02 + 1e-9
-    assert s.safety.clamped_commands > 0
+    assert s.safety.clamped_commands > 0 and s.safety.refused_commands == 0
+
+
+def test_a_target_beyond_the_margin_is_refused_and_holds_until_reenabled():
+    ws = Workspace.sphere(START, 0.02)
+    s = Session(workspace=ws)
+    s.settle([0, 0, 0], n=1)
+    s.settle([0.01, 0, 0])
+    r = s.settle([0.5, 0, 0], n=20)  # 48 cm outside
+    assert r.state is RobotState.HOLDING and r.fault is FaultCode.WORKSPACE
+    assert s.safety.refused_commands == 1
+    assert np.linalg.norm(r.position - START) <= 0.02 + 1e-9
+    s.settle([0.5, 0, 0], n=1, enable=False)  # the re-enable edge re-anchors where it stands
+    r = s.settle([0.5, 0, 0], n=1)
+    assert r.state is RobotState.RUNNING
+    held = r.position.copy()
+    r = s.settle([0.505, 0, 0])
+    assert np.allclose(r.position, held + [0.005, 0, 0], atol=1e-6)
+
+
+def test_safety_options_are_bounded():
+    for bad in (dict(scale=1e300), dict(v_max=-1.0), dict(a_max=np.inf), dict(watchdog_s=5.0)):
+        with pytest.raises(ConfigurationError, match=next(iter(bad))):
+            SafetyConfig(**bad)
+
+
+def test_control_fault_holds_and_the_reference_restarts_at_the_measured_tip():
+    s = Session()
+    s.settle([0, 0, 0], n=1)
+    s.settle([0.01, 0, 0])
+    s.safety.control_fault()
+    r = s.settle([0.01, 0, 0], n=5)
+    assert r.state is RobotState.HOLDING and r.fault is FaultCode.CONTROL
+    s.safety.measured_tip_in_base = START + [0.003, 0, 0]
+    s.settle([0.01, 0, 0], n=1, enable=False)
+    r = s.settle([0.01, 0, 0], n=1)
+    assert r.state is RobotState.RUNNING
+    assert np.allclose(r.position, START + [0.003, 0, 0], atol=1e-6)
+
+
+def test_a_new_session_needs_an_enable_edge():
+    s = Session()
+    s.settle([0, 0, 0], n=1)
+    s.safety.new_session()
+    r = s.settle([0.01, 0, 0], n=10)
+    assert r.state is not RobotState.RUNNING
+    s.settle([0.01, 0, 0], n=1, enable=False)
+    assert s.settle([0.01, 0, 0], n=1).state is RobotState.RUNNING
 
 
 def test_watchdog_engages_within_timeout_plus_one_period_and_holds():
