@@ -40,8 +40,17 @@ class GateMaster:
         self.sequence = 0
         return w, data
 
-    def command(self, robot_ns: int, p=(0.0, 0.0, 0.0), *, enable=True, delay_ns=0, seq=None,
-                time_jump_ns=0, **kw):
+    def command(
+        self,
+        robot_ns: int,
+        p=(0.0, 0.0, 0.0),
+        *,
+        enable=True,
+        delay_ns=0,
+        seq=None,
+        time_jump_ns=0,
+        **kw,
+    ):
         """Make a command at robot time ``robot_ns − delay_ns`` and deliver it at ``robot_ns``."""
         if seq is None:
             self.sequence += 1

@@ -15,52 +15,17 @@ import numpy as np
 import pytest
 
 from trocar.sim.log import load_log
-from trocar.teleop.hostile import HOSTILE_KINDS, FuzzSocket, HostileMaster
-from trocar.teleop.server import serve
+from trocar.teleop.hostile import ATTACKER_KINDS, HOSTILE_KINDS, fuzz_serve
 
 KEY = b"fuzz-test-key-0123456789abcdef"
 N_DATAGRAMS = 100_000
-ATTACKER_KINDS = (
-    "random_bytes",
-    "bit_flip",
-    "truncated",
-    "wrong_key",
-    "old_version",
-    "replay",
-    "foreign_session",
-    "hello_flood",
-)
-"""What a network attacker can send without the key."""
 
 
 def run_fuzz(out, n, kinds, seed):
     from trocar.robot import load_robot
-    from trocar.scenario import reference_scenario
 
-    robot = load_robot("d2m2")
-    scenario = reference_scenario(robot)
-    q0 = scenario.start_configuration(robot, scenario.path("circle"))
-    master = HostileMaster(KEY, robot.tip_position(q0), seed=seed, hostile_per_tick=49, kinds=kinds)
-    sock = FuzzSocket(master, n)
-
-    class Stop:
-        reason = "fuzz done"
-
-        def is_set(self):
-            return sock.done
-
-    stats = serve(
-        key=KEY,
-        sock=sock,
-        duration_s=30.0,
-        start_path="circle",
-        rate_mode="sleep",
-        log_path=out / "fuzz.npz",
-        ready=sock.arm,
-        announce=None,
-        stop=Stop(),
-    )
-    return stats, master, sock, load_log(out / "fuzz.npz"), robot, out
+    stats, master, sock = fuzz_serve(KEY, n, out / "fuzz.npz", kinds=kinds, seed=seed)
+    return stats, master, sock, load_log(out / "fuzz.npz"), load_robot("d2m2"), out
 
 
 @pytest.fixture(scope="module")

@@ -41,12 +41,16 @@ def session(tmp_path_factory):
         result["master"] = stream_master(
             path, key=KEY, port=port, duration_s=1.2, rate_mode="sleep", tail_s=0.05
         )
+        # a new master process (fresh session, sequences from 1) takes over after the first
+        result["second"] = stream_master(
+            path, key=KEY, port=port, duration_s=0.5, rate_mode="sleep", tail_s=0.05
+        )
 
     th = threading.Thread(target=master, daemon=True)
     stats = serve(
         key=KEY,
         sock=sock,
-        duration_s=2.5,
+        duration_s=3.5,
         start_path="line",
         rate_mode="sleep",
         log_path=out / "session.npz",
@@ -55,11 +59,12 @@ def session(tmp_path_factory):
     )
     th.join(timeout=20)
     sock.close()
-    return stats, result.get("master"), out
+    result["serve"] = stats
+    return stats, result.get("master"), out, result
 
 
 def test_session_connects_and_counts_bad_packets(session):
-    stats, master, _ = session
+    stats, master, _, _ = session
     assert master is not None and master.commands > 100
     assert stats.packets_accepted > 100
     assert stats.engagements >= 1
@@ -68,8 +73,16 @@ def test_session_connects_and_counts_bad_packets(session):
     assert master.feedback_received > 0
 
 
+def test_a_second_master_takes_over(session):
+    stats, _, _, result = session
+    second = result["second"]
+    assert second.handshakes == 1 and second.feedback_received > 0
+    assert stats.sessions["sessions_started"] == 2
+    assert stats.engagements >= 2
+
+
 def test_robot_follows_the_master_through_the_trocar(session):
-    stats, _, out = session
+    stats, _, out, _ = session
     log = load_log(out / "session.npz")
     side = np.load(out / "session.teleop.npz")
     running = side["state"] == int(RobotState.RUNNING)

@@ -98,13 +98,16 @@ class Scripted(FuzzSocket):
             self.tick += 1
             self._tick = self.master.datagrams(self.clock())
             if self.extra:
-                self._tick += [type(self._tick[0])("extra", d) for d in self.extra(self.tick, self.master)]
+                self._tick += [
+                    type(self._tick[0])("extra", d) for d in self.extra(self.tick, self.master)
+                ]
             self._served_this_tick = True
         return super().recvfrom(n)
 
 
-def session(robot, law, *, duration_s=0.2, extra=None, workspace=None, backend=None, limits=True,
-            **kw):
+def session(
+    robot, law, *, duration_s=0.2, extra=None, workspace=None, backend=None, limits=True, **kw
+):
     backend = backend or FakeBackend(robot)
     tip = robot.tip_position(Q0)
     safety = TeleopSafety(SafetyConfig(workspace=workspace), tip)
@@ -202,7 +205,9 @@ def test_a_far_target_is_refused_and_the_robot_holds(robot, tmp_path):
         return [raw_command(Codec(KEY), m.session, m.sequence, m.clock_ns(), [*far, 0, 0, 0])]
 
     HostileMaster.clock_ns = staticmethod(lambda: __import__("time").monotonic_ns())
-    _, stats, _ = session(robot, StepLaw(0.0), extra=extra, workspace=ws, log_path=tmp_path / "f.npz")
+    _, stats, _ = session(
+        robot, StepLaw(0.0), extra=extra, workspace=ws, log_path=tmp_path / "f.npz"
+    )
     assert stats.refused_commands == 1
     from trocar.sim.log import load_log
 

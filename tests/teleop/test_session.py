@@ -161,6 +161,12 @@ def test_v1_datagrams_are_refused_and_remembered(gate):
 
 
 def test_garbage_never_raises_and_is_counted(gate):
-    for data in (b"", b"TRCR", bytes(80), b"\xff" * 600, Codec(KEY).encode(HelloPacket(1, 0, bytes(16)))[:-1]):
+    for data in (
+        b"",
+        b"TRCR",
+        bytes(80),
+        b"\xff" * 600,
+        Codec(KEY).encode(HelloPacket(1, 0, bytes(16)))[:-1],
+    ):
         assert gate.receive(data, None, T0).command is None
     assert gate.counts[DropReason.INTERNAL] == 0 and gate.dropped == 5

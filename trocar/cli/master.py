@@ -46,9 +46,7 @@ def register(sub) -> None:
     p.add_argument(
         "--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"), help="rate keeper"
     )
-    p.add_argument(
-        "--wait", type=float, default=10.0, help="wait this long for the robot [s]"
-    )
+    p.add_argument("--wait", type=float, default=10.0, help="wait this long for the robot [s]")
     p.add_argument(
         "--repeat", action="store_true", help="play the path forward and back until --duration"
     )
@@ -75,7 +73,6 @@ def _master(args) -> int:
     from trocar.teleop.faults import FaultConfig
     from trocar.teleop.master import RecordedMaster, stream_master
     from trocar.teleop.protocol import load_key
-
     from trocar.teleop.server import check_port
 
     check_port(args.port)

@@ -47,9 +47,7 @@ def register(sub) -> None:
     )
     p.add_argument("--plant-dt", type=float, default=1e-3, help="plant step [s]")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
-    p.add_argument(
-        "--feedback-rate", type=float, default=500.0, help="feedback rate [Hz]"
-    )
+    p.add_argument("--feedback-rate", type=float, default=500.0, help="feedback rate [Hz]")
     p.add_argument(
         "--rate-mode", default="hybrid", choices=("hybrid", "spin", "sleep"), help="rate keeper"
     )
@@ -69,9 +67,7 @@ def register(sub) -> None:
         help="no valid command for this long: hold [ms]; also the silence after which a new "
         "master session may take over",
     )
-    p.add_argument(
-        "--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms]"
-    )
+    p.add_argument("--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms]")
     p.add_argument(
         "--workspace",
         default="auto",

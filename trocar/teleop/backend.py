@@ -14,7 +14,6 @@ from typing import Any, NamedTuple
 import numpy as np
 
 
-
 class Observation(NamedTuple):
     """The robot's state at one tick."""
 
@@ -92,8 +91,6 @@ class SimulatedBackend(Backend):
         if hasattr(self.sensor, "describe"):
             d["sensor"] = self.sensor.describe()
         return d
-
-
 
 
 HOLD_DAMPING_PER_S = 20.0

@@ -191,7 +191,9 @@ class HostileMaster:
             return b"TRCR"
         d = self.history[-1]
         n = int(self.rng.integers(0, len(d)))
-        return d[:n] if self.rng.random() < 0.5 else d + self.rng.bytes(int(self.rng.integers(1, 64)))
+        return (
+            d[:n] if self.rng.random() < 0.5 else d + self.rng.bytes(int(self.rng.integers(1, 64)))
+        )
 
     def _wrong_key(self, now_ns):
         s = self._session_or_random()
@@ -241,7 +243,9 @@ class HostileMaster:
 
     def _replay(self, now_ns):
         if self.old_session_datagrams and self.rng.random() < 0.5:
-            return self.old_session_datagrams[int(self.rng.integers(len(self.old_session_datagrams)))]
+            return self.old_session_datagrams[
+                int(self.rng.integers(len(self.old_session_datagrams)))
+            ]
         if not self.history:
             return self._random_bytes(now_ns)
         return self.history[int(self.rng.integers(len(self.history)))]
@@ -322,3 +326,67 @@ class FuzzSocket:
 
     def close(self) -> None:
         pass
+
+
+ATTACKER_KINDS = (
+    "random_bytes",
+    "bit_flip",
+    "truncated",
+    "wrong_key",
+    "old_version",
+    "replay",
+    "foreign_session",
+    "hello_flood",
+)
+"""The hostile kinds a network attacker can send without the key (the rest are a buggy master's
+authenticated packets)."""
+
+
+def fuzz_serve(
+    key: bytes,
+    n_datagrams: int,
+    log_path,
+    *,
+    kinds=HOSTILE_KINDS,
+    seed: int = 0,
+    robot: str = "d2m2",
+    hostile_per_tick: int = 49,
+    law_impl: str = "auto",
+):
+    """Run ``trocar.teleop.server.serve`` in-process on the compiled plant with a ``FuzzSocket``
+    until ``n_datagrams`` datagrams were read (one legitimate command per tick and
+    ``hostile_per_tick`` hostile ones). Returns ``(stats, master, sock)``; the log is at
+    ``log_path`` (and its ``.teleop.npz`` sidecar)."""
+    from trocar.robot import load_robot
+    from trocar.scenario import reference_scenario
+    from trocar.teleop.server import serve
+
+    rob = load_robot(robot)
+    scenario = reference_scenario(rob)
+    q0 = scenario.start_configuration(rob, scenario.path("circle"))
+    master = HostileMaster(
+        key, rob.tip_position(q0), seed=seed, hostile_per_tick=hostile_per_tick, kinds=kinds
+    )
+    sock = FuzzSocket(master, n_datagrams)
+
+    class _Done:
+        reason = "fuzz done"
+
+        def is_set(self) -> bool:
+            return sock.done
+
+    ticks = n_datagrams / (1 + hostile_per_tick)
+    stats = serve(
+        key=key,
+        robot=robot,
+        sock=sock,
+        duration_s=10.0 * ticks * 1e-3 + 10.0,
+        start_path="circle",
+        rate_mode="sleep",
+        law_impl=law_impl,
+        log_path=log_path,
+        ready=sock.arm,
+        announce=None,
+        stop=_Done(),
+    )
+    return stats, master, sock

@@ -211,7 +211,10 @@ class CommandSender:
             self._drop_session()
 
     def _hello(self, now_ns: int) -> None:
-        if self._last_hello_ns is not None and now_ns - self._last_hello_ns < self.hello_interval_ns:
+        if (
+            self._last_hello_ns is not None
+            and now_ns - self._last_hello_ns < self.hello_interval_ns
+        ):
             return
         self._hello_seq += 1
         nonce = os.urandom(NONCE_SIZE)

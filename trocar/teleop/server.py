@@ -33,7 +33,7 @@ from trocar.errors import ConfigurationError, SimulationDiverged
 from trocar.teleop.backend import Backend, Observation, SimulatedBackend, hold_torque
 from trocar.teleop.protocol import DEFAULT_TAG_SIZE, Codec, FaultCode, FeedbackPacket, RobotState
 from trocar.teleop.rate import RateKeeper
-from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace, scenario_workspace
+from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace
 from trocar.teleop.session import SessionGate
 from trocar.teleop.stats import SessionStats, hold_events, session_stats
 
@@ -222,7 +222,9 @@ class _Loop:
         try:
             obs = self.backend.observe()
         except Exception as exc:  # noqa: BLE001
-            raise _Stop(f"the robot's observe() raised at tick {k}: {type(exc).__name__}: {exc}")
+            raise _Stop(
+                f"the robot's observe() raised at tick {k}: {type(exc).__name__}: {exc}"
+            ) from None
         if not (np.all(np.isfinite(obs.q_measured)) and np.all(np.isfinite(obs.qd_measured))):
             raise _Stop(
                 f"the robot's measured state is not finite at tick {k} (q {obs.q_measured}, "
@@ -285,7 +287,9 @@ class _Loop:
         try:
             self.backend.step(tau)
         except Exception as exc:  # noqa: BLE001
-            raise _Stop(f"the robot's step() raised at tick {k}: {type(exc).__name__}: {exc}")
+            raise _Stop(
+                f"the robot's step() raised at tick {k}: {type(exc).__name__}: {exc}"
+            ) from None
 
     # -- log and feedback ------------------------------------------------------------------------
     def record(self, k, t_robot, obs, ref, out, tau, compute_s, tick_s, lateness_s) -> None:
@@ -511,9 +515,7 @@ def run_session(
                     ext["latency_s"][k] = (tau_ns - newest.receive_time_ns) * 1e-9
                     ext["latency_e2e_s"][k] = (tau_ns - newest.packet.master_time_ns) * 1e-9
                 loop.apply(k, tau)
-                loop.record(
-                    k, t_robot, obs, ref, out, tau, c1 - c0, tick - t0, rk.last_lateness_s
-                )
+                loop.record(k, t_robot, obs, ref, out, tau, c1 - c0, tick - t0, rk.last_lateness_s)
                 loop.feedback(k, obs, ref, out)
                 ext["tick_busy_s"][k] = time.perf_counter() - busy0
                 sim_time += period
@@ -691,7 +693,9 @@ def stop_on_signals(event: StopEvent, signals=(signal.SIGINT, signal.SIGTERM)):
         return
     previous = {}
     for s in signals:
-        previous[s] = signal.signal(s, lambda signum, _frame: event.stop(signal.Signals(signum).name))
+        previous[s] = signal.signal(
+            s, lambda signum, _frame: event.stop(signal.Signals(signum).name)
+        )
     try:
         yield event
     finally:

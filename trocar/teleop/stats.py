@@ -27,8 +27,6 @@ def json_safe(value):
     return value
 
 
-
-
 def _pct(a, q) -> float:
     a = np.asarray(a, float)
     a = a[np.isfinite(a)]
@@ -143,8 +141,6 @@ class SessionStats:
         return json_safe(d)
 
 
-
-
 def hold_events(log, marks, state) -> list:
     """Per watchdog trip: when, how long after the last command (robot clock, and wall clock),
     and how far the true tip moved from the trip until the hold ended (re-enable) or the session
@@ -209,4 +205,3 @@ def session_stats(log, ext, done, rk, gate, received, safety, dtau_max, fb_sent)
         control_faults=safety.control_faults,
         sessions=gate.counters(),
     )
-
