@@ -68,10 +68,12 @@ def main() -> int:
                 and (label == "all" or kept)
             )
             failed += not ok
+            # a buggy master's absurd in-session commands hold the robot by design: "-"
+            kept_text = "-" if label == "all" else ("yes" if kept else "no")
             print(
                 f"{f'seed {seed} {label}':<16}{sock.count:>11}{wall:>7.1f}{exc:>5}{bad:>8}"
                 f"{step:>11.3f}{1e3 * stats.workspace_excursion_max_m:>11.3f}"
-                f"{stats.dropped['internal']:>9}{('yes' if kept else 'no'):>6}"
+                f"{stats.dropped['internal']:>9}{kept_text:>6}"
             )
     print("verdict:", "all checks hold" if not failed else f"{failed} run(s) FAILED")
     return 1 if failed else 0

@@ -257,3 +257,16 @@ def test_a_stop_event_ends_the_session_cleanly(robot, tmp_path):
     _, stats, _ = session(robot, StepLaw(0.0), extra=extra, stop=stop, log_path=tmp_path / "s.npz")
     assert stats.stopped_by == "SIGTERM" and 25 <= stats.ticks <= 35
     assert (tmp_path / "s.npz").exists()
+
+
+def test_law_impl_python_on_the_compiled_plant_builds_the_python_law(robot):
+    """The plant (fast-chain) and the law implementation are chosen independently: asking for
+    the Python law on the compiled plant used to build the compiled law and call it "python"."""
+    from trocar.experiment import RunConfig
+    from trocar.teleop.server import _build_law
+
+    config = RunConfig(law="decoupling-compensated", fast=True)
+    law, impl = _build_law(config, robot, "python")
+    assert impl == "python" and type(law).__module__.startswith("trocar.control")
+    law, impl = _build_law(config, robot, "fast")
+    assert impl == "fast" and type(law).__module__.startswith("trocar.fast")
