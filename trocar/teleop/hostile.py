@@ -107,8 +107,12 @@ class HostileMaster:
         self.welcomes = 0
         self.reenables = 0
         self.feedback = 0
+        self.feedback_in_session = 0
         self.last_feedback: FeedbackPacket | None = None
         self.kinds = list(kinds or HOSTILE_KINDS)
+        self.captured_hellos: list[bytes] = []
+        self._welcome_ns: int | None = None
+        self.rehellos = 0
         self.t = 0.0
 
     # -- the robot's replies ---------------------------------------------------------------------
@@ -118,8 +122,11 @@ class HostileMaster:
             self.session = pkt.session
             self.sequence = 0
             self.welcomes += 1
+            self._welcome_ns = time.monotonic_ns()
+            self.feedback_in_session = 0
         elif isinstance(pkt, FeedbackPacket):
             self.feedback += 1
+            self.feedback_in_session += 1
             self.last_feedback = pkt
             held = pkt.state is RobotState.HOLDING and pkt.fault in _REENABLE_ON
             if held and self.sequence > self.enable_after + 20:
@@ -128,6 +135,13 @@ class HostileMaster:
 
     # -- what goes out ---------------------------------------------------------------------------
     def _legit(self, now_ns: int) -> Sent:
+        if (
+            self.session is not None
+            and not self.feedback_in_session
+            and now_ns - self._welcome_ns > 200_000_000
+        ):
+            self.session = None  # no feedback 0.2 s after the WELCOME: ask again (as CommandSender)
+            self.rehellos += 1
         if self.session is None:
             nonce = os.urandom(16)
             self.hellos[nonce] = now_ns
@@ -255,10 +269,19 @@ class HostileMaster:
         return raw_command(self.codec, s, 1, now_ns, [0.0] * 6)
 
     def _hello_flood(self, now_ns):
+        # fresh HELLOs need the key: a second master gone wrong, not a network attacker
         nonce = self.rng.bytes(16)
         if self.hellos and self.rng.random() < 0.5:
             nonce = next(iter(self.hellos))  # a replayed HELLO
         return self.codec.encode(HelloPacket(1, now_ns, nonce))
+
+    def _hello_replay(self, now_ns):
+        # what a network attacker can do: replay HELLOs captured in earlier sessions
+        if not self.captured_hellos:
+            self.captured_hellos = [
+                self.codec.encode(HelloPacket(1, 0, self.rng.bytes(16))) for _ in range(20_000)
+            ]
+        return self.captured_hellos[int(self.rng.integers(len(self.captured_hellos)))]
 
 
 HOSTILE_KINDS = (
@@ -275,6 +298,7 @@ HOSTILE_KINDS = (
     "replay",
     "foreign_session",
     "hello_flood",
+    "hello_replay",
 )
 
 
@@ -336,7 +360,7 @@ ATTACKER_KINDS = (
     "old_version",
     "replay",
     "foreign_session",
-    "hello_flood",
+    "hello_replay",
 )
 """The hostile kinds a network attacker can send without the key (the rest are a buggy master's
 authenticated packets)."""

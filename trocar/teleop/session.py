@@ -81,7 +81,8 @@ class SessionGate:
     ``takeover_after_ns``: silence of the active session after which a new one may take over
     (the watchdog timeout). ``handshake_timeout_ns``: a pending session expires when no valid
     command arrives this long after its WELCOME. ``max_pending``: pending sessions kept (the
-    oldest is forgotten). ``hello_memory``: HELLO nonces remembered, a repeated one is a
+    oldest is forgotten: a new master's handshake survives up to that many other HELLOs within its
+    round trip). ``hello_memory``: HELLO nonces remembered, a repeated one is a
     ``duplicate``.
     """
 
@@ -92,7 +93,7 @@ class SessionGate:
     future_tolerance_ns: int = 2_000_000
     window: int = 64
     drift_ppm: float = 200.0
-    max_pending: int = 4
+    max_pending: int = 64
     hello_memory: int = 1024
     counts: dict[DropReason, int] = field(default_factory=new_counts)
     accepted: int = 0
