@@ -1,4 +1,4 @@
-"""Control-step benchmark (issue 5): fast laws vs straightforward baselines, same run.
+"""Control-step benchmark: fast laws vs straightforward baselines, same run.
 
     .venv/bin/python benchmarks/bench_control.py [--json] [--closed-loop] [--sweep] [--calls N]
 

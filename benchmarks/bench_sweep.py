@@ -8,7 +8,7 @@ The reference line (D2M2, eq. (15) with null-space compensation, ideal sensors, 
 ``LocalExecutor`` with every core, and ``--single-runs`` times through the same ``run_sweep`` on a
 ``SerialExecutor`` (one process) before and after it; both rates count everything a user waits
 for (expansion, pool start, Parquet parts, merge). The runs differ only by their derived seed,
-which ideal sensors ignore. Target (issue 9): all-cores rate ≥ 90 % of workers × single rate.
+which ideal sensors ignore. Target: all-cores rate ≥ 90 % of workers × single rate.
 """
 
 from __future__ import annotations

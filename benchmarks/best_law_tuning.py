@@ -1,7 +1,7 @@
 """The measurements behind the best law's defaults and the Panda table of docs/urdf_robots.md.
 
 For each law spec (NAME, NAME+observer, NAME+dob) and optional gain set, on line, circle and helix,
-under SPEC §7 noise + filter and ±20 % plant masses/inertias: tracking max, D max [mm] and the
+under the reference noise + filter and ±20 % plant masses/inertias: tracking max, D max [mm] and the
 relative torque increment Σ_j RMS Δτ_j / τ_max,j, worst over the paths.
 
     .venv/bin/python benchmarks/best_law_tuning.py                       # D2M2, the default laws
@@ -52,7 +52,8 @@ def main(argv=None) -> int:
         "--settle",
         type=float,
         default=0.0,
-        help="engage the controller this long before the path [s] (RunConfig.settle_s; 0: SPEC)",
+        help="engage the controller this long before the path [s] "
+        "(RunConfig.settle_s; 0: at the path's start, as in the reference scenario)",
     )
     ap.add_argument("--seed", type=int, default=0, help="noise seed (0)")
     args = ap.parse_args(argv)

@@ -1,6 +1,6 @@
 """Where a run's largest tip error happens: the engagement transient against the rest of the path.
 
-For each law spec × gain set × path × condition (SPEC §7 noise + filter in every condition; the
+For each law spec × gain set × path × condition (the reference noise + filter in every condition; the
 mismatch conditions scale the plant's masses and inertias), prints the tracking-error max, when it
 happens, the max after ``--after`` seconds, the RMS, and D max — the figures of
 ``docs/urdf_robots.md`` ("what limits the Panda"). A joint-limit posture ``kp_posture = k /

@@ -4,7 +4,7 @@ Runs, by default:
 
 1. ``rate``: the rate keeper alone, 1 kHz, each mode (sleep, spin, hybrid), ``--rate-seconds`` each.
 2. ``nominal``: ``--duration`` s (default 60) at 1 kHz, the helix played forward and back.
-   Targets (issue 8): deadline misses < 0.5 %, p99 |period error| < 0.5 ms, command → torque
+   Targets: deadline misses < 0.5 %, p99 |period error| < 0.5 ms, command → torque
    latency p99 < 2 ms.
 3. ``faulty``: the helix with 20 % loss and 50 ms delay: the robot still follows, the reference
    stays within its limits, D stays in the law's normal range (compared with an offline run of

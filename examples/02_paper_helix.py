@@ -1,5 +1,5 @@
 """02 — The paper's controller (eq. 15, null-space compensation) on the reference helix, with the
-encoder noise of SPEC §7 and a filtered velocity; metrics, and the log for `trocar plot/replay`.
+reference encoder noise and a filtered velocity; metrics, and the log for `trocar plot/replay`.
 
     .venv/bin/python examples/02_paper_helix.py [seconds]
 """

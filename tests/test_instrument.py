@@ -39,7 +39,7 @@ def _trocars(robot, q, n, seed=1):
     return points
 
 
-# -- an independent forward kinematics, from the modified-DH table of SPEC §2 ---------------------
+# -- an independent forward kinematics, from the paper's modified-DH table (Fig. 4) ---------
 def _mdh(alpha, d, theta, r):
     ca, sa, ct, st = np.cos(alpha), np.sin(alpha), np.cos(theta), np.sin(theta)
     return np.array(

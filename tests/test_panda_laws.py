@@ -1,4 +1,4 @@
-"""The laws on the 7-dof Panda (issue 7): the posture task in the null space left by the tip (3)
+"""The laws on the 7-dof Panda: the posture task in the null space left by the tip (3)
 and the trocar (2) leaves both task accelerations unchanged on an exact model; the trocar
 gradient on a URDF robot against finite differences; the reference scenario; short closed loops.
 """

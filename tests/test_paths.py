@@ -1,4 +1,4 @@
-"""Paths and timing laws: derivatives against finite differences, the SPEC §7 numbers, rest at
+"""Paths and timing laws: derivatives against finite differences, the reference numbers, rest at
 both ends, argument validation, and the waypoint CSV loader's errors."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The reference scenario (SPEC §7), scenario files, the start-configuration solver and the
+"""The reference scenario, scenario files, the start-configuration solver and the
 reachability check on D2M2 (and on a 6-dof variant for the redundant case)."""
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ import numpy as np
 from trocar.errors import ConfigurationError
 
 NOISE_CONDITIONS = ("ideal", "noisy", "noisy+filter")
-"""ideal: true state; noisy: SPEC §7 encoders, finite-difference velocity; noisy+filter: the same
+"""ideal: true state; noisy: the reference encoders, finite-difference velocity; noisy+filter: the same
 with a low-pass filter on the velocity (``filter_cutoff_hz``)."""
 PLANTS = ("pinocchio", "mujoco")
 TROCAR_MOTIONS = ("fixed", "breathing", "step")
@@ -55,7 +55,7 @@ class RunConfig:
     inertia_scale: float | tuple[float, ...] = 1.0
     """Plant link inertias = controller's × this (model mismatch) [-]: scalar or one per link."""
     noise_sigma_scale: float = 1.0
-    """Position-noise standard deviation of the noisy conditions = SPEC §7's (1e-4 rad revolute,
+    """Position-noise standard deviation of the noisy conditions = the reference one (1e-4 rad revolute,
     1e-5 m prismatic) × this [-] (0: quantization only)."""
     controller_robot: str | None = None
     """The controller's robot file when it differs from the plant's (None: the same)."""
@@ -93,8 +93,9 @@ class RunConfig:
     shifted by ``settle_s`` too (a step comes ``settle_s`` later; a breathing trocar keeps
     breathing during the settle phase, phase-shifted so the path sees the same breathing as
     without it). The log keeps the settle phase (its time axis starts at the engagement); the
-    metrics cover the path only (``t ≥ settle_s``). A whole number of control periods. 0: SPEC
-    §7, the controller is engaged at the path's start (its engagement transient counts)."""
+    metrics cover the path only (``t ≥ settle_s``). A whole number of control periods. 0: as in the
+    reference scenario, the controller is engaged at the path's start (its engagement transient
+    counts)."""
     duration: float | None = None
     """Cap on the path's simulated time [s], after the settle phase (None: the whole path and its
     hold)."""

@@ -1,4 +1,4 @@
-"""Geometry of the instrument with respect to the trocar (SPEC §5, paper §3.2).
+"""Geometry of the instrument with respect to the trocar (paper §3.2; docs/paper.md).
 
 The instrument is the straight line through the origin ``p_a`` of the last joint frame (frame 5 on
 D2M2) and the tip, with unit direction ``u`` (from ``p_a`` towards the tip). For a trocar point

@@ -10,7 +10,7 @@ Before a run, ``solve_start_configuration`` finds a joint configuration with the
 start and the instrument through the trocar (D = 0), and ``check_path_reachable`` follows the whole
 path that way (warm-started) within the joint limits, or says where and why it cannot.
 
-The scenario of SPEC §7 (``Scenario``, ``reference_scenario``, ``load_scenario``) lives in
+The reference scenario (``Scenario``, ``reference_scenario``, ``load_scenario``) lives in
 ``trocar.scenario`` and is re-exported here.
 """
 
@@ -54,7 +54,7 @@ __all__ = [
 ]
 
 DEFAULT_HOLD_S = 0.5
-"""Hold at the last point after the motion [s] (SPEC §7)."""
+"""Hold at the last point after the motion [s] (the reference scenario)."""
 
 
 # -- small validators ------------------------------------------------------------------------
@@ -323,7 +323,7 @@ def line_path(
     """A straight line from ``start`` [m] along ``direction`` (normalised) for ``length`` [m],
     trapezoidal speed profile with ``v_max`` [m/s] and ``a_max`` [m/s²] (triangular if too short).
 
-    SPEC §7: 0.20 m at 0.16 m/s and 0.25 m/s² lasts 0.2/0.16 + 0.16/0.25 = 1.89 s.
+    the reference scenario: 0.20 m at 0.16 m/s and 0.25 m/s² lasts 0.2/0.16 + 0.16/0.25 = 1.89 s.
     """
     timing = TrapezoidalTiming(
         _number("line length [m]", length, positive=True),

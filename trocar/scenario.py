@@ -1,4 +1,4 @@
-"""The scenario: nominal posture, trocar point and the three reference paths (SPEC §7).
+"""The scenario: nominal posture, trocar point and the three reference paths.
 
 A ``Scenario`` holds the nominal posture ``q_nom``, the trocar point ``p_tr`` [m] (base frame) and
 the parameters of the line, circle and helix, their positions given **relative to the trocar**, so
@@ -6,10 +6,11 @@ that moving the trocar moves the paths with it. Every field is overridable
 (``dataclasses.replace(scenario, circle_radius=0.03)``).
 
 ``reference_scenario(robot)`` loads the built-in scenario file of that robot
-(``trocar/data/scenarios/<robot name>.toml``; D2M2's is SPEC §7); ``load_scenario(file, robot)``
+(``trocar/data/scenarios/<robot name>.toml``; D2M2's is the paper's setup, docs/paper.md);
+``load_scenario(file, robot)``
 reads any scenario file, whose trocar may be placed relative to the tip at ``q_nom`` and whose
 paths may be placed relative to the trocar, to the tip at ``q_nom`` or in the base frame — so a
-scenario written for one robot's geometry can be written for another (issue 7). Format:
+scenario written for one robot's geometry can be written for another (a URDF arm). Format:
 ``docs/paths.md``.
 """
 
@@ -388,7 +389,8 @@ def builtin_scenarios() -> list[str]:
 
 def reference_scenario(robot) -> Scenario:
     """The built-in reference scenario of ``robot`` (``trocar/data/scenarios/<name>.toml``);
-    for D2M2 that is SPEC §7. A robot without one: write a scenario file and ``load_scenario``."""
+    for D2M2 that is the paper's setup (docs/paper.md). A robot without one: write a scenario
+    file and ``load_scenario``."""
     file = BUILTIN_SCENARIO_DIR / f"{robot.name}.toml"
     if not file.is_file():
         raise ConfigurationError(

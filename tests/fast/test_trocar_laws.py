@@ -1,4 +1,4 @@
-"""The fast trocar-task laws (issue 4) against their straightforward implementations."""
+"""The fast trocar-task laws against their straightforward implementations."""
 
 from __future__ import annotations
 

@@ -257,7 +257,7 @@ def test_d6_can_be_overridden(tmp_path):
 
 # -- the built-in D2M2 file ------------------------------------------------------------------
 
-# SPEC §2, Fig. 5: every parameter not listed is 0.
+# The paper's Fig. 5: every parameter not listed is 0.
 FIG5 = {
     1: dict(M=17.122, IA=4, FV=1, FS=0),
     2: dict(M=7.726, ZZ=0.359, MX=1.684, IA=0.015, FV=0.9, FS=0),
@@ -266,7 +266,7 @@ FIG5 = {
             FV=0.05, FS=0),
     5: dict(M=0.3, XX=0.018, YY=0, ZZ=0.0187, MX=0, MY=-0.075, MZ=0, IA=0.0025, FV=0.05, FS=0),
 }  # fmt: skip
-# SPEC §2, Fig. 4: (type, sigma, alpha, d, theta offset, r offset)
+# The paper's Fig. 4: (type, sigma, alpha, d, theta offset, r offset)
 FIG4 = [
     ("P", 1, 0.0, 0.0, 0.0, 0.0),
     ("R", 0, 0.0, 0.0, 0.0, 0.0),
@@ -300,7 +300,7 @@ def test_d2m2_parameters_are_fig5():
     for k, joint in enumerate(d.joints, start=1):
         for key in trocar.robot.description.INERTIA_KEYS:
             assert getattr(joint.inertia, key) == FIG5[k].get(key, 0.0), f"link {k} {key}"
-    # the spot checks the issue asks for
+    # spot checks of the published values
     assert d.joints[0].inertia.M == 17.122
     assert d.joints[3].inertia.ZZ == 0.0117
     assert d.tool.d == 0.0

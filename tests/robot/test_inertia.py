@@ -1,6 +1,6 @@
 """Physical consistency and repair of the inertial parameters.
 
-References: hand computations from SPEC.md's numbers, solid boxes built by hand, MuJoCo's
+References: hand computations from the paper's numbers, solid boxes built by hand, MuJoCo's
 compiler (which refuses inconsistent bodies) and Pinocchio's CRBA on the repaired models.
 """
 
@@ -30,7 +30,7 @@ from trocar.robot.inertia import (
 )
 
 EPS = 1e-5
-# SPEC.md §2, link 2
+# the paper's Fig. 5, link 2
 M2, MX2, ZZ2 = 7.726, 1.684, 0.359
 CX2 = MX2 / M2
 

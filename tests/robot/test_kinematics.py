@@ -1,7 +1,7 @@
 """Kinematics of the robot model: hand-derived poses, Pinocchio against the pure-NumPy DH chain,
 Jacobians and J̇q̇ against finite differences, the instrument line, immutability.
 
-Hand geometry of D2M2 (SPEC §2), derived from the DH rows:
+Hand geometry of D2M2 (the paper's Fig. 4), derived from the DH rows:
 - frame 3's origin is ``o3 = (0.4 cos q2, 0.4 sin q2, q1)``;
 - joint 4's axis is horizontal, ``z4 = (cos φ, sin φ, 0)`` with ``φ = q2 + q3``, and
   ``o4 = o5 = o3 + 0.451 z4``;
@@ -60,7 +60,9 @@ def test_tip_at_nominal_posture(robot):
     c = math.sqrt(0.5)
     o4 = np.array([D3 * c + R4 * c, D3 * c - R4 * c, 0.0])
     expected = o4 + [0.0, 0.0, -R6]
-    np.testing.assert_allclose(expected, [0.60175, -0.03606, -0.405], atol=1e-5)  # SPEC §7
+    np.testing.assert_allclose(
+        expected, [0.60175, -0.03606, -0.405], atol=1e-5
+    )  # the reference scenario
     np.testing.assert_allclose(robot.tip_position(Q_NOM), expected, atol=1e-12)
     line = robot.instrument_line(Q_NOM)
     np.testing.assert_allclose(line.direction_in_base, [0.0, 0.0, -1.0], atol=1e-12)  # vertical

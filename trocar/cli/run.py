@@ -20,7 +20,11 @@ def add_run_options(p) -> None:
     p.add_argument(
         "--friction-compensation", action="store_true", help="add FV q̇ + FS sign(q̇) to the torque"
     )
-    p.add_argument("--noise", action="store_true", help="encoder quantization and noise (SPEC §7)")
+    p.add_argument(
+        "--noise",
+        action="store_true",
+        help="encoder quantization and noise (the reference scenario)",
+    )
     p.add_argument(
         "--filter", type=float, metavar="HZ", help="low-pass the velocity at HZ (implies --noise)"
     )

@@ -2,7 +2,7 @@
 trocar-error rate.
 
 Eq. (15) with ``Γ_null = α∇φ`` lets gravity and Coriolis act in the null space and nothing damps
-it (SPEC §4). Compensating them (``+ b + g``) removes the drift; this law also damps the motion,
+it (docs/laws.md). Compensating them (``+ b + g``) removes the drift; this law also damps the motion,
 but only the motion that changes the trocar error, so that it does not fight the null-space motion
 the path needs (a joint-velocity damping ``−K q̇`` would resist every posture change the tip path
 requires and leave a lag-induced trocar error):

@@ -1,4 +1,5 @@
-"""The paper's controller: dynamic task / posture decoupling, eq. (15) (SPEC §4), in two readings.
+"""The paper's controller: dynamic task / posture decoupling, eq. (15), in two readings
+(corrected as in docs/paper.md).
 
 With the tip task ``X`` (3), ``J`` its Jacobian, ``A`` the joint-space inertia, ``b`` Coriolis and
 centrifugal forces, ``g`` gravity, ``Λ = (J A⁻¹ Jᵀ)⁻¹`` and ``J̄ = A⁻¹ Jᵀ Λ``:

@@ -33,7 +33,7 @@ class OperationalTrocarLaw(ControlLaw):
     """Common state of the laws that treat the trocar as an operational task.
 
     Default gains: the paper's tip gains (K_p = 3000 1/s², K_d = 25 1/s) and the same pair on the
-    trocar error. Chosen on measurement (reference line, SPEC §7 noise, 50 Hz velocity filter,
+    trocar error. Chosen on measurement (reference line, the reference noise, 50 Hz velocity filter,
     friction compensated): larger K_d (60, 110) amplified the velocity noise and raised both
     errors; a softer trocar task (K_p,tr = 1000) raised D and the q1 torque increment.
     """

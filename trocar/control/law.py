@@ -1,6 +1,6 @@
 """The control-law interface: given the measured state and the reference, return a joint torque.
 
-A law knows only its maths (habit 2 of the house style): no simulator, logging or plotting inside,
+A law knows only its maths: no simulator, logging or plotting inside,
 so the same object drives a simulated plant and a real robot. Laws are built once, outside the
 loop, from a ``Robot`` (the controller's model, which may differ from the plant's) and their gains.
 """

@@ -1,7 +1,7 @@
 """A model-based state observer, and a wrapper that runs any law on its estimates.
 
 Finite differences of quantized, noisy encoder positions give velocities with σ ≈ √2·σ_q/T
-(0.14 rad/s for SPEC §7's σ_q = 1e-4 rad at 1 kHz); a low-pass filter trades that noise for phase
+(0.14 rad/s for the reference σ_q = 1e-4 rad at 1 kHz); a low-pass filter trades that noise for phase
 lag at the control bandwidth. An observer that knows the dynamics and the torque it applied has no
 such trade-off: it predicts the motion with the model and corrects it gently with the encoders.
 
@@ -39,8 +39,8 @@ from trocar.errors import ConfigurationError
 DEFAULT_TRACKING_INDEX = 0.1
 """Default tracking index λ = σ_d T² / σ_m of every joint (the ratio of the disturbance's effect
 over one period to the measurement noise): σ_d = λ σ_m / T², i.e. 10.4 rad/s²/√s on a revolute
-joint and 1.0 m/s²/√s on a prismatic one with SPEC §7's encoders at 1 kHz. Chosen on measurement:
-on D2M2's reference paths with SPEC §7 noise it keeps the tracking error and D below 0.1 mm with a
+joint and 1.0 m/s²/√s on a prismatic one with the reference encoders at 1 kHz. Chosen on measurement:
+on D2M2's reference paths with the reference noise it keeps the tracking error and D below 0.1 mm with a
 torque increment below eq. (15)'s (``trocar compare``; ``benchmarks/best_law_tuning.py``)."""
 REVOLUTE_SIGMA = 1.04e-4
 """Default measurement noise on a revolute joint [rad]: σ = 1e-4 plus 16-bit quantization."""
@@ -67,7 +67,7 @@ class ModelObserver:
     """Per-joint Kalman observer driven by the rigid-body model (module docstring).
 
     ``robot``: the controller's model. ``period`` [s]: the control period. ``sigma_measurement``
-    [m, rad] per joint or scalar (None: SPEC §7 encoders). ``sigma_disturbance`` [joint unit/s²
+    [m, rad] per joint or scalar (None: the reference encoders). ``sigma_disturbance`` [joint unit/s²
     per √s], per joint or scalar: how fast the model error may change (larger: trusts the
     encoders more, follows model errors faster, passes more noise); None: from
     ``tracking_index`` (``DEFAULT_TRACKING_INDEX``), the same on every joint.

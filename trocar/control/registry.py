@@ -25,7 +25,7 @@ LAWS: dict[str, LawFactory] = {
     "decoupling-literal": partial(DecouplingLaw, reading="literal"),
     # Eq. (15) with Γ_null = α∇φ + b + g: the null-space acceleration is (I − J̄J) A⁻¹ α∇φ.
     "decoupling-compensated": partial(DecouplingLaw, reading="compensated"),
-    # Beyond the paper (issue 4): the trocar as an operational task, or a better posture law.
+    # Beyond the paper: the trocar as an operational task, or a better posture law.
     "damped-posture": DampedPostureLaw,
     "hierarchical": HierarchicalTrocarLaw,
     "augmented": AugmentedTrocarLaw,

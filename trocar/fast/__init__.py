@@ -6,7 +6,7 @@ build in a fresh environment compiles the kernels (tens of seconds, once); later
 them from the on-disk cache.
 
 - ``FastDecouplingLaw(robot, reading="compensated"|"literal", kp=..., kd=..., alpha=...)``: eq. (15)
-- ``FastHierarchicalLaw``, ``FastAugmentedLaw``, ``FastDampedPostureLaw``: the laws of issue 4
+- ``FastHierarchicalLaw``, ``FastAugmentedLaw``, ``FastDampedPostureLaw``: the laws beyond the paper
 - ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name
 - ``pack_robot(robot)``: the robot as the kernels read it (``trocar.fast.chain``)
 - ``simulate_fast(law, plant, path, trocar, ...)``: the closed loop of ``trocar.sim.simulate`` in

@@ -9,7 +9,7 @@ two sides disagree measures nothing).
 Baselines:
 
 - eq. (15) (``decoupling-*``): ``StraightforwardDecoupling`` below, FROZEN on purpose (separate
-  Pinocchio calls, NumPy, ``np.linalg.inv``): it is the fixed yardstick of issue 5 and must not
+  Pinocchio calls, NumPy, ``np.linalg.inv``): it is the fixed yardstick of the benchmarks and must not
   get faster when the library does;
 - the other laws: the library's own straightforward implementation
   (``trocar.control.registry.make_law``), reported as such.
@@ -47,7 +47,7 @@ __all__ = [
 
 
 class StraightforwardDecoupling:
-    """Eq. (15) the straightforward way (the frozen baseline of issue 5; do not optimise).
+    """Eq. (15) the straightforward way (the frozen baseline of the benchmarks; do not optimise).
 
     Pinocchio: ``framesForwardKinematics``, ``computeFrameJacobian``, ``forwardKinematics`` with
     q̈ = 0 and ``getFrameClassicalAcceleration``, ``crba``, ``nonLinearEffects``,
@@ -330,7 +330,7 @@ METRIC_KEYS = (
 """Metrics compared against the ten times finer plant step (plus the peak torque per joint)."""
 TOLERANCE = 0.01
 """Largest relative metric difference against the ten times finer step for a plant step to
-qualify (issue 5: 1 %)."""
+qualify (1 %)."""
 
 CLOSED_LOOP_CASES = (
     ("mujoco", "rk4", 1e-4),

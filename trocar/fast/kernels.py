@@ -586,7 +586,7 @@ def _finish(P, K, qd, tau, X, n):
 
 @njit(cache=True)
 def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
-    """One step of eq. (15) (SPEC §4), both readings; torque into ``tau`` (nq,) [N, N·m].
+    """One step of eq. (15) (docs/paper.md), both readings; torque into ``tau`` (nq,) [N, N·m].
 
     Literal (``K[K_COMP] = 0``): ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ (α∇φ − b − g)) + α∇φ``.
     Compensated: ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ α∇φ) + α∇φ + b + g``.

@@ -1,4 +1,4 @@
-"""The laws that treat the trocar as an operational task (issue 4), as compiled kernels: the fast
+"""The laws that treat the trocar as an operational task, as compiled kernels: the fast
 twins of ``trocar.control.hierarchical.HierarchicalTrocarLaw``,
 ``trocar.control.augmented.AugmentedTrocarLaw`` and
 ``trocar.control.damped_posture.DampedPostureLaw``.

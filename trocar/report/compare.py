@@ -4,7 +4,7 @@ Conditions (all with the reference scenario, Pinocchio plant, friction compensat
 that the comparison is about the trocar, not about friction):
 
 - ``ideal``: true state;
-- ``noisy``: SPEC §7 encoders, finite-difference velocity;
+- ``noisy``: the reference scenario encoders, finite-difference velocity;
 - ``noisy+filter``: the same, velocity low-pass filtered;
 - ``mass+20%`` / ``mass-20%``: noisy+filter, and the PLANT's link masses and inertias 20 % above /
   below the controller's model;
@@ -57,7 +57,7 @@ TARGETS = {
     "mass+20%": (1e-3, 1e-3),
     "mass-20%": (1e-3, 1e-3),
 }
-"""condition → (tracking max, D max) targets of issue 4 [m]."""
+"""condition → (tracking max, D max) accuracy targets [m] (docs/laws.md, "Beyond the paper")."""
 
 
 def plan(
@@ -220,7 +220,8 @@ def render_markdown(rows, summary) -> str:
     lines = [
         f"# trocar compare — {', '.join(robots)}",
         "",
-        "Reference scenario of the robot (SPEC §7 for D2M2), Pinocchio plant (published parameters, FV friction), 1 kHz, "
+        "Reference scenario of the robot (docs/paper.md for D2M2), Pinocchio plant "
+        "(published parameters, FV friction), 1 kHz, "
         "friction compensated in every law. Conditions: see `trocar/report/compare.py`. Lengths in "
         "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N + N·m, dominated by the "
         "carriage]; Σ RMS Δτ/τ_max: the same with each joint divided by its torque limit [-], the "
@@ -233,7 +234,7 @@ def render_markdown(rows, summary) -> str:
         lines += [
             f"**Settle phase: every controller engaged {', '.join(f'{x:g}' for x in settles)} s "
             "before its path** (`RunConfig.settle_s`); the metrics cover the path only, so the "
-            "engagement transient is not in them (SPEC §7 engages at the path's start).",
+            "engagement transient is not in them (the reference scenario engages at the path's start).",
             "",
         ]
     lines += [
@@ -255,7 +256,7 @@ def render_markdown(rows, summary) -> str:
         )
     lines += [
         "",
-        "## Worst over the three paths, per law (targets of issue 4)",
+        "## Worst over the three paths, per law (the accuracy targets)",
         "",
         "| law | condition | tracking max | D max | Σ RMS Δτ | Σ RMS Δτ/τ_max | RMS Δτ per joint "
         "| target (tracking, D) | met | runs |",

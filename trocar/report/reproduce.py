@@ -1,6 +1,6 @@
 """``trocar reproduce``: the paper's experiments on the built-in D2M2, with figures and a report.
 
-Runs (reference scenario, SPEC §7, Pinocchio plant with the published parameters and FV friction):
+Runs (the reference scenario, docs/paper.md; Pinocchio plant with the published parameters and FV friction):
 
 1. the grid: 3 paths × both readings of eq. (15) × {ideal, noisy, noisy+filter}, paper gains,
    friction NOT compensated (the paper's eq. (1) has none);
@@ -301,10 +301,10 @@ def render_report(rows, summary, figures_written) -> str:
     lines = [
         "# trocar reproduce — Michelin, Poignet, Dombre (IROS 2004) on the built-in D2M2",
         "",
-        "Reference scenario of SPEC §7: Pinocchio plant with the published parameters and FV "
+        "Reference scenario (docs/paper.md): Pinocchio plant with the published parameters and FV "
         "friction, integrated by RK4 at 0.1 ms; controller at 1 kHz with zero-order hold; paper "
         "gains K_p = 3000, K_d = 25, α = −4600 unless stated. *literal*: eq. (15) as printed "
-        "(Γ_null = α∇φ); *compensated*: Γ_null = α∇φ + b + g. Noise (SPEC §7): 16-bit "
+        "(Γ_null = α∇φ); *compensated*: Γ_null = α∇φ + b + g. Noise (reference scenario): 16-bit "
         "encoders + σ = 1e-4 rad (1e-5 m), velocity by finite difference; *+filter*: 2nd-order "
         "Butterworth low-pass on the velocity. Friction is not compensated in the grid (eq. 1 "
         "has none); it is in the *exact-model* rows.",

@@ -1,7 +1,8 @@
 """Joint sensors: what the controller sees of the true state.
 
 ``IdealSensor`` passes the true state through. ``Sensor`` models incremental encoders as in
-SPEC §7: the measured position is ``quantize(q_true + n)``, n Gaussian with standard deviation
+the reference scenario: the measured position is ``quantize(q_true + n)``, n Gaussian with
+standard deviation
 ``sigma`` [m, rad] per joint, the quantization step ``quantization`` [m, rad] per joint (rounding to
 the nearest multiple); the measured velocity is the finite difference of successive measured
 positions over the control period, optionally low-pass filtered (first-order or second-order
@@ -134,7 +135,7 @@ class Sensor:
 
     @classmethod
     def paper(cls, robot, *, seed: int | None = 0, filter_cutoff_hz: float | None = None, **kw):
-        """The reference scenario's encoders (SPEC §7) for ``robot``'s joint types."""
+        """The reference scenario's encoders for ``robot``'s joint types."""
         return cls(robot, seed=seed, filter_cutoff_hz=filter_cutoff_hz, **kw)
 
     # -- filter design ------------------------------------------------------------------------
