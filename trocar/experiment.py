@@ -265,19 +265,17 @@ def build_law(config: RunConfig, robot):
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
     if config.fast:
-        if (
-            config.observer is not None
-            or config.guard_d_limit is not None
-            or config.zoh_compensation
-        ):
+        if config.guard_d_limit is not None or config.zoh_compensation:
             raise ConfigurationError(
-                "fast = true runs the compiled law alone: drop the observer, the guard and the "
-                "zero-order-hold compensation, or set fast = false"
+                "fast = true runs the compiled law (with its observer or disturbance "
+                "compensation) in the compiled loop: drop the guard and the zero-order-hold "
+                "compensation, or set fast = false"
             )
         from trocar.fast.registry import make_fast_law
 
-        return make_fast_law(config.law, robot, **options)
-    law = make_law(config.law, robot, **options)
+        law = make_fast_law(config.law, robot, **options)
+    else:
+        law = make_law(config.law, robot, **options)
     if config.zoh_compensation:
         from trocar.control.zoh import ZohCompensated
 

@@ -211,5 +211,48 @@ def test_run_experiment_fast_flag(plant):
     assert fast.log.metadata["loop"].startswith("trocar.fast.loop")
     assert fast.log.metadata["config"]["fast"] is True
     _compare(fast, slow, rtol=1e-8)
-    with pytest.raises(ConfigurationError, match="observer"):
-        run_experiment(RunConfig(path="line", fast=True, observer=10.0, duration=0.01))
+    with pytest.raises(ConfigurationError, match="guard"):
+        run_experiment(RunConfig(path="line", fast=True, guard_d_limit=0.01, duration=0.01))
+    with pytest.raises(ConfigurationError, match="zero-order"):
+        run_experiment(RunConfig(path="line", fast=True, zoh_compensation=True, duration=0.01))
+
+
+OBSERVED = [
+    ("hierarchical", "auto", False),
+    ("hierarchical", "auto", True),
+    ("decoupling-compensated", "auto", True),
+    ("augmented", 30.0, False),
+    ("damped-posture", "auto", True),
+]
+CONDITIONS = {
+    "ideal": {},
+    "noisy+filter": {"noise": "noisy+filter", "seed": 3},
+    "mass+20%": {"mass_scale": 1.2, "inertia_scale": 1.2},
+    "mass-20%": {"mass_scale": 0.8, "inertia_scale": 0.8},
+    "breathing": {"trocar_motion": "breathing"},
+}
+
+
+@pytest.mark.parametrize(("law", "observer", "dob"), OBSERVED)
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+def test_observed_variants_compiled_against_python(law, observer, dob, condition):
+    """``+observer`` / ``+dob`` in the compiled loop against the Python loop, every condition:
+    the torque log to 1e-9 relative."""
+    from trocar.experiment import RunConfig, run_experiment
+
+    base = RunConfig(path="circle", law=law, observer=observer, observer_compensation=dob,
+                     duration=0.25, **CONDITIONS[condition])  # fmt: skip
+    fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
+    slow = run_experiment(base)
+    assert fast.log.metadata["loop"].startswith("trocar.fast.loop")
+    _compare(fast, slow, rtol=1e-9)
+
+
+def test_an_observer_on_the_mujoco_plant_compiled_against_python():
+    from trocar.experiment import RunConfig, run_experiment
+
+    base = RunConfig(path="line", law="hierarchical", observer="auto", observer_compensation=True,
+                     plant="mujoco", plant_dt=1e-3, noise="noisy+filter", seed=2, duration=0.3)  # fmt: skip
+    fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
+    slow = run_experiment(base)
+    _compare(fast, slow, rtol=1e-8)

@@ -99,10 +99,20 @@ def _clock_address() -> int:
     return _ADDRESSES["clock"]
 
 
+def _split(law):
+    """(the fast law whose kernel runs, the ``ObservedLaw`` around it or None)."""
+    from trocar.control.observer import ObservedLaw
+
+    if isinstance(law, ObservedLaw):
+        return law.law, law
+    return law, None
+
+
 def _law_kind(law) -> int:
     from trocar.fast import loop_kernels as LK
     from trocar.fast.base import FastLaw
 
+    law, _ = _split(law)
     if not isinstance(law, FastLaw):
         raise ConfigurationError(
             f"simulate_fast needs a fast law (trocar.fast.make_fast_law), got "
@@ -120,7 +130,48 @@ def supports(law, plant) -> bool:
     from trocar.fast.plant import FastChainPlant
     from trocar.sim.mujoco_plant import MujocoPlant
 
-    return isinstance(law, FastLaw) and isinstance(plant, MujocoPlant | FastChainPlant)
+    inner, _ = _split(law)
+    return isinstance(inner, FastLaw) and isinstance(plant, MujocoPlant | FastChainPlant)
+
+
+def _observer_arrays(observed, nq) -> dict:
+    """The ``ObservedLaw`` wrapper (model observer, disturbance compensation) as the kernel reads
+    it; the dummies of ``obs_kind = OBS_NONE`` without one."""
+    from trocar.fast import kernels
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.chain import pack_robot
+
+    out = {
+        "obs_kind": LK.OBS_NONE,
+        "obs_P": np.zeros((nq + 1, 32)),
+        "obs_ws": kernels.workspace(1),
+        "obs_state": np.zeros((LK.OBS_ROWS, nq)),
+        "obs_gain": np.zeros((nq, 3)),
+        "obs_tau_prev": np.zeros(nq),
+        "obs_limit": np.zeros(nq),
+        "obs_opts": np.zeros(5),
+    }
+    if observed is None:
+        return out
+    ob = observed.observer
+    if ob.robot.nq != nq:
+        raise ConfigurationError(f"the observer is for {ob.robot.nq} joints, the plant has {nq}")
+    limit = observed.tau_limit
+    opts = np.zeros(5)
+    opts[LK.OO_PERIOD] = ob.period
+    opts[LK.OO_FRICTION] = 1.0 if ob.friction else 0.0
+    opts[LK.OO_MIDPOINT] = 1.0 if ob.prediction == "midpoint" else 0.0
+    opts[LK.OO_BLEND] = observed._blend
+    opts[LK.OO_HASLIM] = 0.0 if limit is None else 1.0
+    out.update(
+        obs_kind=LK.OBS_DOB if observed.compensate_disturbance else LK.OBS_OBSERVER,
+        obs_P=np.ascontiguousarray(pack_robot(ob.robot).rows),
+        obs_ws=kernels.workspace(nq),
+        obs_gain=np.ascontiguousarray(ob.gain, dtype=float),
+        obs_limit=np.zeros(nq) if limit is None else np.array(limit, dtype=float),
+        obs_opts=opts,
+    )
+    return out
 
 
 def _sensor_arrays(sensor, n, nq, control_dt, q0, qd0) -> dict:
@@ -285,7 +336,9 @@ def simulate_fast(
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
     law_kind = _law_kind(law)
+    fast_law, observed = _split(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
+    obs_args = _observer_arrays(observed, nq)
 
     n, q0, qd0, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
@@ -321,8 +374,8 @@ def simulate_fast(
     info = np.zeros(LK.INFO_SIZE, dtype=np.int64)
     args = dict(
         law_kind=law_kind,
-        law_address=law._address,
-        nk=law._nk,
+        law_address=fast_law._address,
+        nk=fast_law._nk,
         **plant_args,
         kin_P=kin_P,
         **sensor_args,
@@ -346,6 +399,7 @@ def simulate_fast(
         log_e=log.e,
         log_ct=log.compute_time_s,
         info=info,
+        **obs_args,
     )
     kernel = LK.run_loop
     kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call
@@ -367,7 +421,7 @@ def simulate_fast(
         k = int(info[LK.I_DIV_TICK])
         kind, reason = _divergence_reason(
             int(info[LK.I_DIV_KIND]), int(info[LK.I_DIV_JOINT]), log.q[k], log.qd[k],
-            lo, hi, qd_lim, names, law.tau,
+            lo, hi, qd_lim, names, fast_law.tau,
         )  # fmt: skip
         diverged = Divergence(k, k * control_dt, reason, kind)
     failure = None
@@ -388,9 +442,10 @@ def simulate_fast(
         if status > 0:
             from trocar.control.law import Reference
 
-            ref_k = Reference(law.x_d.copy(), law.xd_d.copy(), law.xdd_d.copy(), law.p_tr.copy(),
-                              law.pd_tr.copy())  # fmt: skip
-            law._fail(-float(status), law.q.copy(), law.qd.copy(), ref_k)
+            fl = fast_law
+            ref_k = Reference(fl.x_d.copy(), fl.xd_d.copy(), fl.xdd_d.copy(), fl.p_tr.copy(),
+                              fl.pd_tr.copy())  # fmt: skip
+            fl._fail(-float(status), fl.q.copy(), fl.qd.copy(), ref_k)
         raise ConfigurationError(message)
     q_f, qd_f = plant.state()
     if diverged is not None:

@@ -101,6 +101,101 @@ def _acceleration(P, X, q, qd, tau, vc, row_out):
     return True
 
 
+@njit(cache=True, inline="always")
+def _forward_dynamics(P, X, q, qd, tau, friction, row_out):
+    """q̈ = A⁻¹ (τ − [FV q̇ + FS sign(q̇)] − (b + g)) into workspace row ``row_out``: what
+    ``Robot.forward_dynamics`` gives (``friction``: include the bracket). False when A is not
+    positive definite."""
+    n = P.shape[0] - 1
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    K.chain_terms(P, q, qd, X[rs, 60:63], X)  # a dummy trocar point: only A, b + g are used
+    if not K._cholesky(X, ra, rl, n):
+        return False
+    for i in range(n):
+        f = 0.0
+        if friction:
+            v = qd[i]
+            f = P[i, C.FV] * v + P[i, C.FS] * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+        X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
+    K._cho_solve(X, rl, n, row_out, 0, 0, 1)
+    return True
+
+
+# observer state rows (``obs_state``): estimates, disturbance, its low-pass, and scratch
+O_Q, O_QD, O_D, O_DF, O_QP, O_QDP, O_QM, O_QDM, O_A0 = range(9)
+OBS_ROWS = 9
+# observer options (``obs_opts``)
+OO_PERIOD, OO_FRICTION, OO_MIDPOINT, OO_BLEND, OO_HASLIM = range(5)
+OBS_NONE, OBS_OBSERVER, OBS_DOB = 0, 1, 2
+
+
+@njit(cache=True)
+def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint):
+    """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
+    (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
+    ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. False when A(q) is not positive definite."""
+    n = P.shape[0] - 1
+    rv = K.rows(n)[6]
+    r0, r1 = rv + K.V_T0, rv + K.V_T1
+    if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, r0):
+        return False
+    if midpoint:  # exact for a constant jerk (see ModelObserver)
+        for i in range(n):
+            a0 = X[r0, i]
+            st[O_A0, i] = a0
+            st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
+            st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
+        if not _forward_dynamics(P, X, st[O_QM], st[O_QDM], tau_prev, friction, r1):
+            return False
+        for i in range(n):
+            am = X[r1, i]
+            a0 = st[O_A0, i]
+            st[O_QP, i] = (
+                st[O_Q, i] + T * st[O_QD, i] + T * T * ((a0 + 2.0 * am) / 6.0 + 0.5 * st[O_D, i])
+            )
+            st[O_QDP, i] = st[O_QD, i] + T * (am + st[O_D, i])
+    else:
+        for i in range(n):
+            a = X[r0, i] + st[O_D, i]
+            st[O_QP, i] = st[O_Q, i] + T * st[O_QD, i] + 0.5 * T * T * a
+            st[O_QDP, i] = st[O_QD, i] + T * a
+    for i in range(n):
+        nu = q_meas[i] - st[O_QP, i]
+        st[O_Q, i] = st[O_QP, i] + gain[i, 0] * nu
+        st[O_QD, i] = st[O_QDP, i] + gain[i, 1] * nu
+        st[O_D, i] = st[O_D, i] + gain[i, 2] * nu
+    return True
+
+
+@njit(cache=True, inline="always")
+def dob_compensate(ws, st, tau, limit, has_limit, blend, n):
+    """``ObservedLaw``'s disturbance compensation after the law's step: low-pass the disturbance
+    estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``; the law's workspace keeps
+    A(q̂) (rows ``ra``), the raw torque and the saturation count are updated as the law does."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    for i in range(n):
+        st[O_DF, i] += blend * (st[O_D, i] - st[O_DF, i])
+    nsat = 0
+    for i in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += ws[ra + i, j] * st[O_DF, j]
+        t = ws[rv + K.V_TAU_RAW, i] - acc
+        st[O_A0, i] = t  # scratch: the new unsaturated torque
+    for i in range(n):
+        t = st[O_A0, i]
+        ws[rv + K.V_TAU_RAW, i] = t
+        if has_limit:
+            if t > limit[i]:
+                t = limit[i]
+                nsat += 1
+            elif t < -limit[i]:
+                t = -limit[i]
+                nsat += 1
+        tau[i] = t
+    ws[rs, K.S_NSAT] = nsat
+
+
 @njit(cache=True)
 def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
     """``nstep`` classical RK4 steps of ``h`` [s] under ``tau`` [N, N·m] held constant; ``q``,
@@ -219,6 +314,7 @@ def run_loop(
     log_q, log_qd, log_qm, log_qdm, log_tau, log_tau_u, log_nsat, log_x, log_xm, log_D, log_Dm,
     log_e, log_ct,
     info,
+    obs_kind, obs_P, obs_ws, obs_state, obs_gain, obs_tau_prev, obs_limit, obs_opts,
 ):  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
     the meaning of each step). ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
@@ -315,9 +411,37 @@ def run_loop(
             log_qdm[k, j] = vm
         for c in range(15):
             s[2 * n + c] = ref[k, c]
-        # 3. the law
+        # 3. the law (on the observer's estimates when there is one)
         t0 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
+        if obs_kind != OBS_NONE:
+            if k == 0:  # the first call starts the estimate at the measurement
+                for j in range(n):
+                    obs_state[O_Q, j] = s[j]
+                    obs_state[O_QD, j] = s[n + j]
+            else:
+                ok_obs = observer_update(
+                    obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
+                    obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
+                    obs_opts[OO_MIDPOINT] != 0.0,
+                )  # fmt: skip
+                if not ok_obs:
+                    info[I_LAW_STATUS] = K.NOT_PD
+                    break
+            for j in range(n):
+                s[j] = obs_state[O_Q, j]
+                s[n + j] = obs_state[O_QD, j]
         D = _law_step(law_kind, law_address, n, nk)
+        if obs_kind == OBS_DOB and D >= 0.0:
+            dob_compensate(ws, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
+                           obs_opts[OO_BLEND], n)  # fmt: skip
+            bad = 0.0
+            for j in range(n):
+                bad += tau[j] * 0.0
+            if bad != 0.0:
+                D = math.nan  # a non-finite compensated torque: the law's non-finite path
+        if obs_kind != OBS_NONE:
+            for j in range(n):
+                obs_tau_prev[j] = tau[j]
         t1 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
         if not D >= 0.0:
             status = K.NONFINITE if D != D else int(-D)
