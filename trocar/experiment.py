@@ -317,12 +317,40 @@ def check_reachable(robot, path, trocar, q_guess) -> np.ndarray:
     return np.asarray(q0, dtype=float)
 
 
-def run_experiment(config: RunConfig, log_path=None, robots=None):
+def compiled_config(config: RunConfig) -> RunConfig | None:
+    """``config`` on the compiled loop (``fast = True``) when it has one, else None.
+
+    The compiled loop runs every law with a compiled kernel (``trocar.fast.fast_law_names()``),
+    with or without its model observer (``+observer``) and disturbance compensation (``+dob``), on
+    the Pinocchio plant (as ``FastChainPlant``, the same RK4) or MuJoCo, with any sensor of
+    ``build_sensor``; not the trocar guard nor the zero-order-hold compensation. The results are
+    those of the straightforward loop to round-off (``tests/fast/test_loop.py``)."""
+    if config.fast:
+        return config
+    if config.guard_d_limit is not None or config.zoh_compensation:
+        return None
+    if config.plant not in ("pinocchio", "mujoco"):
+        return None
+    try:
+        from trocar.fast.registry import fast_law_names
+    except ImportError:  # numba missing
+        return None
+    if config.law not in fast_law_names():
+        return None
+    return replace(config, fast=True)
+
+
+def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compiled: bool = False):
     """Build and run ``config``; returns ``trocar.sim.loop.SimResult`` (divergence recorded, not
-    raised). ``robots``: optional cache dict of loaded robots, reused across runs."""
+    raised). ``robots``: optional cache dict of loaded robots, reused across runs.
+    ``prefer_compiled``: run it on the compiled loop when it has one (``compiled_config``); the
+    log's metadata says which loop ran (``loop``) and holds the configuration that ran."""
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
     from trocar.sim.loop import simulate
+
+    if prefer_compiled:
+        config = compiled_config(config) or config
 
     cache = {} if robots is None else robots
 

@@ -256,3 +256,28 @@ def test_an_observer_on_the_mujoco_plant_compiled_against_python():
     fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
     slow = run_experiment(base)
     _compare(fast, slow, rtol=1e-8)
+
+
+def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
+    """``run_batch`` (what compare, sweep and reproduce use) runs each configuration on the
+    compiled loop when it has one, with the results of the straightforward loop; the guard and
+    ``+zoh`` stay on the straightforward loop; ``prefer_compiled=False`` forces it."""
+    from trocar.experiment import RunConfig, compiled_config
+    from trocar.report.batch import run_batch
+
+    configs = [
+        RunConfig(path="line", law="hierarchical", observer="auto", observer_compensation=True,
+                  noise="noisy+filter", seed=1, duration=0.2),
+        RunConfig(path="circle", law="decoupling-compensated", mass_scale=1.2, duration=0.2),
+        RunConfig(path="line", law="decoupling-compensated", guard_d_limit=0.01, duration=0.05),
+    ]  # fmt: skip
+    assert compiled_config(configs[2]) is None
+    assert compiled_config(RunConfig(zoh_compensation=True)) is None
+    fast = run_batch(configs, workers=1, progress=False)
+    slow = run_batch(configs, workers=1, progress=False, prefer_compiled=False)
+    assert [r["loop"] for r in fast] == ["compiled", "compiled", "python"]
+    assert [r["loop"] for r in slow] == ["python"] * 3
+    for a, b in zip(fast, slow, strict=True):
+        assert a["config"] == b["config"]  # the row keeps the configuration asked for
+        for k in METRICS:
+            assert a["metrics"][k] == pytest.approx(b["metrics"][k], rel=1e-8), k

@@ -25,6 +25,12 @@ def register(sub) -> None:
         metavar="S",
         help="engage each controller S seconds before its path; metrics over the path (0)",
     )
+    p.add_argument(
+        "--straightforward",
+        action="store_true",
+        help="run every configuration on the straightforward Python loop (default: the compiled "
+        "loop wherever the configuration has one; the same results to round-off)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_compare)
 
@@ -42,6 +48,7 @@ def _compare(args) -> int:
         duration=args.duration,
         robot=args.robot,
         settle_s=args.settle,
+        prefer_compiled=not args.straightforward,
     )
     print(render_markdown(result["rows"], result["summary"]))
     print(f"written: {result['out']}/compare.md, compare.json, compare.png, logs/")

@@ -11,6 +11,12 @@ def register(sub) -> None:
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
     p.add_argument("--quick", action="store_true", help="a shorter α sweep (3 values)")
     p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
+    p.add_argument(
+        "--straightforward",
+        action="store_true",
+        help="run every configuration on the straightforward Python loop (default: the compiled "
+        "loop wherever the configuration has one; the same results to round-off)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_reproduce)
 
@@ -24,6 +30,7 @@ def _reproduce(args) -> int:
         progress=not args.no_progress,
         quick=args.quick,
         duration=args.duration,
+        prefer_compiled=not args.straightforward,
     )
     print(f"{result['n_runs']} runs; report: {result['out']}/report.md")
     for f in result["figures"]:

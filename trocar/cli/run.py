@@ -94,6 +94,12 @@ def register(sub) -> None:
     p.add_argument("--csv", metavar="FILE.csv", help="also export the log as CSV")
     p.add_argument("--plot", metavar="FILE", help="one-page figure of the run (PNG/SVG/PDF)")
     p.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    p.add_argument(
+        "--compiled",
+        action="store_true",
+        help="run on the compiled loop when the configuration has one (the same results to "
+        "round-off; trocar compare, sweep and reproduce do this by default)",
+    )
     p.add_argument("--list-laws", action="store_true", help="list the control laws and exit")
     p.set_defaults(func=_run)
 
@@ -164,7 +170,8 @@ def _run(args) -> int:
     from trocar.sim.metrics import format_metrics
 
     config = config_from_args(args)
-    result = run_experiment(config, log_path=args.log)
+    result = run_experiment(config, log_path=args.log, prefer_compiled=args.compiled)
+    ran_compiled = bool(result.log.metadata.get("config", {}).get("fast"))
     if args.csv and result.log.n:
         result.log.to_csv(args.csv)
     if args.plot and result.log.n:
@@ -173,10 +180,20 @@ def _run(args) -> int:
         plot_run(result.log, args.plot)
     if result.metrics is not None:
         if args.json:
-            print(json.dumps({"config": config.as_dict(), "metrics": result.metrics.as_dict()}))
+            loop = "compiled" if ran_compiled else "python"
+            print(
+                json.dumps(
+                    {"config": config.as_dict(), "loop": loop, "metrics": result.metrics.as_dict()}
+                )
+            )
         else:
             title = f"{config.path} · {result.log.metadata['law']['name']} · {config.noise} · {config.plant}"
             print(format_metrics(result.metrics, title=title))
+            print(
+                "loop: compiled (trocar.fast.loop.simulate_fast)"
+                if ran_compiled
+                else "loop: straightforward Python (trocar.sim.simulate)"
+            )
     guard = result.log.metadata.get("guard")
     if guard:
         print(

@@ -18,6 +18,12 @@ def register(sub) -> None:
     p.add_argument("--limit", type=int, metavar="N", help="run at most N pending runs, then stop")
     p.add_argument("--no-csv", action="store_true", help="do not export results.csv")
     p.add_argument("--no-figure", action="store_true", help="do not draw summary.png")
+    p.add_argument(
+        "--straightforward",
+        action="store_true",
+        help="run every configuration on the straightforward Python loop (default: the compiled "
+        "loop wherever the configuration has one; the same results to round-off)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--x", metavar="AXIS", help="horizontal axis of the summary heat maps")
     p.add_argument("--y", metavar="AXIS", help="vertical axis of the summary heat maps")
@@ -72,7 +78,7 @@ def _sweep(args) -> int:
         done = set() if existing is None else set(existing.column("run_key").to_pylist())
         pending = [r for r in runs if r.key not in done]
         workers = args.workers or (os.cpu_count() or 1)
-        cal = calibrate(pending or runs)
+        cal = calibrate(pending or runs, prefer_compiled=not args.straightforward)
         est = estimate_time(pending, workers, cal)
         print(
             f"{len(runs) - len(pending)} already in {out}, {len(pending)} to run; "
@@ -96,6 +102,7 @@ def _sweep(args) -> int:
                 limit=args.limit,
                 csv=not args.no_csv,
                 figure=not args.no_figure,
+                prefer_compiled=not args.straightforward,
             )
     except KeyboardInterrupt:
         print(

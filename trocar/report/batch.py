@@ -17,8 +17,10 @@ from trocar.report.progress import Progress
 _ROBOTS: dict = {}
 
 
-def run_one(config, log_path: str | None) -> dict:
-    """Run one configuration; returns its row (never raises for a failing run)."""
+def run_one(config, log_path: str | None, prefer_compiled: bool = False) -> dict:
+    """Run one configuration; returns its row (never raises for a failing run).
+    ``prefer_compiled``: on the compiled loop when the configuration has one; the row's
+    ``loop`` says which ran (``"compiled"`` or ``"python"``)."""
     import warnings
 
     from trocar.errors import TrocarError
@@ -28,7 +30,9 @@ def run_one(config, log_path: str | None) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = run_experiment(config, log_path=log_path, robots=_ROBOTS)
+            result = run_experiment(
+                config, log_path=log_path, robots=_ROBOTS, prefer_compiled=prefer_compiled
+            )
     except TrocarError as exc:
         row.update(status="error", error=f"{type(exc).__name__}: {exc}", metrics=None)
         return row
@@ -40,6 +44,7 @@ def run_one(config, log_path: str | None) -> dict:
             metrics=None,
         )
         return row
+    row["loop"] = "compiled" if result.log.metadata.get("config", {}).get("fast") else "python"
     row["metrics"] = None if result.metrics is None else result.metrics.as_dict()
     row["wall_time_s"] = result.wall_time_s
     row["real_time_factor"] = result.real_time_factor
@@ -55,10 +60,18 @@ def default_workers() -> int:
 
 
 def run_batch(
-    configs, log_dir=None, workers: int | None = None, progress: bool = True, log_paths=None
+    configs,
+    log_dir=None,
+    workers: int | None = None,
+    progress: bool = True,
+    log_paths=None,
+    prefer_compiled: bool = True,
 ) -> list[dict]:
     """Run ``configs`` (list of ``RunConfig``) on ``workers`` processes; rows in input order.
-    Logs go to ``log_paths[i]`` when given, else ``log_dir/<label>.npz`` when ``log_dir`` is."""
+    Logs go to ``log_paths[i]`` when given, else ``log_dir/<label>.npz`` when ``log_dir`` is.
+    ``prefer_compiled`` (default): each run on the compiled loop when its configuration has one
+    (``trocar.experiment.compiled_config``; the same results to round-off), else the
+    straightforward loop; False forces the straightforward loop everywhere."""
     configs = list(configs)
     workers = default_workers() if workers is None else max(1, int(workers))
     if log_paths is not None:
@@ -77,12 +90,12 @@ def run_batch(
     with Progress(len(configs), "runs", enabled=progress) as bar:
         if workers == 1:
             for i, (c, p) in enumerate(zip(configs, paths, strict=True)):
-                rows[i] = run_one(c, p)
+                rows[i] = run_one(c, p, prefer_compiled)
                 bar.advance(c.label)
         else:
             with ProcessPoolExecutor(max_workers=workers) as pool:
                 futures = {
-                    pool.submit(run_one, c, p): i
+                    pool.submit(run_one, c, p, prefer_compiled): i
                     for i, (c, p) in enumerate(zip(configs, paths, strict=True))
                 }
                 for fut in as_completed(futures):

@@ -95,9 +95,11 @@ def compare(
     duration=None,
     robot: str = "d2m2",
     settle_s: float = 0.0,
+    prefer_compiled: bool = True,
 ):
     """Run the comparison on ``robot``; write the table (Markdown, JSON), the figure and the
-    logs. ``settle_s``: engage every controller this long before its path (``RunConfig``)."""
+    logs. ``settle_s``: engage every controller this long before its path (``RunConfig``).
+    ``prefer_compiled``: the compiled loop wherever a configuration has one (``run_batch``)."""
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     base = RunConfig(robot=robot, duration=duration, settle_s=settle_s)
@@ -106,7 +108,13 @@ def compare(
         str(out / "logs" / f"{c.path}_{spec.replace('+', '-')}_{cond.replace('%', 'pct')}.npz")
         for spec, cond, c in runs
     ]
-    rows = run_batch([c for _, _, c in runs], workers=workers, progress=progress, log_paths=logs)
+    rows = run_batch(
+        [c for _, _, c in runs],
+        workers=workers,
+        progress=progress,
+        log_paths=logs,
+        prefer_compiled=prefer_compiled,
+    )
     for (spec, cond, _), row in zip(runs, rows, strict=True):
         row["condition"] = cond
         row["law"] = spec
@@ -215,6 +223,20 @@ def _mm(v):
     return "—" if v is None or not np.isfinite(v) else f"{v * 1e3:.3g}"
 
 
+def loop_words(rows) -> str:
+    """Which loop ran the rows, in words (the compute times depend on it)."""
+    loops = {r.get("loop") for r in rows if r.get("metrics")}
+    if loops == {"compiled"}:
+        return "the compiled kernel, every run on the compiled loop"
+    if loops == {"python"}:
+        return "straightforward Python implementation"
+    n = sum(r.get("loop") == "compiled" for r in rows)
+    return (
+        f"the compiled kernel for the {n} runs on the compiled loop, straightforward Python for "
+        "the others; `loop` in compare.json says which"
+    )
+
+
 def render_markdown(rows, summary) -> str:
     robots = sorted({r["config"]["robot"] for r in rows})
     lines = [
@@ -226,7 +248,7 @@ def render_markdown(rows, summary) -> str:
         "mm; Σ RMS Δτ = sum over joints of the RMS torque increment [N + N·m, dominated by the "
         "carriage]; Σ RMS Δτ/τ_max: the same with each joint divided by its torque limit [-], the "
         "criterion of the torque target; compute = median µs per step of the law "
-        "(straightforward Python implementation).",
+        f"({loop_words(rows)}).",
         "",
     ]
     settles = sorted({float(r["config"].get("settle_s", 0.0)) for r in rows})

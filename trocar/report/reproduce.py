@@ -25,6 +25,7 @@ import numpy as np
 
 from trocar.experiment import NOISE_CONDITIONS, RunConfig
 from trocar.report.batch import run_batch
+from trocar.report.compare import loop_words
 from trocar.report.compare import relative_increment, robot_tau_max
 
 PATHS = ("line", "circle", "helix")
@@ -95,9 +96,11 @@ def reproduce(
     progress: bool = True,
     quick: bool = False,
     duration: float | None = None,
+    prefer_compiled: bool = True,
 ) -> dict:
     """Run the plan, write logs, figures, ``metrics.json`` and ``report.md`` into ``out``.
-    ``duration`` caps each run's simulated time [s] (for smoke tests). Returns the summary."""
+    ``duration`` caps each run's simulated time [s] (for smoke tests). ``prefer_compiled``: the
+    compiled loop wherever a configuration has one (``run_batch``). Returns the summary."""
     out = Path(out)
     (out / "logs").mkdir(parents=True, exist_ok=True)
     base = RunConfig(duration=duration)
@@ -108,6 +111,7 @@ def reproduce(
         workers=workers,
         progress=progress,
         log_paths=[str(out / "logs" / f"{_label(c)}.npz") for c in configs],
+        prefer_compiled=prefer_compiled,
     )
     for row, c in zip(rows, configs, strict=True):
         row["label"] = _label(c)
@@ -449,8 +453,8 @@ def _comparison(rows, summary) -> list[str]:
     if ct:
         out.append(
             f"| control computation per step | < 0.35 ms (Pentium III 500 MHz) | median "
-            f"{np.median(ct) * 1e6:.0f} µs, p99 {np.max(ct99) * 1e6:.0f} µs (straightforward "
-            f"Python on this shared machine; the compiled fast path: `trocar bench`) | "
+            f"{np.median(ct) * 1e6:.0f} µs, p99 {np.max(ct99) * 1e6:.0f} µs ({loop_words(rows)}, "
+            f"on this shared machine; both paths side by side: `trocar bench`) | "
             f"{'matches' if np.median(ct) < 0.35e-3 else 'slower'} (median) |"
         )
     return out

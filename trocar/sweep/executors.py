@@ -47,6 +47,9 @@ class Task(NamedTuple):
     """The run's key (``trocar.sweep.spec.run_key``)."""
     config: object
     """Its ``trocar.experiment.RunConfig``."""
+    prefer_compiled: bool = True
+    """Run it on the compiled loop when its configuration has one (the same results to
+    round-off); False: the straightforward loop."""
 
 
 _LOCAL = threading.local()
@@ -88,7 +91,9 @@ def run_task(task: Task) -> dict:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            result = run_experiment(task.config, log_path=None, robots=_robots())
+            result = run_experiment(
+                task.config, log_path=None, robots=_robots(), prefer_compiled=task.prefer_compiled
+            )
     except Exception as exc:  # a failing run is a row, never the end of the sweep
         from trocar.errors import TrocarError
 

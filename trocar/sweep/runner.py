@@ -99,17 +99,20 @@ def expected_simulated_time(config) -> float:
     return min(t, config.duration) if config.duration is not None else t
 
 
-def calibrate(runs: list[SweepRun], probe_s: float = 0.3) -> Calibration:
+def calibrate(
+    runs: list[SweepRun], probe_s: float = 0.3, prefer_compiled: bool = True
+) -> Calibration:
     """Time two short runs of the first run that works, in this process: one tick (the set-up)
-    and ``probe_s`` of simulated time (the loop rate)."""
+    and ``probe_s`` of simulated time (the loop rate), on the loop the sweep will use."""
     for run in runs[:5]:
         c = run.config
         t1 = min(probe_s, expected_simulated_time(c) or probe_s)
-        short = run_task(Task(-1, "", replace(c, duration=c.control_dt)))
+        short = run_task(Task(-1, "", replace(c, duration=c.control_dt), prefer_compiled))
         if short["status"] == "error":
             continue
-        short = run_task(Task(-1, "", replace(c, duration=c.control_dt)))  # warm: imports done
-        probe = run_task(Task(-1, "", replace(c, duration=t1)))
+        # warm: imports done, kernels compiled
+        short = run_task(Task(-1, "", replace(c, duration=c.control_dt), prefer_compiled))
+        probe = run_task(Task(-1, "", replace(c, duration=t1), prefer_compiled))
         overhead = max(short["wall_time_s"] - short["sim_wall_time_s"], 0.0)
         sim = probe["simulated_time_s"]
         rate = probe["sim_wall_time_s"] / sim if sim > 0 else ASSUMED_WALL_PER_SIM
@@ -145,6 +148,7 @@ def run_sweep(
     csv: bool = True,
     figure: bool = True,
     chunk: int | None = None,
+    prefer_compiled: bool = True,
 ) -> SweepOutcome:
     """Run ``spec``'s runs that ``out_dir`` does not hold yet on ``executor`` (default: local
     processes on all cores); returns a ``SweepOutcome``.
@@ -152,6 +156,8 @@ def run_sweep(
     ``retry_failed``: also re-run the stored rows whose status is 'error'. ``limit``: run at most
     this many (the table is then not merged: run again to finish). ``on_rows``: called with each
     chunk's rows once they are stored. ``chunk``: runs per task (default ``chunk_size``).
+    ``prefer_compiled`` (default): each run on the compiled loop when its configuration has one
+    (``trocar.experiment.compiled_config``); False forces the straightforward loop.
     Interrupting (KeyboardInterrupt) keeps every chunk already stored; calling again resumes.
     """
     t0 = time.perf_counter()
@@ -185,7 +191,7 @@ def run_sweep(
             ) * ASSUMED_WALL_PER_SIM
             size = chunk or chunk_size(len(pending), workers, est)
             chunks = [
-                [Task(r.index, r.key, r.config) for r in pending[i : i + size]]
+                [Task(r.index, r.key, r.config, prefer_compiled) for r in pending[i : i + size]]
                 for i in range(0, len(pending), size)
             ]
             with Progress(len(pending), "runs", enabled=progress) as bar:
