@@ -25,8 +25,7 @@ import numpy as np
 
 from trocar.experiment import NOISE_CONDITIONS, RunConfig
 from trocar.report.batch import run_batch
-from trocar.report.compare import loop_words
-from trocar.report.compare import relative_increment, robot_tau_max
+from trocar.report.compare import loop_words, relative_increment, robot_tau_max
 
 PATHS = ("line", "circle", "helix")
 READINGS = ("decoupling-literal", "decoupling-compensated")
