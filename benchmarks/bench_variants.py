@@ -1,0 +1,120 @@
+"""Law variants in the compiled loop: per-step cost against eq. (15) and against the
+straightforward loop, and what a robustness campaign costs, measured in one run.
+
+Per variant (the best laws with their observer and disturbance compensation, and eq. (15)):
+
+- compiled step: median of the in-loop kernel time (``log.compute_time_s``: the observer, the law
+  and the compensation, read with ``clock_gettime`` inside the compiled loop) over a whole helix;
+- straightforward step: the same median from ``trocar.sim.simulate`` (Python objects, Pinocchio);
+- ratios: compiled / compiled eq. (15) (target ≤ 2), straightforward / compiled (target ≥ 20).
+
+Campaign: a sample of the best law's runs (seeds × paths × conditions, the Pinocchio plant at the
+reference 0.1 ms RK4) timed on the compiled and on the straightforward loop, in this process;
+prints runs per minute per core and the time of a 1000-run campaign on this machine's cores.
+
+    .venv/bin/python benchmarks/bench_variants.py
+    .venv/bin/python benchmarks/bench_variants.py --sample 4
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+
+VARIANTS = (
+    ("eq. (15) (decoupling-compensated)", dict(law="decoupling-compensated")),
+    ("hierarchical", dict(law="hierarchical")),
+    ("hierarchical+observer", dict(law="hierarchical", observer="auto")),
+    ("hierarchical+dob", dict(law="hierarchical", observer="auto", observer_compensation=True)),
+    ("decoupling-compensated+observer", dict(law="decoupling-compensated", observer="auto")),
+)
+
+
+def step_times(config, slow_duration: float):
+    from dataclasses import replace
+
+    from trocar.experiment import run_experiment
+
+    fast = run_experiment(replace(config, fast=True))
+    slow = run_experiment(replace(config, duration=slow_duration))
+    return float(np.median(fast.log.compute_time_s)), float(np.median(slow.log.compute_time_s))
+
+
+def campaign_sample(n: int):
+    from trocar.experiment import RunConfig
+
+    conditions = (
+        dict(noise="noisy+filter"),
+        dict(noise="noisy+filter", mass_scale=1.2, inertia_scale=1.2),
+        dict(noise="noisy+filter", trocar_motion="breathing"),
+    )
+    out = []
+    for i in range(n):
+        cond = conditions[i % len(conditions)]
+        path = ("line", "circle", "helix")[i % 3]
+        out.append(
+            RunConfig(path=path, law="hierarchical", observer="auto", seed=i, **cond).with_options(
+                friction_compensation=True
+            )
+        )
+    return out
+
+
+def time_runs(configs, prefer_compiled: bool) -> float:
+    from trocar.report.batch import run_batch
+
+    t0 = time.perf_counter()
+    rows = run_batch(configs, workers=1, progress=False, prefer_compiled=prefer_compiled)
+    wall = time.perf_counter() - t0
+    bad = [r for r in rows if r["status"] == "error"]
+    if bad:
+        raise SystemExit(f"a campaign run failed: {bad[0]['error']}")
+    return wall
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
+    ap.add_argument("--sample", type=int, default=6,
+                    help="campaign runs timed per loop (the paths in turn)")  # fmt: skip
+    ap.add_argument("--slow-duration", type=float, default=1.0,
+                    help="simulated seconds of the straightforward step timing")  # fmt: skip
+    args = ap.parse_args()
+    from trocar.experiment import RunConfig
+
+    print(f"law variants, compiled vs straightforward; {os.cpu_count()} CPUs, load "
+          f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+    base = RunConfig(path="helix", noise="noisy+filter", seed=0)
+    rows = []
+    for name, opts in VARIANTS:
+        fast, slow = step_times(RunConfig(**{**base.as_dict(), **opts}), args.slow_duration)
+        rows.append((name, fast, slow))
+    eq15 = rows[0][1]
+    print(f"{'variant':<34}{'compiled µs':>12}{'/ eq.(15)':>10}{'python µs':>11}{'speed-up':>10}")
+    for name, fast, slow in rows:
+        print(f"{name:<34}{fast * 1e6:>12.1f}{fast / eq15:>10.2f}{slow * 1e6:>11.0f}"
+              f"{slow / fast:>10.0f}")  # fmt: skip
+    sample = campaign_sample(args.sample)
+    time_runs(sample[:1], True)  # compile / load the kernels outside the timing
+    fast_wall = time_runs(sample, True)
+    slow_wall = time_runs(sample, False)
+    cores = os.cpu_count() or 1
+    per_run_fast, per_run_slow = fast_wall / args.sample, slow_wall / args.sample
+    print(
+        f"\ncampaign sample (hierarchical+observer, noise + filter, ±20 % / breathing, 3 paths, "
+        f"Pinocchio plant 0.1 ms RK4): {args.sample} runs\n"
+        f"  compiled loop: {per_run_fast:.2f} s per run, {60 / per_run_fast:.1f} runs/min per core\n"
+        f"  straightforward loop: {per_run_slow:.1f} s per run, "
+        f"{60 / per_run_slow:.2f} runs/min per core\n"
+        f"  ratio {per_run_slow / per_run_fast:.0f}x; 1000 runs on {cores} cores: "
+        f"{1000 * per_run_fast / cores / 60:.1f} min compiled, "
+        f"{1000 * per_run_slow / cores / 60:.0f} min straightforward (perfect scaling)"
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
