@@ -233,7 +233,7 @@ def loop_words(rows) -> str:
     n = sum(r.get("loop") == "compiled" for r in rows)
     return (
         f"the compiled kernel for the {n} runs on the compiled loop, straightforward Python for "
-        "the others; `loop` in compare.json says which"
+        "the others; each row's `loop` in the JSON says which"
     )
 
 
