@@ -37,10 +37,15 @@ def keyed(monkeypatch):
         (["serve", "--watchdog-ms", "1e9"], "--watchdog-ms"),
         (["serve", "--workspace", "cube:1"], "--workspace"),
         (["serve", "--feedback-rate", "5000"], "--feedback-rate"),
+        (["serve", "--torque-step", "-1"], "--torque-step"),
+        (["serve", "--plant-dt", "3e-4"], "--plant-dt"),
+        (["serve", "--max-age-ms", "0"], "--max-age-ms"),
+        (["serve", "--scale", "0"], "--scale"),
+        (["serve", "--duration", "-1"], "--duration"),
     ],
 )
 def test_bad_options_are_one_line_errors_naming_the_flag(keyed, capsys, argv, flag):
-    assert main([*argv, "--duration", "0.1"]) == 1
+    assert main([*argv[:1], "--duration", "0.1", *argv[1:]]) == 1
     err = capsys.readouterr().err.strip()
     assert flag in err and "\n" not in err and "Traceback" not in err
 

@@ -770,7 +770,23 @@ def serve(
         )
     if not np.isfinite(max_age_s) or max_age_s <= 0:
         raise ConfigurationError(f"--max-age-ms must be > 0, got {max_age_s * 1e3:g}")
+    if not np.isfinite(duration_s) or duration_s <= 0:
+        raise ConfigurationError(f"--duration must be > 0 [s], got {duration_s:g}")
+    if torque_step_fraction is not None and not 0 <= torque_step_fraction <= 1:
+        raise ConfigurationError(
+            f"--torque-step must be in [0, 1] (a fraction of tau_max per tick; 0: no slew "
+            f"limit), got {torque_step_fraction:g}"
+        )
     period = 1.0 / float(rate_hz)
+    from trocar.sim.plant import substep_count
+
+    try:
+        substep_count(period, plant_dt)
+    except ConfigurationError as exc:
+        raise ConfigurationError(
+            f"--plant-dt {plant_dt:g}: must divide the control period 1/--rate = {period:g} s "
+            f"({exc})"
+        ) from None
     rob = load_robot(robot)
     scenario = reference_scenario(rob)
     if plant not in PLANTS:
