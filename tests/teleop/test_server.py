@@ -270,3 +270,22 @@ def test_law_impl_python_on_the_compiled_plant_builds_the_python_law(robot):
     assert impl == "python" and type(law).__module__.startswith("trocar.control")
     law, impl = _build_law(config, robot, "fast")
     assert impl == "fast" and type(law).__module__.startswith("trocar.fast")
+
+
+def test_a_bug_in_the_loop_stops_the_session_with_its_log(robot, tmp_path):
+    """Not a packet nor the law: something raising inside the loop itself (here a backend that
+    breaks its contract and returns a misshapen state) ends the session, the log written."""
+
+    class Misshapen(FakeBackend):
+        def observe(self):
+            obs = super().observe()
+            if len(self.taus) >= 20:
+                z = np.zeros(3)
+                return Observation(z, z, z, z)
+            return obs
+
+    backend = Misshapen(robot)
+    with pytest.raises(SimulationDiverged, match="internal error") as info:
+        session(robot, StepLaw(0.0), backend=backend, log_path=tmp_path / "bug.npz")
+    assert (tmp_path / "bug.npz").exists() and info.value.stats.ticks >= 20
+    assert np.all(np.isfinite(np.array(backend.taus)))

@@ -524,6 +524,12 @@ def run_session(
             failure = str(exc)
             stopped_by = "failure"
             safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
+        except KeyboardInterrupt:  # without stop_on_signals (API use): a clean stop all the same
+            stopped_by = "KeyboardInterrupt"
+        except Exception as exc:  # noqa: BLE001 — a bug of ours: stop, keep the log, say so
+            failure = f"internal error at tick {done}: {type(exc).__name__}: {exc} (a bug)"
+            stopped_by = "failure"
+            safety.state, safety.fault = RobotState.FAULT, FaultCode.CONTROL
         finally:
             backend.close()
     if failure is not None and gate.active is not None and gate.active.address is not None:
