@@ -362,9 +362,16 @@ class _Loop:
         if not self.v1_reported and self.gate.v1_address is not None and announce:
             self.v1_reported = True
             announce(
-                f"trocar serve: dropped a protocol-version-1 datagram from {self.gate.v1_address}: "
+                f"trocar serve: dropped a protocol-version-1 datagram from {_addr(self.gate.v1_address)}: "
                 "this robot speaks version 2 (HELLO/WELCOME handshake); update the master"
             )
+
+
+def _addr(address) -> str:
+    try:
+        return f"{address[0]}:{address[1]}"
+    except (TypeError, IndexError):
+        return str(address)
 
 
 def _allocate(n: int, nq: int, meta: dict):

@@ -132,7 +132,7 @@ class SessionStats:
             )
         if self.log_path:
             lines.append(f"  log: {self.log_path}")
-        return "\n".join(lines)
+        return "\n".join(lines).replace("nan ms", "n/a")  # undefined (e.g. no command yet)
 
     def as_dict(self) -> dict:
         """Plain, strict-JSON-able values (None where a number is undefined)."""
