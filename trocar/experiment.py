@@ -265,11 +265,11 @@ def build_law(config: RunConfig, robot):
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
     if config.fast:
-        if config.guard_d_limit is not None or config.zoh_compensation:
+        if config.guard_d_limit is not None:
             raise ConfigurationError(
-                "fast = true runs the compiled law (with its observer or disturbance "
-                "compensation) in the compiled loop: drop the guard and the zero-order-hold "
-                "compensation, or set fast = false"
+                "fast = true runs the compiled law (with its observer, disturbance and "
+                "zero-order-hold compensation) in the compiled loop: drop the guard, or set "
+                "fast = false"
             )
         from trocar.fast.registry import make_fast_law
 
@@ -323,11 +323,12 @@ def compiled_config(config: RunConfig) -> RunConfig | None:
     The compiled loop runs every law with a compiled kernel (``trocar.fast.fast_law_names()``),
     with or without its model observer (``+observer``) and disturbance compensation (``+dob``), on
     the Pinocchio plant (as ``FastChainPlant``, the same RK4) or MuJoCo, with any sensor of
-    ``build_sensor``; not the trocar guard nor the zero-order-hold compensation. The results are
+    ``build_sensor``, with or without the zero-order-hold compensation (``+zoh``); not the trocar
+    guard. The results are
     those of the straightforward loop to round-off (``tests/fast/test_loop.py``)."""
     if config.fast:
         return config
-    if config.guard_d_limit is not None or config.zoh_compensation:
+    if config.guard_d_limit is not None:
         return None
     if config.plant not in ("pinocchio", "mujoco"):
         return None

@@ -213,17 +213,19 @@ def test_run_experiment_fast_flag(plant):
     _compare(fast, slow, rtol=1e-8)
     with pytest.raises(ConfigurationError, match="guard"):
         run_experiment(RunConfig(path="line", fast=True, guard_d_limit=0.01, duration=0.01))
-    with pytest.raises(ConfigurationError, match="zero-order"):
-        run_experiment(RunConfig(path="line", fast=True, zoh_compensation=True, duration=0.01))
 
 
 OBSERVED = [
-    ("hierarchical", "auto", False),
-    ("hierarchical", "auto", True),
-    ("decoupling-compensated", "auto", True),
-    ("augmented", 30.0, False),
-    ("damped-posture", "auto", True),
+    ("hierarchical", "auto", False, False),
+    ("hierarchical", "auto", True, False),
+    ("decoupling-compensated", "auto", True, False),
+    ("augmented", 30.0, False, False),
+    ("damped-posture", "auto", True, False),
+    ("decoupling-compensated", None, False, True),
+    ("hierarchical", "auto", False, True),
+    ("hierarchical", "auto", True, True),
 ]
+"""(law, observer, disturbance compensation, zero-order-hold compensation)."""
 CONDITIONS = {
     "ideal": {},
     "noisy+filter": {"noise": "noisy+filter", "seed": 3},
@@ -233,15 +235,15 @@ CONDITIONS = {
 }
 
 
-@pytest.mark.parametrize(("law", "observer", "dob"), OBSERVED)
+@pytest.mark.parametrize(("law", "observer", "dob", "zoh"), OBSERVED)
 @pytest.mark.parametrize("condition", list(CONDITIONS))
-def test_observed_variants_compiled_against_python(law, observer, dob, condition):
-    """``+observer`` / ``+dob`` in the compiled loop against the Python loop, every condition:
-    the torque log to 1e-9 relative."""
+def test_variants_compiled_against_python(law, observer, dob, zoh, condition):
+    """``+observer``, ``+dob`` and ``+zoh`` in the compiled loop against the Python loop, every
+    condition: the torque log to 1e-9 relative."""
     from trocar.experiment import RunConfig, run_experiment
 
     base = RunConfig(path="circle", law=law, observer=observer, observer_compensation=dob,
-                     duration=0.25, **CONDITIONS[condition])  # fmt: skip
+                     zoh_compensation=zoh, duration=0.25, **CONDITIONS[condition])  # fmt: skip
     fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
     slow = run_experiment(base)
     assert fast.log.metadata["loop"].startswith("trocar.fast.loop")
@@ -261,7 +263,7 @@ def test_an_observer_on_the_mujoco_plant_compiled_against_python():
 def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
     """``run_batch`` (what compare, sweep and reproduce use) runs each configuration on the
     compiled loop when it has one, with the results of the straightforward loop; the guard and
-    ``+zoh`` stay on the straightforward loop; ``prefer_compiled=False`` forces it."""
+    the guard stays on the straightforward loop; ``prefer_compiled=False`` forces it."""
     from trocar.experiment import RunConfig, compiled_config
     from trocar.report.batch import run_batch
 
@@ -272,7 +274,7 @@ def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
         RunConfig(path="line", law="decoupling-compensated", guard_d_limit=0.01, duration=0.05),
     ]  # fmt: skip
     assert compiled_config(configs[2]) is None
-    assert compiled_config(RunConfig(zoh_compensation=True)) is None
+    assert compiled_config(RunConfig(zoh_compensation=True)).fast
     fast = run_batch(configs, workers=1, progress=False)
     slow = run_batch(configs, workers=1, progress=False, prefer_compiled=False)
     assert [r["loop"] for r in fast] == ["compiled", "compiled", "python"]

@@ -100,19 +100,24 @@ def _clock_address() -> int:
 
 
 def _split(law):
-    """(the fast law whose kernel runs, the ``ObservedLaw`` around it or None)."""
+    """(the fast law whose kernel runs, the ``ObservedLaw`` around it or None, the
+    ``ZohCompensated`` around it or None): the compositions ``build_law`` makes."""
     from trocar.control.observer import ObservedLaw
+    from trocar.control.zoh import ZohCompensated
 
+    observed = zoh = None
     if isinstance(law, ObservedLaw):
-        return law.law, law
-    return law, None
+        observed, law = law, law.law
+    if isinstance(law, ZohCompensated):
+        zoh, law = law, law.law
+    return law, observed, zoh
 
 
 def _law_kind(law) -> int:
     from trocar.fast import loop_kernels as LK
     from trocar.fast.base import FastLaw
 
-    law, _ = _split(law)
+    law = _split(law)[0]
     if not isinstance(law, FastLaw):
         raise ConfigurationError(
             f"simulate_fast needs a fast law (trocar.fast.make_fast_law), got "
@@ -130,8 +135,33 @@ def supports(law, plant) -> bool:
     from trocar.fast.plant import FastChainPlant
     from trocar.sim.mujoco_plant import MujocoPlant
 
-    inner, _ = _split(law)
+    inner = _split(law)[0]
     return isinstance(inner, FastLaw) and isinstance(plant, MujocoPlant | FastChainPlant)
+
+
+def _zoh_arrays(zoh, nq) -> dict:
+    """The ``ZohCompensated`` wrapper as the kernel reads it (dummies without one)."""
+    from trocar.fast import kernels
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.chain import pack_robot
+
+    opts = np.zeros(3)
+    out = {
+        "zoh_opts": opts,
+        "zoh_P": np.zeros((nq + 1, 32)),
+        "zoh_ws": kernels.workspace(1),
+        "zoh_state": np.zeros((2, nq)),
+        "zoh_tau_prev": np.zeros(nq),
+    }
+    if zoh is None:
+        return out
+    opts[LK.ZO_ON] = 1.0
+    opts[LK.ZO_HALF] = 0.5 * zoh.period
+    opts[LK.ZO_FRICTION] = 1.0 if zoh.friction else 0.0
+    out.update(
+        zoh_P=np.ascontiguousarray(pack_robot(zoh.robot).rows), zoh_ws=kernels.workspace(nq)
+    )
+    return out
 
 
 def _observer_arrays(observed, nq) -> dict:
@@ -336,9 +366,10 @@ def simulate_fast(
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
     law_kind = _law_kind(law)
-    fast_law, observed = _split(law)
+    fast_law, observed, zoh = _split(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
     obs_args = _observer_arrays(observed, nq)
+    zoh_args = _zoh_arrays(zoh, nq)
 
     n, q0, qd0, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
@@ -400,6 +431,7 @@ def simulate_fast(
         log_ct=log.compute_time_s,
         info=info,
         **obs_args,
+        **zoh_args,
     )
     kernel = LK.run_loop
     kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call

@@ -127,6 +127,35 @@ OBS_ROWS = 9
 # observer options (``obs_opts``)
 OO_PERIOD, OO_FRICTION, OO_MIDPOINT, OO_BLEND, OO_HASLIM = range(5)
 OBS_NONE, OBS_OBSERVER, OBS_DOB = 0, 1, 2
+# zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``)
+ZO_ON, ZO_HALF, ZO_FRICTION = range(3)
+Z_Q, Z_QD = range(2)
+
+
+@njit(cache=True, inline="always")
+def zoh_predict(P, X, zst, s, tau_prev, h, friction, first, n):
+    """``ZohCompensated``: the state and the reference at mid-period, written over the law's
+    input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
+    being applied (zero on the ``first`` tick). ``X`` keeps A, b + g at the unshifted state (the
+    disturbance compensation uses that A). False when A is not positive definite."""
+    rv = K.rows(n)[6]
+    r0 = rv + K.V_T2
+    for j in range(n):
+        zst[Z_Q, j] = s[j]
+        zst[Z_QD, j] = s[n + j]
+    if not _forward_dynamics(P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, r0):
+        return False
+    for j in range(n):
+        a = 0.0 if first else X[r0, j]
+        s[j] = zst[Z_Q, j] + h * zst[Z_QD, j] + 0.5 * h * h * a
+        s[n + j] = zst[Z_QD, j] + h * a
+    o = 2 * n
+    for c in range(3):
+        x, v, acc = s[o + c], s[o + 3 + c], s[o + 6 + c]
+        s[o + c] = x + h * v + 0.5 * h * h * acc
+        s[o + 3 + c] = v + h * acc
+        s[o + 9 + c] = s[o + 9 + c] + h * s[o + 12 + c]
+    return True
 
 
 @njit(cache=True)
@@ -168,10 +197,11 @@ def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint):
 
 
 @njit(cache=True, inline="always")
-def dob_compensate(ws, st, tau, limit, has_limit, blend, n):
+def dob_compensate(ws, wa, st, tau, limit, has_limit, blend, n):
     """``ObservedLaw``'s disturbance compensation after the law's step: low-pass the disturbance
-    estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``; the law's workspace keeps
-    A(q̂) (rows ``ra``), the raw torque and the saturation count are updated as the law does."""
+    estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``. ``wa``: a workspace whose
+    rows ``ra`` hold A(q̂) (the law's own when it ran at q̂, the zero-order-hold prediction's
+    otherwise); the raw torque and the saturation count of ``ws`` are updated as the law does."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     for i in range(n):
         st[O_DF, i] += blend * (st[O_D, i] - st[O_DF, i])
@@ -179,7 +209,7 @@ def dob_compensate(ws, st, tau, limit, has_limit, blend, n):
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += ws[ra + i, j] * st[O_DF, j]
+            acc += wa[ra + i, j] * st[O_DF, j]
         t = ws[rv + K.V_TAU_RAW, i] - acc
         st[O_A0, i] = t  # scratch: the new unsaturated torque
     for i in range(n):
@@ -315,6 +345,7 @@ def run_loop(
     log_e, log_ct,
     info,
     obs_kind, obs_P, obs_ws, obs_state, obs_gain, obs_tau_prev, obs_limit, obs_opts,
+    zoh_opts, zoh_P, zoh_ws, zoh_state, zoh_tau_prev,
 ):  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
     the meaning of each step). ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
@@ -430,9 +461,20 @@ def run_loop(
             for j in range(n):
                 s[j] = obs_state[O_Q, j]
                 s[n + j] = obs_state[O_QD, j]
+        zoh = zoh_opts[ZO_ON] != 0.0
+        if zoh:
+            ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
+                                 zoh_opts[ZO_FRICTION] != 0.0, k == 0, n)  # fmt: skip
+            if not ok_zoh:
+                info[I_LAW_STATUS] = K.NOT_PD
+                break
         D = _law_step(law_kind, law_address, n, nk)
+        if zoh:
+            for j in range(n):
+                zoh_tau_prev[j] = tau[j]
         if obs_kind == OBS_DOB and D >= 0.0:
-            dob_compensate(ws, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
+            wa = zoh_ws if zoh else ws
+            dob_compensate(ws, wa, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
                            obs_opts[OO_BLEND], n)  # fmt: skip
             bad = 0.0
             for j in range(n):
