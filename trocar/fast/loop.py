@@ -158,13 +158,11 @@ def _zoh_arrays(zoh, nq) -> dict:
     opts[LK.ZO_ON] = 1.0
     opts[LK.ZO_HALF] = 0.5 * zoh.period
     opts[LK.ZO_FRICTION] = 1.0 if zoh.friction else 0.0
-    out.update(
-        zoh_P=np.ascontiguousarray(pack_robot(zoh.robot).rows), zoh_ws=kernels.workspace(nq)
-    )
+    out.update(zoh_P=np.ascontiguousarray(pack_robot(zoh.robot).rows), zoh_ws=kernels.workspace(nq))
     return out
 
 
-def _observer_arrays(observed, nq) -> dict:
+def _observer_arrays(observed, nq, law_P, zoh=None) -> dict:
     """The ``ObservedLaw`` wrapper (model observer, disturbance compensation) as the kernel reads
     it; the dummies of ``obs_kind = OBS_NONE`` without one."""
     from trocar.fast import kernels
@@ -179,7 +177,7 @@ def _observer_arrays(observed, nq) -> dict:
         "obs_gain": np.zeros((nq, 3)),
         "obs_tau_prev": np.zeros(nq),
         "obs_limit": np.zeros(nq),
-        "obs_opts": np.zeros(5),
+        "obs_opts": np.zeros(6),
     }
     if observed is None:
         return out
@@ -187,15 +185,21 @@ def _observer_arrays(observed, nq) -> dict:
     if ob.robot.nq != nq:
         raise ConfigurationError(f"the observer is for {ob.robot.nq} joints, the plant has {nq}")
     limit = observed.tau_limit
-    opts = np.zeros(5)
+    opts = np.zeros(6)
     opts[LK.OO_PERIOD] = ob.period
     opts[LK.OO_FRICTION] = 1.0 if ob.friction else 0.0
     opts[LK.OO_MIDPOINT] = 1.0 if ob.prediction == "midpoint" else 0.0
     opts[LK.OO_BLEND] = observed._blend
     opts[LK.OO_HASLIM] = 0.0 if limit is None else 1.0
+    obs_P = np.ascontiguousarray(pack_robot(ob.robot).rows)
+    # the previous tick's workspace (the law's, or the zero-order-hold prediction's) already
+    # factored this model at the estimate the prediction starts from: reuse it when it is the same
+    # model (it always is when RunConfig builds the law)
+    same_model = np.array_equal(obs_P, law_P if zoh is None else pack_robot(zoh.robot).rows)
+    opts[LK.OO_REUSE] = 1.0 if same_model else 0.0
     out.update(
         obs_kind=LK.OBS_DOB if observed.compensate_disturbance else LK.OBS_OBSERVER,
-        obs_P=np.ascontiguousarray(pack_robot(ob.robot).rows),
+        obs_P=obs_P,
         obs_ws=kernels.workspace(nq),
         obs_gain=np.ascontiguousarray(ob.gain, dtype=float),
         obs_limit=np.zeros(nq) if limit is None else np.array(limit, dtype=float),
@@ -368,7 +372,7 @@ def simulate_fast(
     law_kind = _law_kind(law)
     fast_law, observed, zoh = _split(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
-    obs_args = _observer_arrays(observed, nq)
+    obs_args = _observer_arrays(observed, nq, fast_law._P, zoh)
     zoh_args = _zoh_arrays(zoh, nq)
 
     n, q0, qd0, meta = prepare_run(

@@ -125,7 +125,7 @@ def _forward_dynamics(P, X, q, qd, tau, friction, row_out):
 O_Q, O_QD, O_D, O_DF, O_QP, O_QDP, O_QM, O_QDM, O_A0 = range(9)
 OBS_ROWS = 9
 # observer options (``obs_opts``)
-OO_PERIOD, OO_FRICTION, OO_MIDPOINT, OO_BLEND, OO_HASLIM = range(5)
+OO_PERIOD, OO_FRICTION, OO_MIDPOINT, OO_BLEND, OO_HASLIM, OO_REUSE = range(6)
 OBS_NONE, OBS_OBSERVER, OBS_DOB = 0, 1, 2
 # zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``)
 ZO_ON, ZO_HALF, ZO_FRICTION = range(3)
@@ -159,19 +159,36 @@ def zoh_predict(P, X, zst, s, tau_prev, h, friction, first, n):
 
 
 @njit(cache=True)
-def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint):
+def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint, Xprev, reuse):
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
     (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
-    ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. False when A(q) is not positive definite."""
+    ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
+    Cholesky factor) and b + g of this model at the estimate the prediction starts from (the
+    law's, or the zero-order-hold prediction's, workspace of the previous tick), so the first
+    forward dynamics is one solve. False when A(q) is not positive definite."""
     n = P.shape[0] - 1
-    rv = K.rows(n)[6]
-    r0, r1 = rv + K.V_T0, rv + K.V_T1
-    if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, r0):
-        return False
-    if midpoint:  # exact for a constant jerk (see ModelObserver)
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    if reuse:
+        rr = rv + K.V_T3
         for i in range(n):
-            a0 = X[r0, i]
-            st[O_A0, i] = a0
+            f = 0.0
+            if friction:
+                v = st[O_QD, i]
+                f = P[i, C.FV] * v + P[i, C.FS] * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+            Xprev[rr, i] = tau_prev[i] - f - Xprev[rv + K.V_NLE, i]
+        K._cho_solve(Xprev, rl, n, rr, 0, 0, 1)
+        for i in range(n):
+            st[O_A0, i] = Xprev[rr, i]
+    else:
+        r0 = rv + K.V_T0
+        if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, r0):
+            return False
+        for i in range(n):
+            st[O_A0, i] = X[r0, i]
+    if midpoint:  # exact for a constant jerk (see ModelObserver)
+        r1 = rv + K.V_T1
+        for i in range(n):
+            a0 = st[O_A0, i]
             st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
             st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
         if not _forward_dynamics(P, X, st[O_QM], st[O_QDM], tau_prev, friction, r1):
@@ -185,7 +202,7 @@ def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint):
             st[O_QDP, i] = st[O_QD, i] + T * (am + st[O_D, i])
     else:
         for i in range(n):
-            a = X[r0, i] + st[O_D, i]
+            a = st[O_A0, i] + st[O_D, i]
             st[O_QP, i] = st[O_Q, i] + T * st[O_QD, i] + 0.5 * T * T * a
             st[O_QDP, i] = st[O_QD, i] + T * a
     for i in range(n):
@@ -450,10 +467,11 @@ def run_loop(
                     obs_state[O_Q, j] = s[j]
                     obs_state[O_QD, j] = s[n + j]
             else:
+                prev = zoh_ws if zoh_opts[ZO_ON] != 0.0 else ws
                 ok_obs = observer_update(
                     obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                     obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
-                    obs_opts[OO_MIDPOINT] != 0.0,
+                    obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
                 )  # fmt: skip
                 if not ok_obs:
                     info[I_LAW_STATUS] = K.NOT_PD
