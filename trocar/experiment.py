@@ -106,7 +106,9 @@ class RunConfig:
     """Run through ``trocar.fast.loop.simulate_fast``: the compiled law and the whole loop in one
     compiled call; the 'pinocchio' plant is then ``trocar.fast.plant.FastChainPlant`` (the same
     model and RK4, compiled). The same results to round-off; needs a law with a fast
-    implementation and no observer or guard (else ``ConfigurationError``)."""
+    implementation (else ``ConfigurationError``); its observer, disturbance and zero-order-hold
+    compensation and the trocar guard run compiled too. ``compiled_config`` says whether a
+    configuration has a compiled loop."""
 
     def __post_init__(self) -> None:
         if self.noise not in NOISE_CONDITIONS:
@@ -265,12 +267,6 @@ def build_law(config: RunConfig, robot):
     if config.tau_limit and "tau_limit" not in options:
         options["tau_limit"] = robot.tau_max
     if config.fast:
-        if config.guard_d_limit is not None:
-            raise ConfigurationError(
-                "fast = true runs the compiled law (with its observer, disturbance and "
-                "zero-order-hold compensation) in the compiled loop: drop the guard, or set "
-                "fast = false"
-            )
         from trocar.fast.registry import make_fast_law
 
         law = make_fast_law(config.law, robot, **options)
@@ -323,13 +319,11 @@ def compiled_config(config: RunConfig) -> RunConfig | None:
     The compiled loop runs every law with a compiled kernel (``trocar.fast.fast_law_names()``),
     with or without its model observer (``+observer``) and disturbance compensation (``+dob``), on
     the Pinocchio plant (as ``FastChainPlant``, the same RK4) or MuJoCo, with any sensor of
-    ``build_sensor``, with or without the zero-order-hold compensation (``+zoh``); not the trocar
+    ``build_sensor``, with or without the zero-order-hold compensation (``+zoh``) and the trocar
     guard. The results are
     those of the straightforward loop to round-off (``tests/fast/test_loop.py``)."""
     if config.fast:
         return config
-    if config.guard_d_limit is not None:
-        return None
     if config.plant not in ("pinocchio", "mujoco"):
         return None
     try:

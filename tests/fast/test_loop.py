@@ -211,8 +211,6 @@ def test_run_experiment_fast_flag(plant):
     assert fast.log.metadata["loop"].startswith("trocar.fast.loop")
     assert fast.log.metadata["config"]["fast"] is True
     _compare(fast, slow, rtol=1e-8)
-    with pytest.raises(ConfigurationError, match="guard"):
-        run_experiment(RunConfig(path="line", fast=True, guard_d_limit=0.01, duration=0.01))
 
 
 OBSERVED = [
@@ -262,8 +260,8 @@ def test_an_observer_on_the_mujoco_plant_compiled_against_python():
 
 def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
     """``run_batch`` (what compare, sweep and reproduce use) runs each configuration on the
-    compiled loop when it has one, with the results of the straightforward loop; the guard and
-    the guard stays on the straightforward loop; ``prefer_compiled=False`` forces it."""
+    compiled loop when it has one, with the results of the straightforward loop;
+    ``prefer_compiled=False`` forces the straightforward loop."""
     from trocar.experiment import RunConfig, compiled_config
     from trocar.report.batch import run_batch
 
@@ -272,14 +270,39 @@ def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
                   noise="noisy+filter", seed=1, duration=0.2),
         RunConfig(path="circle", law="decoupling-compensated", mass_scale=1.2, duration=0.2),
         RunConfig(path="line", law="decoupling-compensated", guard_d_limit=0.01, duration=0.05),
+        RunConfig(path="line", law="decoupling-compensated", zoh_compensation=True, duration=0.1),
     ]  # fmt: skip
-    assert compiled_config(configs[2]) is None
+    assert compiled_config(RunConfig(law="decoupling-compensated", plant="mujoco")).fast
     assert compiled_config(RunConfig(zoh_compensation=True)).fast
     fast = run_batch(configs, workers=1, progress=False)
     slow = run_batch(configs, workers=1, progress=False, prefer_compiled=False)
-    assert [r["loop"] for r in fast] == ["compiled", "compiled", "python"]
-    assert [r["loop"] for r in slow] == ["python"] * 3
+    assert [r["loop"] for r in fast] == ["compiled"] * 4
+    assert [r["loop"] for r in slow] == ["python"] * 4
     for a, b in zip(fast, slow, strict=True):
         assert a["config"] == b["config"]  # the row keeps the configuration asked for
         for k in METRICS:
             assert a["metrics"][k] == pytest.approx(b["metrics"][k], rel=1e-8), k
+
+
+@pytest.mark.parametrize(
+    ("law", "extra"),
+    [
+        ("decoupling-literal", {}),
+        ("hierarchical", {"observer": "auto", "observer_compensation": True}),
+        ("decoupling-compensated", {"zoh_compensation": True}),
+    ],
+)
+@pytest.mark.parametrize("condition", ["noisy+filter", "mass+20%"])
+def test_the_guard_trips_at_the_same_tick_on_both_loops(law, extra, condition):
+    """A guard limit the run crosses: the same trip tick and reason, the same hold torques."""
+    from trocar.experiment import RunConfig, run_experiment
+
+    base = RunConfig(path="line", law=law, guard_d_limit=0.2e-3, duration=0.6,
+                     **extra, **CONDITIONS[condition])  # fmt: skip
+    fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
+    slow = run_experiment(base)
+    g_fast, g_slow = fast.log.metadata["guard"], slow.log.metadata["guard"]
+    assert g_slow is not None, "the limit was not crossed: lower it"
+    assert g_fast == g_slow
+    np.testing.assert_array_equal(fast.log.holding, slow.log.holding)
+    _compare(fast, slow, rtol=1e-9)

@@ -26,8 +26,11 @@ What is the same as ``simulate`` and what differs:
   (CLOCK_MONOTONIC)`` inside the loop (what ``time.perf_counter_ns`` reads); the log's metadata
   also holds ``loop_cpu_time_s``, the CPU time of the loop's thread [s] (on a shared machine the
   wall time also counts the waits for a core);
-- the law must be a fast law (``trocar.fast``; ``holding`` is always False) and the plant one of
-  the two above; anything else raises ``ConfigurationError`` (use ``trocar.sim.simulate``).
+- the law must be a fast law (``trocar.fast``), possibly wrapped as ``build_law`` wraps it:
+  ``ZohCompensated``, then ``ObservedLaw`` (observer, disturbance compensation), then
+  ``TrocarGuard`` (its safe hold too: ``holding``, the trip tick and reason as in ``simulate``); the
+  plant one of the two above; anything else raises ``ConfigurationError`` (use
+  ``trocar.sim.simulate``).
 
 MuJoCo's ``data.site_xpos`` is not used for the true tip: after ``mj_step`` it describes the state
 before the last sub-step. MuJoCo warnings (bad accelerations and its auto-reset) behave as under
@@ -57,6 +60,7 @@ from trocar.sim.loop import (
     SimResult,
     _check_state,
     _finish,
+    _guard_record,
     _sample_path,
     _sample_trocar,
     prepare_run,
@@ -101,16 +105,69 @@ def _clock_address() -> int:
 
 def _split(law):
     """(the fast law whose kernel runs, the ``ObservedLaw`` around it or None, the
-    ``ZohCompensated`` around it or None): the compositions ``build_law`` makes."""
+    ``ZohCompensated`` around it or None, the ``TrocarGuard`` around everything or None): the
+    compositions ``build_law`` makes."""
+    return _layers(law)[:3]
+
+
+def _layers(law):
+    from trocar.control.guard import TrocarGuard
     from trocar.control.observer import ObservedLaw
     from trocar.control.zoh import ZohCompensated
 
-    observed = zoh = None
+    observed = zoh = guard = None
+    if isinstance(law, TrocarGuard):
+        guard, law = law, law.law
     if isinstance(law, ObservedLaw):
         observed, law = law, law.law
     if isinstance(law, ZohCompensated):
         zoh, law = law, law.law
-    return law, observed, zoh
+    return law, observed, zoh, guard
+
+
+def _guard_arrays(guard, nq) -> dict:
+    """The ``TrocarGuard`` wrapper as the kernel reads it (dummies without one)."""
+    from trocar.fast import kernels
+    from trocar.fast import loop_kernels as LK
+    from trocar.fast.chain import pack_robot
+
+    opts = np.zeros(5)
+    out = {
+        "guard_opts": opts,
+        "guard_P": np.zeros((nq + 1, 32)),
+        "guard_ws": kernels.workspace(1),
+        "guard_qhold": np.zeros(nq),
+        "guard_limit": np.zeros(nq),
+        "guard_out": np.zeros(3),
+    }
+    if guard is None:
+        return out
+    limit = guard.tau_limit
+    opts[LK.GO_ON] = 1.0
+    opts[LK.GO_DLIM] = guard.d_limit
+    opts[LK.GO_W] = guard.hold_bandwidth
+    opts[LK.GO_ZETA] = guard.hold_damping_ratio
+    opts[LK.GO_HASLIM] = 0.0 if limit is None else 1.0
+    out.update(
+        guard_P=np.ascontiguousarray(pack_robot(guard.robot).rows),
+        guard_ws=kernels.workspace(nq),
+        guard_limit=np.zeros(nq) if limit is None else np.array(limit, dtype=float),
+    )
+    return out
+
+
+def _guard_after(guard, out: np.ndarray, q_hold: np.ndarray) -> None:
+    """Leave the ``TrocarGuard`` object as the straightforward loop would (trip step, reason)."""
+    from trocar.fast import loop_kernels as LK
+
+    if guard is None or out[LK.GR_TRIPPED] == 0.0:
+        return
+    guard.q_hold = q_hold.copy()
+    guard.tripped_at_step = int(out[LK.GR_TICK])
+    guard.trip_reason = (
+        f"trocar distance D = {out[LK.GR_D] * 1e3:.3f} mm exceeded the guard limit "
+        f"{guard.d_limit * 1e3:.3f} mm: safe hold engaged"
+    )
 
 
 def _law_kind(law) -> int:
@@ -370,10 +427,11 @@ def simulate_fast(
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
     law_kind = _law_kind(law)
-    fast_law, observed, zoh = _split(law)
+    fast_law, observed, zoh, guard = _layers(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
     obs_args = _observer_arrays(observed, nq, fast_law._P, zoh)
     zoh_args = _zoh_arrays(zoh, nq)
+    guard_args = _guard_arrays(guard, nq)
 
     n, q0, qd0, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
@@ -436,6 +494,8 @@ def simulate_fast(
         info=info,
         **obs_args,
         **zoh_args,
+        **guard_args,
+        log_holding=log.holding,
     )
     kernel = LK.run_loop
     kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call
@@ -450,6 +510,7 @@ def simulate_fast(
         raise
     wall = time.perf_counter() - wall0
     log.metadata["loop_cpu_time_s"] = time.thread_time() - cpu0  # without time-sharing waits
+    _guard_after(guard, guard_args["guard_out"], guard_args["guard_qhold"])
     if hasattr(plant, "advance"):
         plant.advance(done * plant_args["nstep"])  # FastChainPlant counts its steps
     diverged = None
@@ -492,6 +553,7 @@ def simulate_fast(
         }
     else:
         log.metadata["divergence"] = None
+    log.metadata["guard"] = _guard_record(log, done, control_dt, law)
     out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
     return SimResult(
         log=out_log,

@@ -127,6 +127,39 @@ OBS_ROWS = 9
 # observer options (``obs_opts``)
 OO_PERIOD, OO_FRICTION, OO_MIDPOINT, OO_BLEND, OO_HASLIM, OO_REUSE = range(6)
 OBS_NONE, OBS_OBSERVER, OBS_DOB = 0, 1, 2
+# trocar guard options (``guard_opts``) and record (``guard_out``)
+GO_ON, GO_DLIM, GO_W, GO_ZETA, GO_HASLIM = range(5)
+GR_TRIPPED, GR_TICK, GR_D = range(3)
+
+
+@njit(cache=True, inline="always")
+def guard_hold(P, X, q, qd, q_hold, p_tr, tau, w, zeta, limit, has_limit, n):
+    """``TrocarGuard``'s safe hold on the measured state: ``τ = b + g + A (ω² (q_hold − q) −
+    2 ζ ω q̇)``, saturated; A, b + g, the tip and D (at ``p_tr``) from the model ``P`` into
+    ``X``, the raw torque and the saturation count too. Returns D [m], NaN for a non-finite
+    torque."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    K.chain_terms(P, q, qd, p_tr, X)
+    nsat = 0
+    bad = 0.0
+    for i in range(n):
+        t = X[rv + K.V_NLE, i]
+        for j in range(n):
+            t += X[ra + i, j] * (w * w * (q_hold[j] - q[j]) - 2.0 * zeta * w * qd[j])
+        X[rv + K.V_TAU_RAW, i] = t
+        bad += t * 0.0
+        if has_limit:
+            if t > limit[i]:
+                t = limit[i]
+                nsat += 1
+            elif t < -limit[i]:
+                t = -limit[i]
+                nsat += 1
+        tau[i] = t
+    X[rs, K.S_NSAT] = nsat
+    return X[rs, K.S_D] if bad == 0.0 else math.nan
+
+
 # zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``)
 ZO_ON, ZO_HALF, ZO_FRICTION = range(3)
 Z_Q, Z_QD = range(2)
@@ -363,6 +396,7 @@ def run_loop(
     info,
     obs_kind, obs_P, obs_ws, obs_state, obs_gain, obs_tau_prev, obs_limit, obs_opts,
     zoh_opts, zoh_P, zoh_ws, zoh_state, zoh_tau_prev,
+    guard_opts, guard_P, guard_ws, guard_qhold, guard_limit, guard_out, log_holding,
 ):  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
     the meaning of each step). ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
@@ -461,47 +495,64 @@ def run_loop(
             s[2 * n + c] = ref[k, c]
         # 3. the law (on the observer's estimates when there is one)
         t0 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
-        if obs_kind != OBS_NONE:
-            if k == 0:  # the first call starts the estimate at the measurement
+        guard = guard_opts[GO_ON] != 0.0
+        held = guard and guard_out[GR_TRIPPED] != 0.0
+        if not held:
+            if obs_kind != OBS_NONE:
+                if k == 0:  # the first call starts the estimate at the measurement
+                    for j in range(n):
+                        obs_state[O_Q, j] = s[j]
+                        obs_state[O_QD, j] = s[n + j]
+                else:
+                    prev = zoh_ws if zoh_opts[ZO_ON] != 0.0 else ws
+                    ok_obs = observer_update(
+                        obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
+                        obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
+                        obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
+                    )  # fmt: skip
+                    if not ok_obs:
+                        info[I_LAW_STATUS] = K.NOT_PD
+                        break
                 for j in range(n):
-                    obs_state[O_Q, j] = s[j]
-                    obs_state[O_QD, j] = s[n + j]
-            else:
-                prev = zoh_ws if zoh_opts[ZO_ON] != 0.0 else ws
-                ok_obs = observer_update(
-                    obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
-                    obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
-                    obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
-                )  # fmt: skip
-                if not ok_obs:
+                    s[j] = obs_state[O_Q, j]
+                    s[n + j] = obs_state[O_QD, j]
+            zoh = zoh_opts[ZO_ON] != 0.0
+            if zoh:
+                ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
+                                     zoh_opts[ZO_FRICTION] != 0.0, k == 0, n)  # fmt: skip
+                if not ok_zoh:
                     info[I_LAW_STATUS] = K.NOT_PD
                     break
-            for j in range(n):
-                s[j] = obs_state[O_Q, j]
-                s[n + j] = obs_state[O_QD, j]
-        zoh = zoh_opts[ZO_ON] != 0.0
-        if zoh:
-            ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
-                                 zoh_opts[ZO_FRICTION] != 0.0, k == 0, n)  # fmt: skip
-            if not ok_zoh:
-                info[I_LAW_STATUS] = K.NOT_PD
-                break
-        D = _law_step(law_kind, law_address, n, nk)
-        if zoh:
-            for j in range(n):
-                zoh_tau_prev[j] = tau[j]
-        if obs_kind == OBS_DOB and D >= 0.0:
-            wa = zoh_ws if zoh else ws
-            dob_compensate(ws, wa, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
-                           obs_opts[OO_BLEND], n)  # fmt: skip
-            bad = 0.0
-            for j in range(n):
-                bad += tau[j] * 0.0
-            if bad != 0.0:
-                D = math.nan  # a non-finite compensated torque: the law's non-finite path
-        if obs_kind != OBS_NONE:
-            for j in range(n):
-                obs_tau_prev[j] = tau[j]
+            D = _law_step(law_kind, law_address, n, nk)
+            if zoh:
+                for j in range(n):
+                    zoh_tau_prev[j] = tau[j]
+            if obs_kind == OBS_DOB and D >= 0.0:
+                wa = zoh_ws if zoh else ws
+                dob_compensate(ws, wa, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
+                               obs_opts[OO_BLEND], n)  # fmt: skip
+                bad = 0.0
+                for j in range(n):
+                    bad += tau[j] * 0.0
+                if bad != 0.0:
+                    D = math.nan  # a non-finite compensated torque: the law's non-finite path
+            if obs_kind != OBS_NONE:
+                for j in range(n):
+                    obs_tau_prev[j] = tau[j]
+            if guard and D >= 0.0 and D > guard_opts[GO_DLIM]:
+                held = True  # latches: the measured configuration is held from now on
+                guard_out[GR_TRIPPED] = 1.0
+                guard_out[GR_TICK] = k
+                guard_out[GR_D] = D
+                for j in range(n):
+                    guard_qhold[j] = log_qm[k, j]
+        lw = ws
+        if held:
+            D = guard_hold(guard_P, guard_ws, log_qm[k], log_qdm[k], guard_qhold, ref[k, 9:12],
+                           tau, guard_opts[GO_W], guard_opts[GO_ZETA], guard_limit,
+                           guard_opts[GO_HASLIM] != 0.0, n)  # fmt: skip
+            lw = guard_ws
+        log_holding[k] = held
         t1 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
         if not D >= 0.0:
             status = K.NONFINITE if D != D else int(-D)
@@ -516,8 +567,8 @@ def run_loop(
         tip, org = tip_and_origin(kin_P, log_q[k])
         for j in range(n):
             log_tau[k, j] = tau[j]
-            log_tau_u[k, j] = ws[rv + K.V_TAU_RAW, j]
-        log_nsat[k] = int(ws[rs, K.S_NSAT])
+            log_tau_u[k, j] = lw[rv + K.V_TAU_RAW, j]
+        log_nsat[k] = int(lw[rs, K.S_NSAT])
         ux, uy, uz = tip[0] - org[0], tip[1] - org[1], tip[2] - org[2]
         inv = 1.0 / math.sqrt(ux * ux + uy * uy + uz * uz)
         ux, uy, uz = ux * inv, uy * inv, uz * inv
@@ -529,7 +580,7 @@ def run_loop(
         log_e[k] = math.sqrt(ex * ex + ey * ey + ez * ez)
         for c in range(3):
             log_x[k, c] = tip[c]
-            log_xm[k, c] = ws[rs, K.S_TIP + c]
+            log_xm[k, c] = lw[rs, K.S_TIP + c]
         log_Dm[k] = D
         log_ct[k] = (t1 - t0) * 1e-9 if clock_fn != 0 else math.nan
         # 5. the plant, torque held for the period
