@@ -306,3 +306,34 @@ def test_the_guard_trips_at_the_same_tick_on_both_loops(law, extra, condition):
     assert g_fast == g_slow
     np.testing.assert_array_equal(fast.log.holding, slow.log.holding)
     _compare(fast, slow, rtol=1e-9)
+
+
+ALLOC_PROBE = """
+from numba.core.runtime import rtsys
+from trocar.experiment import RunConfig, run_experiment
+
+def allocations(duration):
+    c = RunConfig(path="line", law="hierarchical", observer="auto", observer_compensation=True,
+                  zoh_compensation=True, guard_d_limit=0.05, noise="noisy+filter", fast=True,
+                  duration=duration)
+    run_experiment(c)
+    a0 = rtsys.get_allocation_stats()
+    run_experiment(c)
+    a1 = rtsys.get_allocation_stats()
+    return a1.alloc - a0.alloc
+print(allocations(0.05), allocations(1.0))
+"""
+
+
+def test_the_compiled_loop_allocates_nothing_per_tick():
+    """Numba's own allocation counter (NRT statistics, on in a child process) over a 50-tick and a
+    1000-tick run of every variant at once: the same count, so nothing is allocated per tick."""
+    import os
+    import subprocess
+    import sys
+
+    env = dict(os.environ, NUMBA_NRT_STATS="1")
+    out = subprocess.run([sys.executable, "-c", ALLOC_PROBE], env=env, capture_output=True,
+                         text=True, timeout=600, check=True)  # fmt: skip
+    short, long = (int(v) for v in out.stdout.split())
+    assert short == long
