@@ -4,7 +4,8 @@ straightforward loop, and what a robustness campaign costs, measured in one run.
 Per variant (the best laws with their observer and disturbance compensation, and eq. (15)):
 
 - compiled step: median of the in-loop kernel time (``log.compute_time_s``: the observer, the law
-  and the compensation, read with ``clock_gettime`` inside the compiled loop) over a whole helix;
+  and the compensation, read with ``clock_gettime`` inside the compiled loop) over a whole helix,
+  the median of five such runs;
 - straightforward step: the same median from ``trocar.sim.simulate`` (Python objects, Pinocchio);
 - ratios: compiled / compiled eq. (15) (target ≤ 2), straightforward / compiled (target ≥ 20).
 
@@ -14,6 +15,10 @@ prints runs per minute per core and the time of a 1000-run campaign on this mach
 
     .venv/bin/python benchmarks/bench_variants.py
     .venv/bin/python benchmarks/bench_variants.py --sample 4
+    .venv/bin/python benchmarks/bench_variants.py --campaign 1000    # and run a whole campaign
+
+``--campaign N`` also runs N campaign runs on every core (``run_batch``, the compiled loop) and
+prints the wall time and runs per minute, measured, not extrapolated.
 """
 
 from __future__ import annotations
@@ -31,7 +36,11 @@ VARIANTS = (
     ("hierarchical+observer", dict(law="hierarchical", observer="auto")),
     ("hierarchical+dob", dict(law="hierarchical", observer="auto", observer_compensation=True)),
     ("decoupling-compensated+observer", dict(law="decoupling-compensated", observer="auto")),
-)
+    ("decoupling-compensated+zoh", dict(law="decoupling-compensated", zoh_compensation=True)),
+    ("hierarchical+dob+zoh", dict(law="hierarchical", observer="auto", observer_compensation=True,
+                                  zoh_compensation=True)),
+    ("decoupling-compensated+guard", dict(law="decoupling-compensated", guard_d_limit=0.05)),
+)  # fmt: skip
 
 
 def step_times(config, slow_duration: float):
@@ -39,9 +48,12 @@ def step_times(config, slow_duration: float):
 
     from trocar.experiment import run_experiment
 
-    fast = run_experiment(replace(config, fast=True))
+    # the compiled helix is cheap: the median of 5 runs' medians (the machine is shared)
+    fast = [
+        np.median(run_experiment(replace(config, fast=True)).log.compute_time_s) for _ in range(5)
+    ]
     slow = run_experiment(replace(config, duration=slow_duration))
-    return float(np.median(fast.log.compute_time_s)), float(np.median(slow.log.compute_time_s))
+    return float(np.median(fast)), float(np.median(slow.log.compute_time_s))
 
 
 def campaign_sample(n: int):
@@ -80,6 +92,7 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
     ap.add_argument("--sample", type=int, default=6,
                     help="campaign runs timed per loop (the paths in turn)")  # fmt: skip
+    ap.add_argument("--campaign", type=int, default=0, help="also run a campaign of N runs")
     ap.add_argument("--slow-duration", type=float, default=1.0,
                     help="simulated seconds of the straightforward step timing")  # fmt: skip
     args = ap.parse_args()
@@ -113,6 +126,21 @@ def main() -> int:
         f"{1000 * per_run_fast / cores / 60:.1f} min compiled, "
         f"{1000 * per_run_slow / cores / 60:.0f} min straightforward (perfect scaling)"
     )
+    if args.campaign:
+        from trocar.report.batch import run_batch
+
+        runs = campaign_sample(args.campaign)
+        t0 = time.perf_counter()
+        rows = run_batch(runs, workers=cores, progress=False)
+        wall = time.perf_counter() - t0
+        status = {s: sum(r["status"] == s for r in rows) for s in ("ok", "diverged", "error")}
+        loops = {lp: sum(r.get("loop") == lp for r in rows) for lp in ("compiled", "python")}
+        print(
+            f"\ncampaign of {args.campaign} runs on {cores} cores: {wall / 60:.2f} min, "
+            f"{args.campaign / wall * 60:.0f} runs/min; status {status}; loops {loops}; "
+            f"the straightforward loop at its sampled rate would take "
+            f"{args.campaign * per_run_slow / cores / 60:.0f} min ({wall and args.campaign * per_run_slow / cores / wall:.0f}x)"
+        )
     return 0
 
 
