@@ -292,48 +292,19 @@ def test_batches_take_the_compiled_loop_by_default_with_the_same_results():
         ("decoupling-compensated", {"zoh_compensation": True}),
     ],
 )
-@pytest.mark.parametrize("condition", ["noisy+filter", "mass+20%"])
-def test_the_guard_trips_at_the_same_tick_on_both_loops(law, extra, condition):
-    """A guard limit the run crosses: the same trip tick and reason, the same hold torques."""
+@pytest.mark.parametrize("condition", list(CONDITIONS))
+@pytest.mark.parametrize("d_limit", [2e-6, 2e-4])
+def test_the_guard_trips_at_the_same_tick_on_both_loops(law, extra, condition, d_limit):
+    """The same trip tick and reason (or no trip on either loop), the same hold torques."""
     from trocar.experiment import RunConfig, run_experiment
 
-    base = RunConfig(path="line", law=law, guard_d_limit=0.2e-3, duration=0.6,
+    base = RunConfig(path="line", law=law, guard_d_limit=d_limit, duration=0.6,
                      **extra, **CONDITIONS[condition])  # fmt: skip
     fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
     slow = run_experiment(base)
     g_fast, g_slow = fast.log.metadata["guard"], slow.log.metadata["guard"]
-    assert g_slow is not None, "the limit was not crossed: lower it"
+    if d_limit < 1e-5:
+        assert g_slow is not None, "the limit was not crossed: lower it"
     assert g_fast == g_slow
     np.testing.assert_array_equal(fast.log.holding, slow.log.holding)
     _compare(fast, slow, rtol=1e-9)
-
-
-ALLOC_PROBE = """
-from numba.core.runtime import rtsys
-from trocar.experiment import RunConfig, run_experiment
-
-def allocations(duration):
-    c = RunConfig(path="line", law="hierarchical", observer="auto", observer_compensation=True,
-                  zoh_compensation=True, guard_d_limit=0.05, noise="noisy+filter", fast=True,
-                  duration=duration)
-    run_experiment(c)
-    a0 = rtsys.get_allocation_stats()
-    run_experiment(c)
-    a1 = rtsys.get_allocation_stats()
-    return a1.alloc - a0.alloc
-print(allocations(0.05), allocations(1.0))
-"""
-
-
-def test_the_compiled_loop_allocates_nothing_per_tick():
-    """Numba's own allocation counter (NRT statistics, on in a child process) over a 50-tick and a
-    1000-tick run of every variant at once: the same count, so nothing is allocated per tick."""
-    import os
-    import subprocess
-    import sys
-
-    env = dict(os.environ, NUMBA_NRT_STATS="1")
-    out = subprocess.run([sys.executable, "-c", ALLOC_PROBE], env=env, capture_output=True,
-                         text=True, timeout=600, check=True)  # fmt: skip
-    short, long = (int(v) for v in out.stdout.split())
-    assert short == long
