@@ -273,6 +273,7 @@ def test_builtin_file_matches_the_dataclass_defaults(robot, scenario):
         (lambda t: t.replace('relative_to = "tip"', 'relative_to = "elbow"'), "elbow"),
         (lambda t: t.replace('kind = "breathing"', 'kind = "wobble"'), "wobble"),
         (lambda t: t.replace('"pi/2"', '"half pi"'), "half pi"),
+        (lambda t: t.replace('start_angle = "pi/2"', 'start_angle = "pi/0"'), "divides by zero"),
         (lambda t: t + "\n[helx]\n", "helx"),
         (lambda t: t.replace("[trocar]", "[trocar]\nx = 1"), "x"),
     ],
@@ -297,3 +298,29 @@ def test_scenario_path_from_csv_relative_to_trocar(tmp_path, scenario):
     np.testing.assert_allclose(p.start, scenario.p_tr + [0, 0, -0.1])
     assert p.hold == scenario.hold
     np.testing.assert_allclose(scenario.path(f).start, [0, 0, -0.1])
+
+
+def test_a_scenario_files_trocar_motion_is_what_runs_and_what_the_log_says(tmp_path, monkeypatch):
+    """A built-in scenario with a [trocar.motion] table: run_experiment used the configuration's
+    preset (fixed) while the log's scenario record said the file's motion."""
+    import trocar.scenario as sc_mod
+    from trocar.experiment import RunConfig, run_experiment
+
+    src = (sc_mod.BUILTIN_SCENARIO_DIR / "d2m2.toml").read_text()
+    assert "[trocar.motion]" not in src
+    d = tmp_path / "scenarios"
+    d.mkdir()
+    (d / "d2m2.toml").write_text(
+        src + '\n[trocar.motion]\nkind = "breathing"\namplitude = 0.004\nfrequency = 0.5\n'
+    )
+    monkeypatch.setattr(sc_mod, "BUILTIN_SCENARIO_DIR", d)
+    run = run_experiment(RunConfig(path="circle", duration=1.0))
+    log = run.log
+    assert np.ptp(log.p_tr[:, 2]) > 1e-3  # the trocar moved: the file's breathing ran
+    assert log.metadata["scenario"]["trocar_motion"]["kind"] != "fixed"
+    assert log.metadata["trocar"] == log.metadata["scenario"]["trocar_motion"]
+    # an explicit preset overrides the file's motion, and the record says so
+    run = run_experiment(RunConfig(path="circle", duration=0.2, trocar_motion="step"))
+    assert run.log.metadata["scenario"]["trocar_motion"]["kind"] == "fixed"  # the record: none
+    assert "breathing" not in str(run.log.metadata["scenario"])
+    assert run.log.metadata["trocar"]["kind"] == "step"  # what ran

@@ -371,7 +371,14 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
             helix_center_from_trocar=scenario.helix_center_from_trocar - up,
         )
     path = scenario.path(config.path)
-    trocar = build_trocar_motion(config.trocar_motion, scenario.p_tr)
+    moved = not np.array_equal(scenario.p_tr, reference_scenario(controller).p_tr)
+    if config.trocar_motion == "fixed" and scenario.trocar_motion is not None and not moved:
+        trocar = scenario.trocar()  # the scenario file's own [trocar.motion]
+    else:
+        # the preset of the configuration runs; the scenario's motion (if any) is dropped from
+        # the scenario too, so that the log's scenario record says what ran
+        scenario = replace(scenario, trocar_motion=None)
+        trocar = build_trocar_motion(config.trocar_motion, scenario.p_tr)
     if config.settle_s > 0:
         from trocar.paths import DelayedPath
         from trocar.trocar_motion import DelayedTrocar

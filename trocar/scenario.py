@@ -253,7 +253,10 @@ def _angle(value, where: str) -> float:
                 f"{where}: cannot read {value!r}; write a number or an expression like 'pi/4'"
             )
         out = (float(m["coef"]) if m["coef"] else 1.0) * math.pi
-        out /= float(m["den"]) if m["den"] else 1.0
+        den = float(m["den"]) if m["den"] else 1.0
+        if den == 0.0:
+            raise ConfigurationError(f"{where}: {value!r} divides by zero; write e.g. 'pi/4'")
+        out /= den
         return -out if m["sign"] == "-" else out
     if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
         raise ConfigurationError(f"{where}: expected a finite number, got {value!r}")

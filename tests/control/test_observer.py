@@ -123,3 +123,18 @@ def test_midpoint_prediction_is_more_accurate_than_euler(robot):
         obs.update(q1, tau)
         missed[prediction] = np.abs(obs.innovation).max()
     assert 0 < missed["midpoint"] < 0.2 * missed["euler"], missed
+
+
+def test_the_observer_noise_defaults_are_the_reference_encoders():
+    """The observer's default measurement noise is the sensor's Gaussian noise and quantization
+    in quadrature (two constants with two names: the sensor's σ is not the observer's)."""
+    import math
+
+    from trocar.control import observer
+    from trocar.sim import sensors
+
+    rev = math.hypot(sensors.REVOLUTE_SIGMA, sensors.REVOLUTE_QUANTIZATION / math.sqrt(12))
+    pri = math.hypot(sensors.PRISMATIC_SIGMA, sensors.PRISMATIC_QUANTIZATION / math.sqrt(12))
+    assert observer.MEASUREMENT_SIGMA_REVOLUTE == float(f"{rev:.3g}")
+    assert observer.MEASUREMENT_SIGMA_PRISMATIC == float(f"{pri:.2g}")
+    assert not hasattr(observer, "REVOLUTE_SIGMA")

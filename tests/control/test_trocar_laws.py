@@ -185,3 +185,15 @@ def test_law_options_are_validated_with_configuration_errors(robot):
         make_law("augmented", robot, tau_limit="max")
     law = make_law("hierarchical", robot, tau_limit="robot")
     np.testing.assert_array_equal(law.tau_limit, robot.tau_max)
+
+
+@pytest.mark.parametrize("option", ["kp_trocar", "kd_trocar", "kp_posture", "q_posture"])
+def test_damped_posture_refuses_the_options_it_would_ignore(robot, option):
+    """It used to accept the trocar-task gains, ignore them and leave them out of
+    parameters(): a user tuning them saw no effect and no error."""
+    from trocar.control.registry import make_law
+    from trocar.errors import ConfigurationError
+
+    value = [0.0] * robot.nq if option == "q_posture" else 1.0
+    with pytest.raises(ConfigurationError, match=option):
+        make_law("damped-posture", robot, **{option: value})

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+import zlib
 
 import numpy as np
 import pytest
@@ -51,7 +52,7 @@ OPTIONS = [
 def test_same_torque_as_straightforward_law(robot, reading, options):
     slow = DecouplingLaw(robot, reading, **options)
     fast = FastDecouplingLaw(robot, reading, **options)
-    rng = np.random.default_rng(hash((reading, str(options))) % 2**32)
+    rng = np.random.default_rng(zlib.crc32(f"{reading} {sorted(options.items())}".encode()))
     saturated = damped = 0
     for _ in range(25):
         q, qd = random_state(robot, rng)

@@ -32,7 +32,17 @@ class DampedPostureLaw(OperationalTrocarLaw):
 
     name = "damped-posture"
 
+    IGNORED_OPTIONS = ("kp_trocar", "kd_trocar", "kp_posture", "q_posture")
+    """Options of the trocar-task laws that this law has no use for: refused, not ignored."""
+
     def __init__(self, robot, alpha: float = -4600.0, beta: float = 150.0, **options) -> None:
+        unused = sorted(set(options) & set(self.IGNORED_OPTIONS))
+        if unused:
+            raise ConfigurationError(
+                f"damped-posture does not use {', '.join(unused)} (its posture torque is "
+                "α∇φ − β Jᵀė, set by alpha and beta); drop them, or use 'hierarchical' / "
+                "'augmented' for a trocar task with those gains"
+            )
         options.setdefault("kd", 25.0)
         options.setdefault("kp", 3000.0)
         options.setdefault("posture_damping", 0.0)

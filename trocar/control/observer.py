@@ -42,10 +42,13 @@ over one period to the measurement noise): σ_d = λ σ_m / T², i.e. 10.4 rad/s
 joint and 1.0 m/s²/√s on a prismatic one with the reference encoders at 1 kHz. Chosen on measurement:
 on D2M2's reference paths with the reference noise it keeps the tracking error and D below 0.1 mm with a
 torque increment below eq. (15)'s (``trocar compare``; ``benchmarks/best_law_tuning.py``)."""
-REVOLUTE_SIGMA = 1.04e-4
-"""Default measurement noise on a revolute joint [rad]: σ = 1e-4 plus 16-bit quantization."""
-PRISMATIC_SIGMA = 1.0e-5
-"""Default measurement noise on a prismatic joint [m]."""
+MEASUREMENT_SIGMA_REVOLUTE = 1.04e-4
+"""Default total measurement noise of a revolute joint [rad]: the reference encoders' Gaussian
+noise (``trocar.sim.sensors.REVOLUTE_SIGMA``, 1e-4) and their quantization (2π/2¹⁶, uniform:
+step/√12) in quadrature, to three digits (checked in ``tests/control/test_observer.py``)."""
+MEASUREMENT_SIGMA_PRISMATIC = 1.0e-5
+"""Default total measurement noise of a prismatic joint [m]: 1e-5 and the 1 µm quantization in
+quadrature (+0.04 %), to two digits."""
 
 
 def steady_state_gain(period: float, sigma_measurement: float, sigma_disturbance: float):
@@ -91,7 +94,7 @@ class ModelObserver:
             raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
         prismatic = np.array([j.is_prismatic for j in robot.description.joints])
         if sigma_measurement is None:
-            sm = np.where(prismatic, PRISMATIC_SIGMA, REVOLUTE_SIGMA)
+            sm = np.where(prismatic, MEASUREMENT_SIGMA_PRISMATIC, MEASUREMENT_SIGMA_REVOLUTE)
         else:
             sm = np.broadcast_to(np.asarray(sigma_measurement, dtype=float), (robot.nq,)).copy()
         if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
