@@ -150,6 +150,21 @@ def chain_terms(P, q, qd, p_tr, ws):
     ``P``: ``ChainParameters.rows``; ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,). Read the results
     with ``trocar.fast.workspace.Workspace``.
     """
+    _chain(P, q, qd, p_tr, ws, True)
+
+
+@njit(cache=True)
+def chain_dynamics(P, q, qd, ws):
+    """Only the joint-space dynamics of ``chain_terms``: A (rotor inertias included), b + g and
+    g at ``(q, q̇)``; the tip, the Jacobians and the trocar terms are left as they were. What a
+    forward dynamics needs (the plant's RK4, the observer's and the zero-order hold's
+    predictions)."""
+    _chain(P, q, qd, q, ws, False)
+
+
+@njit(cache=True, inline="always")
+def _chain(P, q, qd, p_tr, ws, full):
+    """The body of ``chain_terms``; ``full`` False stops after the CRBA (``chain_dynamics``)."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     X = ws
@@ -340,6 +355,8 @@ def chain_terms(P, q, qd, p_tr, ws):
             X[ra + i, j] = val
             X[ra + j, i] = val
         X[ra + j, j] += P[j, C.ARMATURE]
+    if not full:
+        return
 
     # tip: position, Jacobian, velocity, J̇ q̇
     k = n - 1

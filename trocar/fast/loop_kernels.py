@@ -84,7 +84,7 @@ def _acceleration(P, X, q, qd, tau, vc, row_out):
     ``row_out``; False when A is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
-    K.chain_terms(P, q, qd, X[rs, 60:63], X)  # a dummy trocar point: only A, b + g are used
+    K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
     if not K._cholesky(X, ra, rl, n):
         return False
     for i in range(n):
@@ -108,7 +108,7 @@ def _forward_dynamics(P, X, q, qd, tau, friction, row_out):
     positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
-    K.chain_terms(P, q, qd, X[rs, 60:63], X)  # a dummy trocar point: only A, b + g are used
+    K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
     if not K._cholesky(X, ra, rl, n):
         return False
     for i in range(n):
