@@ -29,8 +29,6 @@ def probe_points(ws: Workspace) -> list[np.ndarray]:
 
 @pytest.mark.parametrize("name", ["d2m2", "panda"])
 def test_every_corner_of_the_default_workspace_is_reachable_through_the_trocar(name):
-    if name == "panda":
-        pytest.importorskip("example_robot_data")
     robot = load_robot(name)
     scenario = reference_scenario(robot)
     ws = scenario_workspace(scenario)
