@@ -94,7 +94,7 @@ class Scripted(FuzzSocket):
         self.tick = 0
 
     def recvfrom(self, n):
-        if self._armed and not self._tick and not getattr(self, "_served_this_tick", False):
+        if self._armed and not self._tick and not self._served_this_tick:
             self.tick += 1
             self._tick = self.master.datagrams(self.clock())
             if self.extra:

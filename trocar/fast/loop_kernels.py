@@ -79,46 +79,56 @@ def _monotonic_ns(typingctx, fn):
 
 
 @njit(cache=True, inline="always")
-def _acceleration(P, X, q, qd, tau, vc, row_out):
-    """q̈ = A⁻¹ (τ − FV q̇ − FS tanh(q̇/v_c) − (b + g)) [m/s², rad/s²] into workspace row
-    ``row_out``; False when A is not positive definite."""
+def _friction(P, i, v, vc):
+    """Friction force of joint ``i`` at velocity ``v``: ``FV v + FS tanh(v / v_c)``, or
+    ``FV v + FS sign(v)`` when ``vc`` is 0 (the model's ``Robot.friction``) [N, N·m]."""
+    f = P[i, C.FV] * v
+    fs = P[i, C.FS]
+    if fs != 0.0:
+        if vc > 0.0:
+            f += fs * math.tanh(v / vc)
+        else:
+            f += fs * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+    return f
+
+
+@njit(cache=True, inline="always")
+def _forward_dynamics(P, X, q, qd, tau, friction, vc, row_out):
+    """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into workspace row ``row_out``
+    (``friction`` False: without it; ``vc``: see ``_friction``; 0 gives
+    ``Robot.forward_dynamics``). False when A is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
     if not K._cholesky(X, ra, rl, n):
         return False
     for i in range(n):
-        v = qd[i]
-        f = P[i, C.FV] * v
-        fs = P[i, C.FS]
-        if fs != 0.0:
-            if vc > 0.0:
-                f += fs * math.tanh(v / vc)
-            else:
-                f += fs * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+        f = _friction(P, i, qd[i], vc) if friction else 0.0
         X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
     K._cho_solve(X, rl, n, row_out, 0, 0, 1)
     return True
 
 
 @njit(cache=True, inline="always")
-def _forward_dynamics(P, X, q, qd, tau, friction, row_out):
-    """q̈ = A⁻¹ (τ − [FV q̇ + FS sign(q̇)] − (b + g)) into workspace row ``row_out``: what
-    ``Robot.forward_dynamics`` gives (``friction``: include the bracket). False when A is not
-    positive definite."""
-    n = P.shape[0] - 1
+def _saturate_raw(ws, tau, limit, has_limit, n):
+    """``tau`` = the raw torque of ``ws`` (its ``V_TAU_RAW`` row) clipped to ±``limit``; the
+    saturation count into ``ws``. Returns False when the raw torque is not finite."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
-    K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
-    if not K._cholesky(X, ra, rl, n):
-        return False
+    nsat = 0
+    bad = 0.0
     for i in range(n):
-        f = 0.0
-        if friction:
-            v = qd[i]
-            f = P[i, C.FV] * v + P[i, C.FS] * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
-        X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
-    K._cho_solve(X, rl, n, row_out, 0, 0, 1)
-    return True
+        t = ws[rv + K.V_TAU_RAW, i]
+        bad += t * 0.0
+        if has_limit:
+            if t > limit[i]:
+                t = limit[i]
+                nsat += 1
+            elif t < -limit[i]:
+                t = -limit[i]
+                nsat += 1
+        tau[i] = t
+    ws[rs, K.S_NSAT] = nsat
+    return bad == 0.0
 
 
 # observer state rows (``obs_state``): estimates, disturbance, its low-pass, and scratch
@@ -140,24 +150,12 @@ def guard_hold(P, X, q, qd, q_hold, p_tr, tau, w, zeta, limit, has_limit, n):
     torque."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     K.chain_terms(P, q, qd, p_tr, X)
-    nsat = 0
-    bad = 0.0
     for i in range(n):
         t = X[rv + K.V_NLE, i]
         for j in range(n):
             t += X[ra + i, j] * (w * w * (q_hold[j] - q[j]) - 2.0 * zeta * w * qd[j])
         X[rv + K.V_TAU_RAW, i] = t
-        bad += t * 0.0
-        if has_limit:
-            if t > limit[i]:
-                t = limit[i]
-                nsat += 1
-            elif t < -limit[i]:
-                t = -limit[i]
-                nsat += 1
-        tau[i] = t
-    X[rs, K.S_NSAT] = nsat
-    return X[rs, K.S_D] if bad == 0.0 else math.nan
+    return X[rs, K.S_D] if _saturate_raw(X, tau, limit, has_limit, n) else math.nan
 
 
 # zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``)
@@ -176,7 +174,7 @@ def zoh_predict(P, X, zst, s, tau_prev, h, friction, first, n):
     for j in range(n):
         zst[Z_Q, j] = s[j]
         zst[Z_QD, j] = s[n + j]
-    if not _forward_dynamics(P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, r0):
+    if not _forward_dynamics(P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, 0.0, r0):
         return False
     for j in range(n):
         a = 0.0 if first else X[r0, j]
@@ -204,17 +202,14 @@ def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint, Xpr
     if reuse:
         rr = rv + K.V_T3
         for i in range(n):
-            f = 0.0
-            if friction:
-                v = st[O_QD, i]
-                f = P[i, C.FV] * v + P[i, C.FS] * (1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0))
+            f = _friction(P, i, st[O_QD, i], 0.0) if friction else 0.0
             Xprev[rr, i] = tau_prev[i] - f - Xprev[rv + K.V_NLE, i]
         K._cho_solve(Xprev, rl, n, rr, 0, 0, 1)
         for i in range(n):
             st[O_A0, i] = Xprev[rr, i]
     else:
         r0 = rv + K.V_T0
-        if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, r0):
+        if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, 0.0, r0):
             return False
         for i in range(n):
             st[O_A0, i] = X[r0, i]
@@ -224,7 +219,7 @@ def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint, Xpr
             a0 = st[O_A0, i]
             st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
             st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
-        if not _forward_dynamics(P, X, st[O_QM], st[O_QDM], tau_prev, friction, r1):
+        if not _forward_dynamics(P, X, st[O_QM], st[O_QDM], tau_prev, friction, 0.0, r1):
             return False
         for i in range(n):
             am = X[r1, i]
@@ -251,29 +246,17 @@ def dob_compensate(ws, wa, st, tau, limit, has_limit, blend, n):
     """``ObservedLaw``'s disturbance compensation after the law's step: low-pass the disturbance
     estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``. ``wa``: a workspace whose
     rows ``ra`` hold A(q̂) (the law's own when it ran at q̂, the zero-order-hold prediction's
-    otherwise); the raw torque and the saturation count of ``ws`` are updated as the law does."""
+    otherwise); the raw torque and the saturation count of ``ws`` are updated as the law does.
+    Returns False when the compensated torque is not finite."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     for i in range(n):
         st[O_DF, i] += blend * (st[O_D, i] - st[O_DF, i])
-    nsat = 0
     for i in range(n):
         acc = 0.0
         for j in range(n):
             acc += wa[ra + i, j] * st[O_DF, j]
-        t = ws[rv + K.V_TAU_RAW, i] - acc
-        st[O_A0, i] = t  # scratch: the new unsaturated torque
-    for i in range(n):
-        t = st[O_A0, i]
-        ws[rv + K.V_TAU_RAW, i] = t
-        if has_limit:
-            if t > limit[i]:
-                t = limit[i]
-                nsat += 1
-            elif t < -limit[i]:
-                t = -limit[i]
-                nsat += 1
-        tau[i] = t
-    ws[rs, K.S_NSAT] = nsat
+        ws[rv + K.V_TAU_RAW, i] -= acc
+    return _saturate_raw(ws, tau, limit, has_limit, n)
 
 
 @njit(cache=True)
@@ -291,24 +274,24 @@ def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
     hh = 0.5 * h
     h6 = h / 6.0
     for _ in range(nstep):
-        if not _acceleration(P, X, q, qd, tau, vc, r1):
+        if not _forward_dynamics(P, X, q, qd, tau, True, vc, r1):
             return K.NOT_PD
         for i in range(n):
             X[rv2, i] = qd[i] + hh * X[r1, i]
             qs[i] = q[i] + hh * qd[i]
             vs[i] = X[rv2, i]
-        if not _acceleration(P, X, qs, vs, tau, vc, r2):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r2):
             return K.NOT_PD
         for i in range(n):
             X[rv3, i] = qd[i] + hh * X[r2, i]
             qs[i] = q[i] + hh * X[rv2, i]
             vs[i] = X[rv3, i]
-        if not _acceleration(P, X, qs, vs, tau, vc, r3):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r3):
             return K.NOT_PD
         for i in range(n):
             vs[i] = qd[i] + h * X[r3, i]
             qs[i] = q[i] + h * X[rv3, i]
-        if not _acceleration(P, X, qs, vs, tau, vc, r4):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r4):
             return K.NOT_PD
         for i in range(n):
             q[i] += h6 * (qd[i] + 2.0 * (X[rv2, i] + X[rv3, i]) + vs[i])
@@ -497,6 +480,7 @@ def run_loop(
         t0 = _monotonic_ns(clock_fn) if clock_fn != 0 else 0
         guard = guard_opts[GO_ON] != 0.0
         held = guard and guard_out[GR_TRIPPED] != 0.0
+        zoh = zoh_opts[ZO_ON] != 0.0
         if not held:
             if obs_kind != OBS_NONE:
                 if k == 0:  # the first call starts the estimate at the measurement
@@ -504,7 +488,7 @@ def run_loop(
                         obs_state[O_Q, j] = s[j]
                         obs_state[O_QD, j] = s[n + j]
                 else:
-                    prev = zoh_ws if zoh_opts[ZO_ON] != 0.0 else ws
+                    prev = zoh_ws if zoh else ws
                     ok_obs = observer_update(
                         obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                         obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
@@ -516,7 +500,6 @@ def run_loop(
                 for j in range(n):
                     s[j] = obs_state[O_Q, j]
                     s[n + j] = obs_state[O_QD, j]
-            zoh = zoh_opts[ZO_ON] != 0.0
             if zoh:
                 ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
                                      zoh_opts[ZO_FRICTION] != 0.0, k == 0, n)  # fmt: skip
@@ -529,12 +512,8 @@ def run_loop(
                     zoh_tau_prev[j] = tau[j]
             if obs_kind == OBS_DOB and D >= 0.0:
                 wa = zoh_ws if zoh else ws
-                dob_compensate(ws, wa, obs_state, tau, obs_limit, obs_opts[OO_HASLIM] != 0.0,
-                               obs_opts[OO_BLEND], n)  # fmt: skip
-                bad = 0.0
-                for j in range(n):
-                    bad += tau[j] * 0.0
-                if bad != 0.0:
+                if not dob_compensate(ws, wa, obs_state, tau, obs_limit,
+                                      obs_opts[OO_HASLIM] != 0.0, obs_opts[OO_BLEND], n):  # fmt: skip
                     D = math.nan  # a non-finite compensated torque: the law's non-finite path
             if obs_kind != OBS_NONE:
                 for j in range(n):

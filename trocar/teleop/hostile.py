@@ -317,6 +317,7 @@ class FuzzSocket:
         self.count = 0
         self._tick: list[Sent] = []
         self._armed = False
+        self._served_this_tick = False
         self.done = False
         self.replies = 0
 
@@ -328,7 +329,7 @@ class FuzzSocket:
         if not self._armed or self.done:
             raise BlockingIOError
         if not self._tick:
-            if getattr(self, "_served_this_tick", False):
+            if self._served_this_tick:
                 self._served_this_tick = False
                 raise BlockingIOError  # end of this tick's batch
             self._tick = self.master.datagrams(self.clock())
