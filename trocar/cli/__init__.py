@@ -24,6 +24,7 @@ COMMANDS = (
     "serve",
     "master",
     "sweep",
+    "symbolic",
 )
 
 
