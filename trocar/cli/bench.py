@@ -52,6 +52,12 @@ def register(sub) -> None:
         help="cap on the simulated time of the closed-loop and sweep runs [s] (default: the whole "
         "helix / line)",
     )
+    p.add_argument(
+        "--symbolic",
+        action="store_true",
+        help="also time the generated numba model of the robot (trocar symbolic) beside the fast "
+        "kernels' chain_dynamics, inside a compiled loop",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON document instead of a table")
     p.set_defaults(func=_bench)
 
@@ -85,6 +91,12 @@ def _bench(args) -> int:
         )
         if not args.json:
             print("\n" + bench.format_sweep(report["sweep"]))
+    if args.symbolic:
+        from trocar.symbolic.bench import bench_symbolic, format_symbolic
+
+        report["symbolic"] = bench_symbolic(args.robot)
+        if not args.json:
+            print("\n" + format_symbolic(report["symbolic"]))
     if args.json:
         print(json.dumps(report, indent=2))
     return 0

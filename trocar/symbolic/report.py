@@ -16,6 +16,17 @@ def _angle(x: float) -> str:
     return f"{x:.6g}"
 
 
+def _offset(variable: str, constant: str) -> str:
+    """``q + π/2``, ``q − π/2``, ``q``, or the constant alone."""
+    if not variable:
+        return constant
+    if constant == "0":
+        return variable
+    if constant.startswith(("−", "-")):
+        return f"{variable} − {constant[1:]}"
+    return f"{variable} + {constant}"
+
+
 def operations_table(model) -> list[str]:
     lines = ["| function | multiplications | additions | sin/cos/sign |", "|---|---:|---:|---:|"]
     for fn in model.functions:
@@ -43,8 +54,8 @@ def markdown_report(model) -> str:
             r = "q" if row["sigma"] == 1 else ""
             th0 = _angle(float(row["theta"]))
             r0 = f"{float(row['r']):.6g}"
-            theta_s = f"{theta} + {th0}" if theta and th0 != "0" else (theta or th0)
-            r_s = f"{r} + {r0}" if r and r0 != "0" else (r or r0)
+            theta_s = _offset(theta, th0)
+            r_s = _offset(r, r0)
             lines.append(
                 f"| {row['j']} | {row['sigma']} | {_angle(float(row['alpha']))} | "
                 f"{float(row['d']):.6g} | {theta_s} | {r_s} |"
