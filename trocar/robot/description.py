@@ -297,6 +297,56 @@ class RobotDescription:
         )
 
 
+    def perturbed(
+        self,
+        seed: int,
+        *,
+        mass: float = 0.2,
+        first_moment: float = 0.2,
+        inertia: float = 0.2,
+        friction: float = 0.5,
+    ) -> RobotDescription:
+        """A random per-link model error, drawn from ``seed``: each link's mass, its first moments
+        (mass × centre of mass) and its rotational inertia about the centre of mass multiplied by
+        three independent factors drawn uniformly in 1 ± ``mass`` / ``first_moment`` /
+        ``inertia`` (so the centre of mass moves too), then written about the frame origin again;
+        viscous and Coulomb friction by two more factors in 1 ± ``friction``; rotor inertias
+        unchanged. A physically consistent link stays consistent (its inertia about the centre of
+        mass stays positive definite). The draw is recorded in ``modifications``."""
+        for label, value in (
+            ("mass", mass), ("first_moment", first_moment), ("inertia", inertia),
+            ("friction", friction),
+        ):  # fmt: skip
+            if not (math.isfinite(value) and 0 <= value < 1):
+                raise ConfigurationError(f"{label}: a relative error in [0, 1), got {value!r}")
+        rng = np.random.default_rng(seed)
+        links = []
+        for joint in self.joints:
+            f_m, f_ms, f_i = 1 + rng.uniform(-1, 1, 3) * (mass, first_moment, inertia)
+            f_fv, f_fs = 1 + rng.uniform(-1, 1, 2) * friction
+            link = joint.inertia
+            if link.M <= 0:
+                links.append(replace(link, FV=link.FV * f_fv, FS=link.FS * f_fs))
+                continue
+            c = link.com
+            i_com = link.inertia_origin - link.M * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
+            m_new = link.M * f_m
+            ms_new = link.first_moment * f_ms
+            c_new = ms_new / m_new
+            i_origin = i_com * f_i + m_new * (np.dot(c_new, c_new) * np.eye(3) - np.outer(c_new, c_new))
+            new = link.with_inertia_origin(i_origin)
+            links.append(
+                replace(
+                    new, M=m_new, MX=ms_new[0], MY=ms_new[1], MZ=ms_new[2],
+                    FV=link.FV * f_fv, FS=link.FS * f_fs,
+                )  # fmt: skip
+            )
+        return self.with_inertias(
+            links,
+            f"perturbed: seed {seed}, mass ±{mass:g}, first moments ±{first_moment:g}, inertia "
+            f"about the centre of mass ±{inertia:g}, friction ±{friction:g} per link",
+        )
+
 _ROBOT_KEYS = {"name"}, {"gravity", "notes", "description"}
 _JOINT_KEYS = (
     {"name", "type", "alpha", "d", "theta", "r", "limits", "inertia"},

@@ -10,6 +10,7 @@ as the Python modules.
 from __future__ import annotations
 
 import ctypes
+import hashlib
 import importlib.util
 import shutil
 import subprocess
@@ -30,7 +31,11 @@ CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC")
 def load_module(path: str | Path) -> ModuleType:
     """Import a generated Python module from its file."""
     path = Path(path)
-    name = f"trocar_generated_{path.stem}_{abs(hash(str(path.resolve())))}"
+    # a name that is the same in every process: numba's cache refers to the module by name
+    digest = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
+    name = f"trocar_generated_{path.stem}_{digest}"
+    if name in sys.modules:
+        return sys.modules[name]
     spec = importlib.util.spec_from_file_location(name, path)
     if spec is None or spec.loader is None:
         raise ConfigurationError(f"{path}: not a Python module")
