@@ -25,6 +25,7 @@ COMMANDS = (
     "master",
     "sweep",
     "symbolic",
+    "identify",
 )
 
 

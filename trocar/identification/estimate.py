@@ -238,4 +238,34 @@ def consistent_fit(
         max_nfev=5000,
     )  # fmt: skip
     pi, _ = pi_of(sol.x)
-    return pi, {"cost": float(sol.cost), "nfev": int(sol.nfev), "status": int(sol.status)}
+    repaired = _off_the_boundary(pi, nq)
+    return pi, {
+        "cost": float(sol.cost),
+        "nfev": int(sol.nfev),
+        "status": int(sol.status),
+        "moved_off_the_boundary": repaired,
+    }
+
+
+BOUNDARY_EPSILON = 1e-9
+"""[kg·m²] Smallest second moment about the centre of mass kept after the fit (see below)."""
+
+
+def _off_the_boundary(pi: np.ndarray, nq: int) -> list[int]:
+    """Links the fit left on the boundary of consistency (a rod or a point mass: a second moment
+    at 0 to round-off, which the consistency check may read as −1e-17) moved to the nearest body
+    with every second moment ≥ ``BOUNDARY_EPSILON``; changes A(q) by ~1e-9. In place; the
+    1-based links moved."""
+    from trocar.robot.description import LinkInertia
+    from trocar.robot.inertia import check_link, repair_link
+
+    moved = []
+    for j in range(nq):
+        values = dict(zip(STANDARD, (float(x) for x in pi[13 * j : 13 * j + 13]), strict=True))
+        link = LinkInertia(**values)
+        if check_link(link).margin >= BOUNDARY_EPSILON:
+            continue
+        fixed = repair_link(link, epsilon=BOUNDARY_EPSILON)
+        pi[13 * j : 13 * j + 13] = [getattr(fixed, k) for k in STANDARD]
+        moved.append(j + 1)
+    return moved

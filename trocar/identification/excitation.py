@@ -149,7 +149,7 @@ def optimise_excitation(
     hi = robot.q_max - margin * (robot.q_max - robot.q_min)
     vmax = velocity_fraction * robot.qd_max
     t = np.linspace(0.0, period_s, samples, endpoint=False)
-    t_fine = np.linspace(0.0, period_s, 20 * samples, endpoint=False)
+    t_fine = np.linspace(0.0, period_s, 50 * samples, endpoint=False)
     wf = 2 * np.pi / period_s
     rng = np.random.default_rng(seed)
 
@@ -193,5 +193,5 @@ def _feasible(exc: FourierExcitation, lo, hi, vmax, t) -> FourierExcitation:
         up = np.where(osc.max(axis=0) > 0, (hi - q0) / osc.max(axis=0), np.inf)
         down = np.where(osc.min(axis=0) < 0, (lo - q0) / osc.min(axis=0), np.inf)
         vel = np.where(np.abs(qd).max(axis=0) > 0, vmax / np.abs(qd).max(axis=0), np.inf)
-    scale = np.minimum.reduce([scale, up, down, vel]) * (1 - 1e-9)
+    scale = np.minimum.reduce([scale, up, down, vel]) * (1 - 1e-3)  # the grid misses peaks
     return FourierExcitation(q0, exc.a * scale[:, None], exc.b * scale[:, None], exc.period_s)

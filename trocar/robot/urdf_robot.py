@@ -67,6 +67,12 @@ JOINT_OVERRIDE_KEYS = ("q_min", "q_max", "qd_max", "tau_max", "IA", "FV", "FS")
 """What a robot file may override per joint: limits [m, rad; m/s, rad/s; N, N·m], rotor inertia
 IA [kg·m², kg], viscous FV [N·m·s/rad, N·s/m] and Coulomb FS [N·m, N] friction."""
 
+INERTIA_OVERRIDE_KEYS = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
+"""What a robot file may also override per joint (not in ``[joint_defaults]``): the inertial
+parameters of the body the joint carries, SYMORO's standard set in the joint's normalised frame
+(z along the axis; inertia about the frame origin [kg·m²], first moments [kg·m], mass [kg]), the
+locked links and, on the last joint, the instrument included. What ``trocar identify`` writes."""
+
 LINE_TOLERANCE_M = 1e-6
 """How far the instrument line may pass from the last joint axis and still be taken as meeting
 it [m]."""
@@ -480,11 +486,14 @@ def load_urdf_description(
     for label, table in [("joint_defaults", joint_defaults)] + [
         (f"joints.{k}", v) for k, v in joint_overrides.items()
     ]:
-        unknown = set(table) - set(JOINT_OVERRIDE_KEYS) - {"notes"}
+        allowed = set(JOINT_OVERRIDE_KEYS) | {"notes"}
+        if label != "joint_defaults":
+            allowed |= set(INERTIA_OVERRIDE_KEYS)
+        unknown = set(table) - allowed
         if unknown:
             raise RobotFileError(
                 f"{where}: [{label}]: unknown key(s) {sorted(unknown)}; allowed: "
-                f"{list(JOINT_OVERRIDE_KEYS)}"
+                f"{sorted(allowed - {'notes'})}"
             )
         if label == "joint_defaults" and set(table) & {"q_min", "q_max"}:
             raise RobotFileError(f"{where}: [joint_defaults]: give q_min/q_max per joint")
@@ -539,6 +548,7 @@ def load_urdf_description(
         sources = dict.fromkeys(values, "URDF")
         sources["IA"] = "default 0 (URDF has no armature)"
         jnotes: list[str] = []
+        inertial: dict[str, float] = {}
         for label, table in (
             ("joint_defaults", joint_defaults),
             (f"joints.{jn}", joint_overrides.get(jn, {})),
@@ -546,6 +556,9 @@ def load_urdf_description(
             for key, value in table.items():
                 if key == "notes":
                     jnotes += [value] if isinstance(value, str) else list(value)
+                    continue
+                if key in INERTIA_OVERRIDE_KEYS:
+                    inertial[key] = _number(value, f"{where}: [{label}].{key}")
                     continue
                 values[key] = _number(value, f"{where}: [{label}].{key}")
                 sources[key] = f"robot file [{label}]"
@@ -572,6 +585,12 @@ def load_urdf_description(
             M=p[0], MX=p[1], MY=p[2], MZ=p[3], XX=p[4], XY=p[5], YY=p[6], XZ=p[7], YZ=p[8],
             ZZ=p[9], IA=values["IA"], FV=values["FV"], FS=values["FS"],
         )  # fmt: skip
+        if inertial:
+            link = replace(link, **inertial)
+            jnotes.append(
+                f"inertial parameters {', '.join(sorted(inertial))} from the robot file "
+                f"[joints.{jn}] (the URDF's replaced)"
+            )
         if link.M <= 0:
             raise RobotFileError(
                 f"{jw}: the body it carries has zero mass; MuJoCo needs a positive mass on every "

@@ -1,0 +1,246 @@
+"""``identify``: excitation, recording, estimation, consistent model, validation, robot file.
+
+The plant robot stands for the real one: the estimation sees only its measured joint positions
+and the commanded torques (``trocar.identification.collect``). The nominal robot gives what one
+knows beforehand: the geometry (the regressor is generated from it, ``trocar.symbolic``), the
+limits, and the prior of the consistent fit. The report compares the estimate with the plant's
+true base parameters (known here because the plant is simulated) and predicts the torques of a
+second, different excitation (validation).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+from trocar.identification import estimate as est
+from trocar.identification.collect import record_excitation
+from trocar.identification.excitation import optimise_excitation
+from trocar.identification.robot_file import identified_robot_text
+
+__all__ = ["WELL_IDENTIFIED", "IdentificationResult", "identify", "perturbed_description"]
+
+WELL_IDENTIFIED = 0.01
+"""A base parameter is called well identified when its relative standard deviation is below this
+(1 %): the condition of the data allows comparing it with the truth in relative terms."""
+
+
+@dataclass
+class IdentificationResult:
+    """What ``identify`` found; ``summary()`` is the JSON report."""
+
+    names: tuple[str, ...]
+    beta_wls: np.ndarray
+    beta_consistent: np.ndarray
+    beta_truth: np.ndarray
+    beta_nominal: np.ndarray
+    relative_std: np.ndarray
+    condition: float
+    standard: np.ndarray
+    """Consistent standard parameters (13 per link)."""
+    validation: dict
+    consistent_links: list[bool]
+    robot_text: str
+    info: dict = field(default_factory=dict)
+
+    def well_identified(self) -> np.ndarray:
+        return self.relative_std < WELL_IDENTIFIED
+
+    def summary(self) -> dict:
+        good = self.well_identified()
+        rel_err = np.abs(self.beta_consistent - self.beta_truth) / np.maximum(
+            np.abs(self.beta_truth), 1e-300
+        )
+        return {
+            **self.info,
+            "condition_number": self.condition,
+            "base_parameters": [
+                {
+                    "name": n,
+                    "wls": float(b),
+                    "consistent": float(c),
+                    "truth": float(t),
+                    "nominal": float(m),
+                    "relative_std": float(r) if np.isfinite(r) else None,
+                    "well_identified": bool(g),
+                }
+                for n, b, c, t, m, r, g in zip(
+                    self.names, self.beta_wls, self.beta_consistent, self.beta_truth,
+                    self.beta_nominal, self.relative_std, good, strict=True,
+                )  # fmt: skip
+            ],
+            "well_identified": int(good.sum()),
+            "worst_relative_error_well_identified": float(rel_err[good].max()) if good.any() else None,
+            "validation": self.validation,
+            "physically_consistent": all(self.consistent_links),
+        }
+
+
+def _check_same_geometry(model, plant) -> None:
+    if model.nq != plant.nq:
+        raise ConfigurationError(
+            f"the plant robot {plant.name!r} has {plant.nq} joints, the nominal {model.name!r} "
+            f"{model.nq}: identification needs the same chain"
+        )
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        q = rng.uniform(model.q_min, model.q_max)
+        if not np.allclose(model.tip_position(q), plant.tip_position(q), atol=1e-9):
+            raise ConfigurationError(
+                f"the plant robot {plant.name!r} and the nominal {model.name!r} have different "
+                "geometry (tip positions differ): the regressor is the nominal's, identify a "
+                "plant with the nominal's kinematics"
+            )
+
+
+def perturbed_description(robot, seed: int, **errors):
+    """``robot``'s description with a random per-link model error (``RobotDescription.perturbed``),
+    drawn around its nearest consistent repair when its own parameters are inconsistent (the
+    published D2M2: a random change of inconsistent links can make A(q) indefinite)."""
+    base = robot.description
+    if not all(c.consistent for c in robot.consistency()):
+        base = _prior(robot).description
+    return base.perturbed(seed, **errors)
+
+
+def _prior(model):
+    """The nominal parameters, made physically consistent if they are not (the fit's start)."""
+    if all(c.consistent for c in model.consistency()):
+        return model
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the repair is the prior only, reported in the summary
+        return model.repaired()
+
+
+def _validation(module, prepared, betas: dict) -> dict:
+    W = est.stack(module, prepared)
+    y = prepared.tau.reshape(-1)
+    rms_tau = np.sqrt(np.mean(prepared.tau**2, axis=0))
+    out = {}
+    for label, beta in betas.items():
+        e = (y - W @ beta).reshape(-1, prepared.tau.shape[1])
+        per_joint = np.sqrt(np.mean(e**2, axis=0)) / rms_tau
+        total = float(np.sqrt(np.mean(e**2)) / np.sqrt(np.mean(prepared.tau**2)))
+        out[label] = {"total": total, "per_joint": per_joint.tolist(), "worst_joint": float(per_joint.max())}
+    return out
+
+
+def identify(
+    model,
+    plant_robot,
+    *,
+    plant: str = "pinocchio",
+    noise: bool = True,
+    seed: int = 0,
+    period_s: float = 10.0,
+    periods: int = 1,
+    harmonics: int = 5,
+    excitation=None,
+    name: str | None = None,
+) -> IdentificationResult:
+    """Identify ``plant_robot`` (a ``Robot``: the truth) starting from ``model`` (the nominal
+    ``Robot``): ``periods`` × ``period_s`` seconds of excitation on the ``plant`` simulator with
+    the reference encoders when ``noise``. ``excitation``: reuse one (``FourierExcitation``)
+    instead of optimising a new one (the regressor does not depend on the parameters, so one
+    excitation serves every plant of the same geometry)."""
+    from trocar.symbolic import build
+    from trocar.symbolic.cache import compiled_model
+
+    _check_same_geometry(model, plant_robot)
+    timings = {}
+    t0 = time.perf_counter()
+    module, _ = compiled_model(model)
+    symbolic = build(model)
+    K = est.base_map(symbolic)
+    timings["model_s"] = time.perf_counter() - t0
+    t = time.perf_counter()
+    if excitation is None:
+        excitation, _ = optimise_excitation(
+            model, module, period_s=period_s, harmonics=harmonics, seed=seed
+        )
+    timings["excitation_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    rec = record_excitation(
+        excitation, plant_robot, model, duration_s=periods * period_s, plant=plant,
+        noise=noise, seed=seed,
+    )  # fmt: skip
+    prepared = est.prepare(rec, excitation.period_s)
+    W = est.stack(module, prepared)
+    fit = est.fit_base(W, prepared.tau, model.nq)
+    timings["estimate_s"] = time.perf_counter() - t
+    t = time.perf_counter()
+    prior_robot = _prior(model)
+    prior = est.standard_vector(prior_robot.description)
+    pi, fit_info = est.consistent_fit(fit, K, prior, model.nq)
+    timings["consistent_fit_s"] = time.perf_counter() - t
+    beta_c = K @ pi
+    # validation: another excitation (another seed, a few optimiser steps), the same plant
+    val_exc, _ = optimise_excitation(
+        model, module, period_s=period_s, harmonics=harmonics, seed=seed + 1000, starts=1,
+        maxiter=10,
+    )  # fmt: skip
+    val_rec = record_excitation(
+        val_exc, plant_robot, model, plant=plant, noise=noise, seed=seed + 1000
+    )
+    val = _validation(
+        module,
+        est.prepare(val_rec, val_exc.period_s),
+        {
+            "wls": fit.beta,
+            "consistent": beta_c,
+            "nominal": K @ est.standard_vector(model.description),
+        },
+    )
+    name = name or f"{model.name}-identified"
+    notes = [
+        f"Identified by trocar identify from {periods * period_s:g} s of excitation on the "
+        f"{plant!r} plant of {plant_robot.name!r} ({'reference encoders' if noise else 'exact measurements'}), "
+        f"seed {seed}; base-regressor condition number {fit.condition:.1f}.",
+        "Inertial parameters physically consistent by construction (log-Cholesky fit); the "
+        "directions the data cannot see come from the nominal file"
+        + (" (its nearest consistent repair)" if prior_robot is not model else "") + ".",
+    ]
+    text = identified_robot_text(model, pi, name, notes)
+    from trocar.robot.inertia import check_link
+    from trocar.robot.description import LinkInertia
+    from trocar.symbolic.chain import STANDARD
+
+    links = [
+        check_link(LinkInertia(**dict(zip(STANDARD, pi[13 * j : 13 * j + 13], strict=True))), j)
+        for j in range(model.nq)
+    ]
+    timings["total_s"] = time.perf_counter() - t0
+    info = {
+        "nominal": model.name,
+        "plant_robot": plant_robot.name,
+        "plant": plant,
+        "noise": noise,
+        "seed": seed,
+        "excitation_s": periods * period_s,
+        "excitation": excitation.as_dict(),
+        "instrument": "free (not through a trocar): run before insertion",
+        "saturated_ticks": rec.saturated,
+        "tracking_rms": rec.tracking_rms.tolist(),
+        "consistent_fit": fit_info,
+        "prior_repaired": prior_robot is not model,
+        "timings": timings,
+    }
+    return IdentificationResult(
+        names=symbolic.base.names,
+        beta_wls=fit.beta,
+        beta_consistent=beta_c,
+        beta_truth=K @ est.standard_vector(plant_robot.description),
+        beta_nominal=K @ est.standard_vector(model.description),
+        relative_std=fit.relative_std,
+        condition=fit.condition,
+        standard=pi,
+        validation=val,
+        consistent_links=[link.consistent for link in links],
+        robot_text=text,
+        info=info,
+    )
