@@ -10,7 +10,7 @@ import trocar
 from trocar.errors import ConfigurationError
 from trocar.identification import estimate as est
 from trocar.identification.collect import Recording
-from trocar.identification.excitation import FourierExcitation, optimise_excitation
+from trocar.identification.excitation import optimise_excitation
 from trocar.identification.identify import identify, perturbed_description
 from trocar.robot.inertia import check_description
 from trocar.symbolic import build
@@ -46,7 +46,9 @@ def test_excitation_starts_and_ends_at_rest_within_limits(d2m2, excitation):
     np.testing.assert_allclose(qdd[0], 0.0, atol=1e-12)
     np.testing.assert_allclose(q[-1], q[0], atol=1e-12)  # periodic
     span = d2m2.q_max - d2m2.q_min
-    assert np.all(q >= d2m2.q_min + 0.1 * span - 1e-9) and np.all(q <= d2m2.q_max - 0.1 * span + 1e-9)
+    assert np.all(q >= d2m2.q_min + 0.1 * span - 1e-9) and np.all(
+        q <= d2m2.q_max - 0.1 * span + 1e-9
+    )
     assert np.all(np.abs(qd) <= 0.8 * d2m2.qd_max + 1e-9)
     # the analytic derivatives are those of the positions (central differences)
     h = 1e-5
@@ -79,7 +81,12 @@ def test_weighted_least_squares_recovers_exact_base_parameters(d2m2, d2m2_model,
     module, model = d2m2_model
     exc, _ = excitation
     q, qd, qdd = exc.sample(np.linspace(0, exc.period_s, 400, endpoint=False))
-    tau = np.array([d2m2.inverse_dynamics(a, b, c, with_friction=True) for a, b, c in zip(q, qd, qdd, strict=True)])
+    tau = np.array(
+        [
+            d2m2.inverse_dynamics(a, b, c, with_friction=True)
+            for a, b, c in zip(q, qd, qdd, strict=True)
+        ]
+    )
     prepared = est.Prepared(q, qd, qdd, tau)
     fit = est.fit_base(est.stack(module, prepared), tau, d2m2.nq)
     K = est.base_map(model)
@@ -95,7 +102,9 @@ def test_consistent_fit_reaches_the_base_parameters_of_a_consistent_robot(d2m2, 
     K = est.base_map(model)
     truth_robot = trocar.load_robot(perturbed_description(d2m2, 4))
     beta = K @ est.standard_vector(truth_robot.description)
-    fit = est.BaseEstimate(beta, np.diag((1e-4 * np.maximum(np.abs(beta), 1e-3)) ** 2), np.ones(5), 1.0)
+    fit = est.BaseEstimate(
+        beta, np.diag((1e-4 * np.maximum(np.abs(beta), 1e-3)) ** 2), np.ones(5), 1.0
+    )
     prior = est.standard_vector(perturbed_description(d2m2, 9))
     pi, info = est.consistent_fit(fit, K, prior, d2m2.nq)
     np.testing.assert_allclose(K @ pi, beta, atol=5e-6 * np.maximum(np.abs(beta), 1e-3).max())
@@ -142,7 +151,12 @@ def test_identify_pipeline_on_a_perturbed_plant_writes_a_consistent_robot_file(
     assert all(c.consistent for c in check_description(identified.description))
     _, model = d2m2_model
     K = est.base_map(model)
-    np.testing.assert_allclose(K @ est.standard_vector(identified.description), result.beta_consistent, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        K @ est.standard_vector(identified.description),
+        result.beta_consistent,
+        rtol=1e-12,
+        atol=1e-12,
+    )
 
 
 def test_identify_refuses_a_plant_with_another_geometry(d2m2, tmp_path):

@@ -179,7 +179,6 @@ def _log_cholesky_start(pi10: np.ndarray) -> np.ndarray:
     return sol.x
 
 
-
 def consistent_fit(
     estimate: BaseEstimate,
     K: np.ndarray,

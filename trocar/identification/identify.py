@@ -68,12 +68,20 @@ class IdentificationResult:
                     "well_identified": bool(g),
                 }
                 for n, b, c, t, m, r, g in zip(
-                    self.names, self.beta_wls, self.beta_consistent, self.beta_truth,
-                    self.beta_nominal, self.relative_std, good, strict=True,
+                    self.names,
+                    self.beta_wls,
+                    self.beta_consistent,
+                    self.beta_truth,
+                    self.beta_nominal,
+                    self.relative_std,
+                    good,
+                    strict=True,
                 )  # fmt: skip
             ],
             "well_identified": int(good.sum()),
-            "worst_relative_error_well_identified": float(rel_err[good].max()) if good.any() else None,
+            "worst_relative_error_well_identified": float(rel_err[good].max())
+            if good.any()
+            else None,
             "validation": self.validation,
             "physically_consistent": all(self.consistent_links),
         }
@@ -126,7 +134,11 @@ def _validation(module, prepared, betas: dict) -> dict:
         e = (y - W @ beta).reshape(-1, prepared.tau.shape[1])
         per_joint = np.sqrt(np.mean(e**2, axis=0)) / rms_tau
         total = float(np.sqrt(np.mean(e**2)) / np.sqrt(np.mean(prepared.tau**2)))
-        out[label] = {"total": total, "per_joint": per_joint.tolist(), "worst_joint": float(per_joint.max())}
+        out[label] = {
+            "total": total,
+            "per_joint": per_joint.tolist(),
+            "worst_joint": float(per_joint.max()),
+        }
     return out
 
 
@@ -203,11 +215,12 @@ def identify(
         f"seed {seed}; base-regressor condition number {fit.condition:.1f}.",
         "Inertial parameters physically consistent by construction (log-Cholesky fit); the "
         "directions the data cannot see come from the nominal file"
-        + (" (its nearest consistent repair)" if prior_robot is not model else "") + ".",
+        + (" (its nearest consistent repair)" if prior_robot is not model else "")
+        + ".",
     ]
     text = identified_robot_text(model, pi, name, notes)
-    from trocar.robot.inertia import check_link
     from trocar.robot.description import LinkInertia
+    from trocar.robot.inertia import check_link
     from trocar.symbolic.chain import STANDARD
 
     links = [
