@@ -59,6 +59,12 @@ class RunConfig:
     1e-5 m prismatic) × this [-] (0: quantization only)."""
     controller_robot: str | None = None
     """The controller's robot file when it differs from the plant's (None: the same)."""
+    model_error_seed: int | None = None
+    """Draw a random per-link model error of the PLANT from this seed (None: none): each link's
+    mass, first moments and inertia about the centre of mass ±20 %, friction ±50 %, independently
+    (``trocar.robot.robot.perturbed_description``: around the nearest consistent
+    repair when the robot file is inconsistent, as the published D2M2). The controller keeps its
+    model; ``mass_scale`` / ``inertia_scale`` apply on top."""
     trocar: tuple[float, float, float] | None = None
     """Trocar point [m] overriding the scenario's (the paths, placed relative to the trocar,
     move with it)."""
@@ -145,6 +151,14 @@ class RunConfig:
                 raise ConfigurationError(
                     f"{name} must be finite and > 0 (a scalar or one factor per link), got {v!r}"
                 )
+        if self.model_error_seed is not None and (
+            isinstance(self.model_error_seed, bool)
+            or not isinstance(self.model_error_seed, int | np.integer)
+            or self.model_error_seed < 0
+        ):
+            raise ConfigurationError(
+                f"model_error_seed must be an integer >= 0 (or None), got {self.model_error_seed!r}"
+            )
         if not (np.isfinite(self.settle_s) and self.settle_s >= 0):
             raise ConfigurationError(
                 f"settle_s must be finite and >= 0 [s] (0: no settle phase), got {self.settle_s!r}"
@@ -356,9 +370,18 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
 
     controller = robot_for(config.controller_robot or config.robot)
     plant_robot = robot_for(config.robot)
+    if config.model_error_seed is not None:
+        key = (config.robot, "model_error_seed", config.model_error_seed)
+        if key not in cache:
+            from trocar.robot.robot import perturbed_description
+
+            cache[key] = load_robot(perturbed_description(plant_robot, config.model_error_seed))
+        plant_robot = cache[key]
     if config.mass_scale != 1.0 or config.inertia_scale != 1.0:
         plant_robot = plant_robot.scaled(config.mass_scale, config.inertia_scale)
-    scenario = reference_scenario(controller)
+    # the scenario is the operated robot's (the plant's file): a controller model of another
+    # name (an identified model of the same robot) runs the same task
+    scenario = reference_scenario(robot_for(config.robot))
     if config.trocar is not None:
         scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
     if config.trocar_depth != 0.0:  # raise the trocar, keep the paths where they are in the base
@@ -371,7 +394,7 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
             helix_center_from_trocar=scenario.helix_center_from_trocar - up,
         )
     path = scenario.path(config.path)
-    moved = not np.array_equal(scenario.p_tr, reference_scenario(controller).p_tr)
+    moved = not np.array_equal(scenario.p_tr, reference_scenario(robot_for(config.robot)).p_tr)
     if config.trocar_motion == "fixed" and scenario.trocar_motion is not None and not moved:
         trocar = scenario.trocar()  # the scenario file's own [trocar.motion]
     else:

@@ -31,13 +31,77 @@ def register(sub) -> None:
         help="run every configuration on the straightforward Python loop (default: the compiled "
         "loop wherever the configuration has one; the same results to round-off)",
     )
+    p.add_argument(
+        "--seeds",
+        type=int,
+        metavar="N",
+        help="robustness campaign instead of the table: N noise seeds × --plants × trocar "
+        "placements × fixed and breathing trocars, summarised as distributions (median, p95, "
+        "p99, worst); docs/results/campaign/",
+    )
+    p.add_argument(
+        "--mismatch-draws",
+        type=int,
+        default=0,
+        metavar="M",
+        help="with --seeds: also M random per-link model errors of the plant, the controller on "
+        "the nominal model and on the model identified from 10 s of noisy excitation (0)",
+    )
+    p.add_argument(
+        "--plants", nargs="+", default=["pinocchio", "mujoco"], help="with --seeds: the plants"
+    )
+    p.add_argument(
+        "--placements",
+        nargs="+",
+        metavar="NAME",
+        help="with --seeds: trocar placements (default: all of trocar.report.campaign.PLACEMENTS)",
+    )
+    p.add_argument(
+        "--no-identify",
+        action="store_true",
+        help="with --mismatch-draws: skip the identified-model group",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_compare)
+
+
+def _campaign(args) -> int:
+    from trocar.errors import ConfigurationError
+    from trocar.report.campaign import CAMPAIGN_LAWS, PLACEMENTS, campaign, render_campaign
+
+    if args.seeds < 1 or args.mismatch_draws < 0:
+        raise ConfigurationError("--seeds must be >= 1 and --mismatch-draws >= 0")
+    placements = tuple(args.placements) if args.placements else tuple(PLACEMENTS)
+    unknown = [p for p in placements if p not in PLACEMENTS]
+    if unknown:
+        raise ConfigurationError(
+            f"--placements: unknown {unknown}; known: {', '.join(PLACEMENTS)}"
+        )
+    result = campaign(
+        args.out,
+        laws=tuple(args.laws) if args.laws else CAMPAIGN_LAWS,
+        paths=tuple(args.paths),
+        seeds=args.seeds,
+        plants=tuple(args.plants),
+        placements=placements,
+        mismatch_draws=args.mismatch_draws,
+        identify_draws=not args.no_identify,
+        robot=args.robot,
+        duration=args.duration,
+        workers=args.workers,
+        progress=not args.no_progress,
+        prefer_compiled=not args.straightforward,
+    )
+    print(render_campaign(result["summary"]))
+    print(f"written: {result['out']}/campaign.md, campaign.json, campaign.png")
+    return 0
 
 
 def _compare(args) -> int:
     from trocar.report.compare import DEFAULT_LAWS, compare, render_markdown
 
+    if args.seeds is not None:
+        return _campaign(args)
     laws = tuple(args.laws) if args.laws else DEFAULT_LAWS
     result = compare(
         args.out,

@@ -20,6 +20,7 @@ from trocar.identification import estimate as est
 from trocar.identification.collect import record_excitation
 from trocar.identification.excitation import optimise_excitation
 from trocar.identification.robot_file import identified_robot_text
+from trocar.robot.robot import consistent_robot, perturbed_description
 
 __all__ = ["WELL_IDENTIFIED", "IdentificationResult", "identify", "perturbed_description"]
 
@@ -104,25 +105,9 @@ def _check_same_geometry(model, plant) -> None:
             )
 
 
-def perturbed_description(robot, seed: int, **errors):
-    """``robot``'s description with a random per-link model error (``RobotDescription.perturbed``),
-    drawn around its nearest consistent repair when its own parameters are inconsistent (the
-    published D2M2: a random change of inconsistent links can make A(q) indefinite)."""
-    base = robot.description
-    if not all(c.consistent for c in robot.consistency()):
-        base = _prior(robot).description
-    return base.perturbed(seed, **errors)
-
-
 def _prior(model):
     """The nominal parameters, made physically consistent if they are not (the fit's start)."""
-    if all(c.consistent for c in model.consistency()):
-        return model
-    import warnings
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # the repair is the prior only, reported in the summary
-        return model.repaired()
+    return consistent_robot(model)
 
 
 def _validation(module, prepared, betas: dict) -> dict:

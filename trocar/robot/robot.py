@@ -317,6 +317,26 @@ def _rnea_has_armature() -> bool:
 _RNEA_HAS_ARMATURE = _rnea_has_armature()
 
 
+def consistent_robot(robot: Robot) -> Robot:
+    """``robot`` if every link is physically consistent, else its nearest consistent repair
+    (``Robot.repaired``, without the warning: the callers report it)."""
+    if all(c.consistent for c in robot.consistency()):
+        return robot
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RepairedParametersWarning)
+        return robot.repaired()
+
+
+def perturbed_description(robot: Robot, seed: int, **errors) -> RobotDescription:
+    """``robot``'s description with a random per-link model error
+    (``RobotDescription.perturbed(seed, **errors)``), drawn around its nearest consistent repair
+    when its own parameters are inconsistent (the published D2M2: a random change of inconsistent
+    links can make A(q) indefinite)."""
+    return consistent_robot(robot).description.perturbed(seed, **errors)
+
+
 def load_robot(
     name_or_path: str | Path | RobotDescription,
     *,

@@ -85,6 +85,7 @@ _KINDS: dict[str, str] = {
     "trocar_offset_y": _REAL,
     "trocar_offset_z": _REAL,
     "seed": "int >= 0",
+    "model_error_seed": "int >= 0",
     "tau_limit": "bool",
     "noise": "choice",
     "plant": "choice",
@@ -155,7 +156,12 @@ def _canonical(obj):
     return obj
 
 
-_ADDED_LATER = {"settle_s": 0.0, "observer_tracking_index": None, "observer_cutoff_hz": 2.0}
+_ADDED_LATER = {
+    "settle_s": 0.0,
+    "observer_tracking_index": None,
+    "observer_cutoff_hz": 2.0,
+    "model_error_seed": None,
+}
 """RunConfig fields added after sweeps were first written, with their defaults: left out of the
 key and the seed while at the default, so the keys and seeds of older sweep files do not change."""
 
