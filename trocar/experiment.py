@@ -217,8 +217,17 @@ class RunConfig:
 
 def law_variant(spec: str) -> dict:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
-    on a model-based observer's estimates) or ``"hierarchical+dob"`` (observer and disturbance
-    compensation)."""
+    on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
+    compensation), or ``"recommended"``: the law, its options (``law_options``) and the run
+    settings the robustness campaign found best (``trocar.control.registry.RECOMMENDED``)."""
+    if spec == "recommended":
+        from trocar.control.registry import RECOMMENDED
+
+        return {
+            "law": RECOMMENDED["law"],
+            **RECOMMENDED["config"],
+            "law_options": dict(RECOMMENDED["options"]),
+        }
     name, _, suffix = spec.partition("+")
     if suffix == "":
         return {"law": name, "observer": None, "observer_compensation": False}
@@ -226,7 +235,9 @@ def law_variant(spec: str) -> dict:
         return {"law": name, "observer": "auto", "observer_compensation": False}
     if suffix == "dob":
         return {"law": name, "observer": "auto", "observer_compensation": True}
-    raise ConfigurationError(f"unknown law variant {spec!r}: use NAME, NAME+observer or NAME+dob")
+    raise ConfigurationError(
+        f"unknown law variant {spec!r}: use NAME, NAME+observer, NAME+dob or recommended"
+    )
 
 
 def build_trocar_motion(kind: str, p0):

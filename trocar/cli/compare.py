@@ -57,6 +57,13 @@ def register(sub) -> None:
         help="with --seeds: trocar placements (default: all of trocar.report.campaign.PLACEMENTS)",
     )
     p.add_argument(
+        "--first-seed",
+        type=int,
+        default=0,
+        metavar="K",
+        help="with --seeds: the seeds and draws start at K (run on seeds a law was not tuned on)",
+    )
+    p.add_argument(
         "--no-identify",
         action="store_true",
         help="with --mismatch-draws: skip the identified-model group",
@@ -69,14 +76,14 @@ def _campaign(args) -> int:
     from trocar.errors import ConfigurationError
     from trocar.report.campaign import CAMPAIGN_LAWS, PLACEMENTS, campaign, render_campaign
 
-    if args.seeds < 1 or args.mismatch_draws < 0:
-        raise ConfigurationError("--seeds must be >= 1 and --mismatch-draws >= 0")
+    if args.seeds < 1 or args.mismatch_draws < 0 or args.first_seed < 0:
+        raise ConfigurationError(
+            "--seeds must be >= 1, --mismatch-draws >= 0 and --first-seed >= 0"
+        )
     placements = tuple(args.placements) if args.placements else tuple(PLACEMENTS)
     unknown = [p for p in placements if p not in PLACEMENTS]
     if unknown:
-        raise ConfigurationError(
-            f"--placements: unknown {unknown}; known: {', '.join(PLACEMENTS)}"
-        )
+        raise ConfigurationError(f"--placements: unknown {unknown}; known: {', '.join(PLACEMENTS)}")
     result = campaign(
         args.out,
         laws=tuple(args.laws) if args.laws else CAMPAIGN_LAWS,
@@ -91,6 +98,8 @@ def _campaign(args) -> int:
         workers=args.workers,
         progress=not args.no_progress,
         prefer_compiled=not args.straightforward,
+        first_seed=args.first_seed,
+        settle_s=args.settle,
     )
     print(render_campaign(result["summary"]))
     print(f"written: {result['out']}/campaign.md, campaign.json, campaign.png")

@@ -122,8 +122,17 @@ def config_from_args(args, path: str | None = None):
         noise = "noisy"
     from trocar.experiment import law_variant
 
-    variant = law_variant(args.law)  # NAME, NAME+observer or NAME+dob (as in trocar compare)
+    # NAME, NAME+observer, NAME+dob or recommended (as in trocar compare); options given on the
+    # command line win over the variant's
+    variant = law_variant(args.law)
     observer = args.observer if args.observer is not None else variant["observer"]
+    options = {**variant.get("law_options", {}), **options}
+    extra = {
+        k: variant[k]
+        for k in ("observer_tracking_index", "observer_cutoff_hz")
+        if k in variant and observer == variant["observer"]
+    }
+    settle = args.settle if args.settle or "settle_s" not in variant else variant["settle_s"]
     kwargs = dict(
         robot=args.robot,
         path=path if path is not None else args.path,
@@ -141,9 +150,10 @@ def config_from_args(args, path: str | None = None):
         tau_limit=not args.no_tau_limit,
         guard_d_limit=None if args.guard is None else args.guard * 1e-3,
         duration=args.duration,
-        settle_s=args.settle,
+        settle_s=settle,
         observer=observer,
         observer_compensation=variant["observer_compensation"],
+        **extra,
         zoh_compensation=args.zoh_compensation,
     )
     if args.filter is not None:
@@ -161,7 +171,8 @@ def _run(args) -> int:
 
         print("\n".join(law_names()))
         print(
-            "(any of them +observer or +dob: on the model-based observer, e.g. hierarchical+observer)"
+            "(any of them +observer or +dob: on the model-based observer, e.g. hierarchical+observer;"
+            " 'recommended': the campaign's best, trocar.control.registry.RECOMMENDED)"
         )
         return 0
     if not args.path:

@@ -69,20 +69,25 @@ def plan_campaign(
     identified: dict[int, str] | None = None,
     robot: str = "d2m2",
     duration: float | None = None,
+    first_seed: int = 0,
+    settle_s: float = 0.0,
 ):
     """(law spec, group, labels, RunConfig) of every run. ``identified``: draw → identified
-    robot file, for the ``model-error+identified`` group."""
+    robot file, for the ``model-error+identified`` group. Noise seeds and model-error draws are
+    ``first_seed`` … ``first_seed + seeds − 1`` (and ``+ mismatch_draws − 1``): a campaign can be
+    run on seeds a law was not tuned on. ``settle_s``: the settle phase of every run, unless the
+    law spec brings its own (``recommended``)."""
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
 
     p_tr_ref = reference_scenario(load_robot(robot)).p_tr
-    base = RunConfig(robot=robot, noise="noisy+filter", duration=duration)
+    base = RunConfig(robot=robot, noise="noisy+filter", duration=duration, settle_s=settle_s)
     runs = []
     for spec in laws:
         variant = law_variant(spec)
         law_base = replace(base, **variant).with_options(friction_compensation=True)
         for path in paths:
-            for seed in range(seeds):
+            for seed in range(first_seed, first_seed + seeds):
                 for plant in plants:
                     for place in placements:
                         for motion in motions:
@@ -90,7 +95,7 @@ def plan_campaign(
                             c = replace(c, path=path, seed=seed, plant=plant, trocar_motion=motion)
                             labels = {"plant": plant, "placement": place, "motion": motion}
                             runs.append((spec, "noise", labels, c))
-            for draw in range(mismatch_draws):
+            for draw in range(first_seed, first_seed + mismatch_draws):
                 c = replace(law_base, path=path, seed=draw, model_error_seed=draw)
                 runs.append((spec, "model-error", {"draw": draw}, c))
                 if identified and draw in identified:
@@ -186,14 +191,15 @@ def write_cdf(rows, path) -> None:
         ax.set_title(group)
         ax.set_xlabel("max(e, D) [mm]")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=7)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7)
     axes[0].set_ylabel("fraction of runs ≤")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
 
 
-def _identify_draws(robot: str, draws: int, out: Path, progress: bool) -> dict[int, str]:
+def _identify_draws(robot: str, draws, out: Path, progress: bool) -> dict[int, str]:
     """Identify each drawn plant from one 10 s period of noisy excitation; draw → robot file."""
     import trocar
     from trocar.identification.excitation import optimise_excitation
@@ -206,7 +212,7 @@ def _identify_draws(robot: str, draws: int, out: Path, progress: bool) -> dict[i
     excitation, _ = optimise_excitation(nominal, module, seed=0)
     files = {}
     (out / "identified").mkdir(parents=True, exist_ok=True)
-    for draw in range(draws):
+    for draw in draws:
         plant = trocar.load_robot(perturbed_description(nominal, draw))
         result = identify(nominal, plant, noise=True, seed=draw, excitation=excitation)
         path = out / "identified" / f"{nominal.name}_draw{draw}.toml"
@@ -232,18 +238,20 @@ def campaign(
     workers: int | None = None,
     progress: bool = True,
     prefer_compiled: bool = True,
+    first_seed: int = 0,
+    settle_s: float = 0.0,
 ) -> dict:
     """Run the campaign; write ``campaign.json``, ``campaign.md``, ``campaign.png``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     identified = (
-        _identify_draws(robot, mismatch_draws, out, progress)
+        _identify_draws(robot, range(first_seed, first_seed + mismatch_draws), out, progress)
         if mismatch_draws and identify_draws
         else None
     )
     runs = plan_campaign(
         laws, paths, seeds, plants, placements, motions, mismatch_draws, identified, robot,
-        duration,
+        duration, first_seed, settle_s,
     )  # fmt: skip
     rows = run_batch(
         [c for *_, c in runs], workers=workers, progress=progress, prefer_compiled=prefer_compiled
@@ -253,7 +261,7 @@ def campaign(
         row.pop("log", None)
     summary = summarise_campaign(rows)
     header = (
-        f"# Robustness campaign on {robot}: {len(rows)} runs ({seeds} seeds × plants "
+        f"# Robustness campaign on {robot}: {len(rows)} runs ({seeds} seeds from {first_seed} × plants "
         f"{', '.join(plants)} × {len(placements)} trocar placements × motions "
         f"{', '.join(motions)} × paths {', '.join(paths)}; {mismatch_draws} model-error draws)"
     )

@@ -1,0 +1,120 @@
+"""The robustness campaign: its plan, its statistics, and rows that re-run alone."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from trocar.errors import ConfigurationError
+from trocar.experiment import RunConfig, law_variant, run_experiment
+from trocar.report.campaign import PLACEMENTS, campaign, plan_campaign, summarise_campaign
+
+
+def test_plan_covers_every_combination_once():
+    runs = plan_campaign(
+        ["hierarchical+observer", "decoupling-compensated"], paths=("line", "circle"), seeds=3,
+        plants=("pinocchio", "mujoco"), placements=("reference", "x+5cm"),
+        motions=("fixed", "breathing"), mismatch_draws=2, identified={0: "a.toml", 1: "b.toml"},
+        first_seed=10,
+    )  # fmt: skip
+    noise = [r for r in runs if r[1] == "noise"]
+    assert len(noise) == 2 * 2 * 3 * 2 * 2 * 2
+    assert len({(r[0], repr(r[3])) for r in noise}) == len(noise)  # no duplicate configuration
+    assert {r[3].seed for r in noise} == {10, 11, 12}
+    mm = [r for r in runs if r[1] == "model-error"]
+    assert {r[3].model_error_seed for r in mm} == {10, 11} and len(mm) == 2 * 2 * 2
+    ident = [r for r in runs if r[1] == "model-error+identified"]
+    assert ident == []  # the identified files are for draws 0 and 1, not 10 and 11
+    placed = next(r[3] for r in noise if r[2]["placement"] == "x+5cm")
+    ref = next(r[3] for r in noise if r[2]["placement"] == "reference")
+    assert ref.trocar is None and placed.trocar is not None
+    assert all(r[3].law_options.get("friction_compensation") for r in runs)
+
+
+def test_statistics_count_a_run_that_did_not_finish_as_worse_than_any():
+    rows = [
+        {"law": "a", "group": "noise", "status": "ok",
+         "metrics": {"tracking_error_max_m": 1e-4 * (i + 1), "trocar_distance_max_m": 5e-5}}
+        for i in range(99)
+    ] + [{"law": "a", "group": "noise", "status": "diverged", "metrics": None}]  # fmt: skip
+    s = summarise_campaign(rows)["a"]["noise"]
+    assert s["runs"] == 100 and s["not_finished"] == 1
+    assert math.isinf(s["max_e_D_m"]["worst"])
+    assert s["max_e_D_m"]["p99"] == pytest.approx(99e-4)  # order statistic, not interpolated
+    assert s["max_e_D_m"]["median"] == pytest.approx(50e-4)
+
+
+def test_campaign_row_reruns_alone_with_the_same_numbers(tmp_path):
+    result = campaign(
+        tmp_path, laws=["hierarchical+observer"], paths=("line",), seeds=1,
+        plants=("pinocchio",), placements=("reference", "deeper 4cm"), motions=("breathing",),
+        mismatch_draws=1, identify_draws=False, duration=0.3, progress=False, workers=1,
+    )  # fmt: skip
+    assert (tmp_path / "campaign.md").is_file() and (tmp_path / "campaign.png").is_file()
+    rows = result["rows"]
+    assert {r["group"] for r in rows} == {"noise", "model-error"}
+    for row in rows:
+        config = RunConfig(**{**row["config"], "fast": False})
+        again = run_experiment(config, prefer_compiled=True).metrics
+        assert again.tracking_error_max_m == pytest.approx(
+            row["metrics"]["tracking_error_max_m"], rel=1e-9
+        )
+        assert again.trocar_distance_max_m == pytest.approx(
+            row["metrics"]["trocar_distance_max_m"], rel=1e-9
+        )
+
+
+def test_model_error_seed_changes_the_plant_only_and_reproducibly():
+    base = RunConfig(path="line", law="hierarchical", duration=0.3).with_options(
+        friction_compensation=True
+    )
+    from dataclasses import replace
+
+    nominal = run_experiment(base).metrics
+    a = run_experiment(replace(base, model_error_seed=3)).metrics
+    b = run_experiment(replace(base, model_error_seed=3)).metrics
+    assert a.tracking_error_max_m == b.tracking_error_max_m
+    assert a.tracking_error_max_m > 10 * nominal.tracking_error_max_m  # the model is wrong now
+    with pytest.raises(ConfigurationError, match="model_error_seed"):
+        RunConfig(model_error_seed=-1)
+
+
+def test_recommended_resolves_to_one_place_in_the_code():
+    from trocar.control.registry import RECOMMENDED
+
+    v = law_variant("recommended")
+    assert v["law"] == RECOMMENDED["law"]
+    assert v["law_options"] == RECOMMENDED["options"]
+    config = RunConfig(**v)
+    assert config.observer_compensation and config.settle_s == RECOMMENDED["config"]["settle_s"]
+    with pytest.raises(ConfigurationError, match="recommended"):
+        law_variant("hierarchical+nope")
+
+
+def test_placements_are_reachable_on_d2m2():
+    """Every placement, every path, with a breathing trocar: the start solver and the
+    reachability check accept them (what the campaign runs)."""
+    from dataclasses import replace
+
+    import trocar
+    from trocar.experiment import build_trocar_motion, check_reachable
+    from trocar.scenario import reference_scenario
+
+    robot = trocar.load_robot("d2m2")
+    sc = reference_scenario(robot)
+    for name, (dx, dy, dz, depth) in PLACEMENTS.items():
+        up = np.array([0.0, 0.0, depth])
+        s2 = replace(
+            sc,
+            p_tr=sc.p_tr + np.array([dx, dy, dz]) + up,
+            line_start_from_trocar=sc.line_start_from_trocar - up,
+            circle_center_from_trocar=sc.circle_center_from_trocar - up,
+            helix_center_from_trocar=sc.helix_center_from_trocar - up,
+        )
+        for path in ("line", "circle", "helix"):
+            check_reachable(
+                robot, s2.path(path), build_trocar_motion("breathing", s2.p_tr), s2.q_nom
+            )
+        assert name
