@@ -16,7 +16,8 @@ compensated in every law, each row re-runnable alone from its ``config``):
 Per law and group: median, p95, p99 and worst of the tracking error max e, the trocar distance max
 D and max(e, D) over the paths and conditions, with the runs that did not finish counted (a run
 that diverged is worse than any number). Writes ``campaign.json`` (rows and summary),
-``campaign.md`` and ``campaign.png`` (the distribution of max(e, D), one curve per law and group).
+``campaign.md``, ``campaign.csv`` (one line per run) and ``campaign.png`` (the distribution of
+max(e, D), one curve per law and group).
 """
 
 from __future__ import annotations
@@ -164,6 +165,31 @@ def render_campaign(summary: dict, header: str = "") -> str:
     return "\n".join(lines) + "\n"
 
 
+CSV_COLUMNS = (
+    "law", "group", "path", "seed", "plant", "placement", "motion", "draw", "status",
+    "tracking_error_max_m", "trocar_distance_max_m",
+)  # fmt: skip
+
+
+def write_csv(rows, path) -> None:
+    """One line per run: what it was and its two numbers (the full rows are in the JSON)."""
+    import csv
+
+    with open(path, "w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(CSV_COLUMNS)
+        for r in rows:
+            m = r.get("metrics") or {}
+            cfg = r.get("config", {})
+            w.writerow(
+                [
+                    r["law"], r["group"], cfg.get("path"), cfg.get("seed"), r.get("plant", cfg.get("plant")),
+                    r.get("placement", ""), r.get("motion", cfg.get("trocar_motion")), r.get("draw", ""),
+                    r["status"], m.get("tracking_error_max_m", ""), m.get("trocar_distance_max_m", ""),
+                ]
+            )  # fmt: skip
+
+
 def write_cdf(rows, path) -> None:
     """Empirical distribution of max(e, D) [mm] per law and group (log x axis)."""
     import matplotlib
@@ -268,4 +294,5 @@ def campaign(
     (out / "campaign.json").write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
     (out / "campaign.md").write_text(render_campaign(summary, header))
     write_cdf(rows, out / "campaign.png")
+    write_csv(rows, out / "campaign.csv")
     return {"out": str(out), "rows": rows, "summary": summary}
