@@ -215,14 +215,41 @@ class RunConfig:
         return "_".join(parts)
 
 
+RECOMMENDED = {
+    "law": "hierarchical",
+    "config": {
+        "observer": "auto",
+        "observer_compensation": True,
+        "observer_tracking_index": 1.5,
+        "observer_cutoff_hz": 0.7,
+        "settle_s": 1.0,
+    },
+    "options": {
+        "friction_compensation": True,
+        "kd": [60.0, 60.0, 60.0],
+        "kp_trocar": [5000.0, 5000.0],
+        "kd_trocar": [60.0, 60.0],
+    },
+}
+"""What ``--law recommended`` runs (``trocar.experiment.law_variant``): the hierarchical law with
+the model-based observer and its disturbance compensation (``+dob``), a faster observer (tracking
+index 1.5, compensation low-pass 0.7 Hz), a better damped task (kd 60 instead of 25, ζ ≈ 0.55) and
+a stiffer trocar task (kp 5000, kd 60), engaged 1 s before the path (the hold lets the observer
+settle on the model error). Tuned on seeds 0–1 of the campaign's noise conditions (both plants,
+fixed and breathing trocars), then measured on seeds it was not tuned on
+(docs/results/campaign/recommended.md): under the reference noise with the velocity filter, over
+20 seeds × both plants × 5 trocar placements × fixed/breathing × the three paths, p99 of max(e, D)
+and the worst are quoted there; with per-link model errors (±20 %, friction ±50 %) and the
+nominal model, worst 0.27 mm on 12 runs (the tuning check). Against the defaults
+(``hierarchical+observer``: median 0.108 mm, worst 0.17 mm on the tuning set)."""
+
+
 def law_variant(spec: str) -> dict:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
     compensation), or ``"recommended"``: the law, its options (``law_options``) and the run
-    settings the robustness campaign found best (``trocar.control.registry.RECOMMENDED``)."""
+    settings the robustness campaign found best (``RECOMMENDED``)."""
     if spec == "recommended":
-        from trocar.control.registry import RECOMMENDED
-
         return {
             "law": RECOMMENDED["law"],
             **RECOMMENDED["config"],

@@ -1,6 +1,7 @@
-"""Small argument validators shared by the path and trocar-motion constructors.
+"""Small argument validators shared by the path and trocar-motion constructors, and
+``json_safe`` (strict JSON of results).
 
-Each raises ``ConfigurationError`` naming the argument and what was wrong with it.
+Each validator raises ``ConfigurationError`` naming the argument and what was wrong with it.
 """
 
 from __future__ import annotations
@@ -38,3 +39,19 @@ def vector3(name: str, value) -> np.ndarray:
     if out.shape != (3,) or not np.all(np.isfinite(out)):
         raise ConfigurationError(f"{name} must be 3 finite numbers, got {value!r}")
     return out
+
+
+def json_safe(value):
+    """``value`` with every non-finite float replaced by None (JSON ``null``), recursively:
+    ``json.dumps(json_safe(x), allow_nan=False)`` then never writes a bare ``NaN``."""
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return json_safe(value.tolist())
+    if isinstance(value, dict):
+        return {str(k): json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [json_safe(v) for v in value]
+    return value

@@ -24,11 +24,14 @@ def d2m2():
 
 @pytest.fixture(scope="module")
 def d2m2_model(d2m2, tmp_path_factory):
-    import os
+    """The generated model in a cache folder of this test module only (not the user's)."""
+    from trocar.symbolic import cache
 
-    os.environ.setdefault("TROCAR_CACHE", str(tmp_path_factory.mktemp("cache")))
-    module, _ = compiled_model(d2m2)
-    return module, build(d2m2)
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("TROCAR_CACHE", str(tmp_path_factory.mktemp("cache")))
+        mp.setattr(cache, "_LOADED", {})
+        module, _ = compiled_model(d2m2)
+        yield module, build(d2m2)
 
 
 @pytest.fixture(scope="module")
@@ -129,6 +132,8 @@ def test_perturbed_draw_is_reproducible_bounded_and_keeps_consistency(d2m2):
             assert 0.5 - 1e-12 <= j1.inertia.FV / j0.inertia.FV <= 1.5 + 1e-12
     with pytest.raises(ConfigurationError, match="mass"):
         d2m2.description.perturbed(0, mass=1.5)
+    with pytest.raises(ConfigurationError, match="seed"):
+        d2m2.description.perturbed(-1)
 
 
 def test_identify_pipeline_on_a_perturbed_plant_writes_a_consistent_robot_file(
@@ -139,7 +144,7 @@ def test_identify_pipeline_on_a_perturbed_plant_writes_a_consistent_robot_file(
     file that loads, is consistent and carries the identified base parameters."""
     exc, _ = excitation
     plant = trocar.load_robot(perturbed_description(d2m2, 11))
-    result = identify(d2m2, plant, noise=True, seed=3, excitation=exc, period_s=exc.period_s)
+    result = identify(d2m2, plant, noise=True, seed=3, excitation=exc)  # its own period
     summary = result.summary()
     assert summary["well_identified"] >= 10
     assert summary["worst_relative_error_well_identified"] < 0.02
@@ -163,3 +168,40 @@ def test_identify_refuses_a_plant_with_another_geometry(d2m2, tmp_path):
     panda = trocar.load_robot("panda")
     with pytest.raises(ConfigurationError, match="joints"):
         identify(d2m2, panda)
+
+
+def test_a_recording_that_excites_nothing_names_the_parameters(d2m2_model):
+    """A robot held still: the regressor cannot see the inertias; a clear error, not a
+    LinAlgError."""
+    module, model = d2m2_model
+    q = np.tile(np.array([0.0, 0.3, -0.5, 0.2, 0.1]), (50, 1))
+    zeros = np.zeros_like(q)
+    prepared = est.Prepared(q, zeros, zeros, zeros)
+    with pytest.raises(ConfigurationError, match="does not excite every base parameter"):
+        est.fit_base(est.stack(module, prepared), zeros, 5, names=model.base.names)
+
+
+def test_urdf_inertial_overrides_replace_the_body_and_must_be_complete(tmp_path):
+    """What trocar identify writes for a URDF robot: [joints.NAME] with all ten inertial
+    parameters replaces the body's; a partial set is refused, naming the joint."""
+    import tomllib
+    from pathlib import Path
+
+    from trocar.errors import RobotFileError
+    from trocar.identification.robot_file import dumps_toml
+
+    panda = trocar.load_robot("panda")
+    data = tomllib.loads(Path(panda.description.source).read_text())
+    last = panda.description.joints[-1]
+    keys = ("XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M")
+    new = {k: float(getattr(last.inertia, k)) * (1.1 if k == "M" else 1.0) for k in keys}
+    data.setdefault("joints", {})[last.name] = dict(new)
+    path = tmp_path / "panda_override.toml"
+    path.write_text(dumps_toml(data))
+    loaded = trocar.load_robot(path)
+    assert loaded.description.joints[-1].inertia.M == pytest.approx(new["M"], rel=1e-15)
+    assert loaded.description.joints[-1].inertia.ZZ == pytest.approx(new["ZZ"], rel=1e-15)
+    data["joints"][last.name] = {"M": new["M"]}
+    path.write_text(dumps_toml(data))
+    with pytest.raises(RobotFileError, match=f"joints.{last.name}.*missing"):
+        trocar.load_robot(path)

@@ -27,6 +27,16 @@ def test_plan_covers_every_combination_once():
     assert {r[3].model_error_seed for r in mm} == {10, 11} and len(mm) == 2 * 2 * 2
     ident = [r for r in runs if r[1] == "model-error+identified"]
     assert ident == []  # the identified files are for draws 0 and 1, not 10 and 11
+    runs = plan_campaign(
+        ["hierarchical+observer"], paths=("line",), seeds=1, plants=("pinocchio",),
+        placements=("reference",), motions=("fixed",), mismatch_draws=2,
+        identified={10: "a.toml", 11: "b.toml"}, first_seed=10,
+    )  # fmt: skip
+    ident = [r for r in runs if r[1] == "model-error+identified"]
+    assert sorted((r[3].model_error_seed, r[3].controller_robot) for r in ident) == [
+        (10, "a.toml"), (11, "b.toml"),
+    ]  # fmt: skip
+    assert all(r[3].robot == "d2m2" for r in ident)
     placed = next(r[3] for r in noise if r[2]["placement"] == "x+5cm")
     ref = next(r[3] for r in noise if r[2]["placement"] == "reference")
     assert ref.trocar is None and placed.trocar is not None
@@ -82,7 +92,7 @@ def test_model_error_seed_changes_the_plant_only_and_reproducibly():
 
 
 def test_recommended_resolves_to_one_place_in_the_code():
-    from trocar.control.registry import RECOMMENDED
+    from trocar.experiment import RECOMMENDED
 
     v = law_variant("recommended")
     assert v["law"] == RECOMMENDED["law"]
@@ -118,3 +128,12 @@ def test_placements_are_reachable_on_d2m2():
                 robot, s2.path(path), build_trocar_motion("breathing", s2.p_tr), s2.q_nom
             )
         assert name
+
+
+def test_campaign_flags_without_seeds_are_refused(capsys):
+    from trocar.cli import main
+
+    assert main(["compare", "--mismatch-draws", "3", "--out", "x"]) == 1
+    assert "--mismatch-draws" in capsys.readouterr().err
+    assert main(["compare", "--seeds", "1", "--plants", "bullet", "--out", "x"]) == 1
+    assert "--plants" in capsys.readouterr().err

@@ -43,3 +43,11 @@ def test_bench_symbolic_times_generated_and_fast_kernels_in_one_run():
     assert report["ratio_to_fast_chain_dynamics"]["fast chain_dynamics (A, b+g, g)"] == 1.0
     assert all(ns > 0 for ns in report["per_call_ns"].values())
     assert "generated inverse_dynamics" in format_symbolic(report)
+
+
+def test_symbolic_check_fails_loudly_above_tolerance(tmp_path, capsys, monkeypatch):
+    import trocar.symbolic.check as check
+
+    monkeypatch.setattr(check, "compare_with_pinocchio", lambda *a, **k: {"gravity": 1e-3})
+    assert main(["symbolic", "d2m2", "--out", str(tmp_path), "--check", "2"]) == 1
+    assert "differs from Pinocchio" in capsys.readouterr().err

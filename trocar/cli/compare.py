@@ -80,6 +80,11 @@ def _campaign(args) -> int:
         raise ConfigurationError(
             "--seeds must be >= 1, --mismatch-draws >= 0 and --first-seed >= 0"
         )
+    from trocar.experiment import PLANTS
+
+    bad_plants = [p for p in args.plants if p not in PLANTS]
+    if bad_plants:
+        raise ConfigurationError(f"--plants: unknown {bad_plants}; known: {', '.join(PLANTS)}")
     placements = tuple(args.placements) if args.placements else tuple(PLACEMENTS)
     unknown = [p for p in placements if p not in PLACEMENTS]
     if unknown:
@@ -111,6 +116,21 @@ def _compare(args) -> int:
 
     if args.seeds is not None:
         return _campaign(args)
+    from trocar.errors import ConfigurationError
+
+    given = [
+        flag
+        for flag, value, default in (
+            ("--mismatch-draws", args.mismatch_draws, 0),
+            ("--plants", args.plants, ["pinocchio", "mujoco"]),
+            ("--placements", args.placements, None),
+            ("--first-seed", args.first_seed, 0),
+            ("--no-identify", args.no_identify, False),
+        )
+        if value != default
+    ]
+    if given:
+        raise ConfigurationError(f"{', '.join(given)}: campaign options, give --seeds N too")
     laws = tuple(args.laws) if args.laws else DEFAULT_LAWS
     result = compare(
         args.out,

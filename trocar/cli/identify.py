@@ -54,7 +54,7 @@ def _identify(args) -> int:
     from trocar.errors import ConfigurationError
     from trocar.identification.identify import identify, perturbed_description
     from trocar.robot.inertia import check_description
-    from trocar.teleop.stats import json_safe
+    from trocar.validate import json_safe
 
     if args.period <= 0 or args.periods < 1 or args.harmonics < 2:
         raise ConfigurationError("--period must be > 0 s, --periods >= 1, --harmonics >= 2")

@@ -55,9 +55,10 @@ def add_run_options(p) -> None:
     p.add_argument(
         "--settle",
         type=float,
-        default=0.0,
+        default=None,
         metavar="S",
-        help="engage the controller S seconds before the path starts; metrics over the path (0)",
+        help="engage the controller S seconds before the path starts; metrics over the path "
+        "(default 0, or the law variant's: 1 s for recommended)",
     )
     p.add_argument(
         "--zoh-compensation",
@@ -132,7 +133,10 @@ def config_from_args(args, path: str | None = None):
         for k in ("observer_tracking_index", "observer_cutoff_hz")
         if k in variant and observer == variant["observer"]
     }
-    settle = args.settle if args.settle or "settle_s" not in variant else variant["settle_s"]
+    if args.settle is not None:
+        settle = args.settle
+    else:
+        settle = variant.get("settle_s", 0.0)
     kwargs = dict(
         robot=args.robot,
         path=path if path is not None else args.path,
@@ -172,7 +176,7 @@ def _run(args) -> int:
         print("\n".join(law_names()))
         print(
             "(any of them +observer or +dob: on the model-based observer, e.g. hierarchical+observer;"
-            " 'recommended': the campaign's best, trocar.control.registry.RECOMMENDED)"
+            " 'recommended': the campaign's best, trocar.experiment.RECOMMENDED)"
         )
         return 0
     if not args.path:

@@ -3,6 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
+
+CHECK_TOLERANCE = 1e-8
+"""Largest error of a generated function against Pinocchio (relative to max(1, |reference|))
+that ``--check`` accepts; the generated code reaches ~1e-13."""
 
 
 def register(sub) -> None:
@@ -60,7 +65,8 @@ def _symbolic(args) -> int:
     summary["files"] = {k: str(v) for k, v in files.items()}
     if args.json:
         print(json.dumps(summary, indent=2))
-        return 0
+        bad = any(not max(e.values()) <= CHECK_TOLERANCE for e in checks.values())
+        return 1 if bad else 0
     base = summary["base_parameters"]
     print(f"{robot.name}: {robot.nq} joints; models in {summary['seconds']['total']:.1f} s")
     print(
@@ -72,9 +78,22 @@ def _symbolic(args) -> int:
         print(
             f"{name:24s} {ops['multiplications']:6d} {ops['additions']:6d} {ops['functions']:12d}"
         )
+    failed = False
     for kind, errors in checks.items():
-        worst = max(errors.values())
-        print(f"check against Pinocchio ({kind}, {args.check} states): worst error {worst:.1e}")
+        name = max(errors, key=errors.get)
+        states = args.check if kind == "numpy" else max(args.check, 1)
+        print(
+            f"check against Pinocchio ({kind}, {states} states): worst error {errors[name]:.1e} "
+            f"({name})"
+        )
+        failed |= not errors[name] <= CHECK_TOLERANCE
     for kind, path in files.items():
         print(f"  {kind:10s} {path}")
+    if failed:
+        print(
+            f"trocar symbolic: error: a generated function differs from Pinocchio by more than "
+            f"{CHECK_TOLERANCE:g} (relative); the files are written, do not use them",
+            file=sys.stderr,
+        )
+        return 1
     return 0

@@ -61,32 +61,3 @@ def make_law(name: str, robot, **options) -> ControlLaw:
         raise ConfigurationError(
             f"control law {name!r}: bad options {sorted(options)}: {exc}"
         ) from exc
-
-
-RECOMMENDED = {
-    "law": "hierarchical",
-    "config": {
-        "observer": "auto",
-        "observer_compensation": True,
-        "observer_tracking_index": 1.5,
-        "observer_cutoff_hz": 0.7,
-        "settle_s": 1.0,
-    },
-    "options": {
-        "friction_compensation": True,
-        "kd": [60.0, 60.0, 60.0],
-        "kp_trocar": [5000.0, 5000.0],
-        "kd_trocar": [60.0, 60.0],
-    },
-}
-"""What ``--law recommended`` runs (``trocar.experiment.law_variant``): the hierarchical law with
-the model-based observer and its disturbance compensation (``+dob``), a faster observer (tracking
-index 1.5, compensation low-pass 0.7 Hz), a better damped task (kd 60 instead of 25, ζ ≈ 0.55) and
-a stiffer trocar task (kp 5000, kd 60), engaged 1 s before the path (the hold lets the observer
-settle on the model error). Tuned on seeds 0–1 of the campaign's noise conditions (both plants,
-fixed and breathing trocars), then measured on seeds it was not tuned on
-(docs/results/campaign/recommended.md): under the reference noise with the velocity filter, over
-20 seeds × both plants × 5 trocar placements × fixed/breathing × the three paths, p99 of max(e, D)
-and the worst are quoted there; with per-link model errors (±20 %, friction ±50 %) and the
-nominal model, worst 0.27 mm on 12 runs (the tuning check). Against the defaults
-(``hierarchical+observer``: median 0.108 mm, worst 0.17 mm on the tuning set)."""

@@ -70,7 +70,7 @@ def record_excitation(
 
     ``bandwidth_hz``: the controller's closed-loop natural frequency (critically damped).
     ``noise``: the reference encoders (else exact measurements). Raises ``SimulationDiverged``
-    (with what was recorded) if the plant's state stops being finite."""
+    (with the time and tick) if the plant's state stops being finite."""
     from trocar.sim.sensors import IdealSensor, Sensor
 
     duration_s = excitation.period_s if duration_s is None else float(duration_s)

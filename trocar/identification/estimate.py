@@ -71,7 +71,11 @@ def prepare(recording, period_s: float, bins: int = 40, decimate: int = 10) -> P
             f"({period_s} s): record k × {period_s} s"
         )
     k = np.fft.rfftfreq(n, d=dt)  # [Hz]
-    keep = np.arange(len(k)) <= bins * round(periods)
+    # the harmonics of the excitation's period only (with several periods recorded, the bins in
+    # between hold noise and the start-up transient, nothing periodic)
+    m = round(periods)
+    idx = np.arange(len(k))
+    keep = (idx % m == 0) & (idx <= bins * m)
     w = 2j * np.pi * k
 
     # the torque of sample i acts from t_i to t_i + dt (zero-order hold): pair it with the state
@@ -123,8 +127,22 @@ class BaseEstimate:
         return np.linalg.cholesky(info + 1e-12 * np.trace(info) / len(info) * np.eye(len(info))).T
 
 
-def fit_base(W: np.ndarray, tau: np.ndarray, nq: int) -> BaseEstimate:
-    """Two-step weighted least squares of ``tau`` (N, nq) on ``W`` (N·nq, nb)."""
+def fit_base(W: np.ndarray, tau: np.ndarray, nq: int, names=None) -> BaseEstimate:
+    """Two-step weighted least squares of ``tau`` (N, nq) on ``W`` (N·nq, nb). A recording that
+    does not excite every base parameter is a ``ConfigurationError`` naming them (``names``)."""
+    if not (np.all(np.isfinite(W)) and np.all(np.isfinite(tau))):
+        raise ConfigurationError("identification data: non-finite regressor or torque samples")
+    s_all = np.linalg.svd(W, compute_uv=False)
+    if s_all[-1] <= 1e-10 * s_all[0]:
+        _, sv, vt = np.linalg.svd(W, full_matrices=False)
+        weak = np.abs(vt[-1])
+        label = names if names is not None else [f"#{i}" for i in range(W.shape[1])]
+        worst = [label[i] for i in np.argsort(-weak)[:4]]
+        raise ConfigurationError(
+            "identification data: the recording does not excite every base parameter "
+            f"(regressor condition {s_all[0] / max(s_all[-1], 1e-300):.3g}; least excited: "
+            f"{', '.join(worst)}); record more periods or use more harmonics"
+        )
     y = tau.reshape(-1)
     beta0, *_ = np.linalg.lstsq(W, y, rcond=None)
     res = (y - W @ beta0).reshape(-1, nq)

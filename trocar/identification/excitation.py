@@ -85,7 +85,7 @@ def regressor_condition(regressor, q, qd, qdd, scale=None) -> float:
     return float(np.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else float("inf")
 
 
-@njit(cache=True)
+@njit  # not cached: it is specialised per generated module (one per robot and cache folder)
 def _stack_into(regressor_into, q, qd, qdd, W, block):
     n = q.shape[1]
     for i in range(q.shape[0]):

@@ -113,7 +113,10 @@ def _prior(model):
 def _validation(module, prepared, betas: dict) -> dict:
     W = est.stack(module, prepared)
     y = prepared.tau.reshape(-1)
+    # a joint that needs no torque at all (none here) would divide by 0: its error is then
+    # relative to the largest joint's RMS torque
     rms_tau = np.sqrt(np.mean(prepared.tau**2, axis=0))
+    rms_tau = np.maximum(rms_tau, 1e-12 * max(rms_tau.max(), 1e-300))
     out = {}
     for label, beta in betas.items():
         e = (y - W @ beta).reshape(-1, prepared.tau.shape[1])
@@ -151,8 +154,13 @@ def identify(
     _check_same_geometry(model, plant_robot)
     timings = {}
     t0 = time.perf_counter()
-    module, _ = compiled_model(model)
-    symbolic = build(model)
+    module, symbolic = compiled_model(model)
+    symbolic = symbolic or build(model)
+    if tuple(module.BASE_PARAMETER_NAMES) != symbolic.base.names:
+        raise ConfigurationError(
+            f"the cached model of {model.name!r} ({module.__file__}) has other base parameters "
+            "than the generator gives now; delete that folder (it is regenerated)"
+        )
     K = est.base_map(symbolic)
     timings["model_s"] = time.perf_counter() - t0
     t = time.perf_counter()
@@ -160,6 +168,8 @@ def identify(
         excitation, _ = optimise_excitation(
             model, module, period_s=period_s, harmonics=harmonics, seed=seed
         )
+    else:  # its own period and harmonics
+        period_s, harmonics = excitation.period_s, excitation.harmonics
     timings["excitation_s"] = time.perf_counter() - t
     t = time.perf_counter()
     rec = record_excitation(
@@ -168,7 +178,7 @@ def identify(
     )  # fmt: skip
     prepared = est.prepare(rec, excitation.period_s)
     W = est.stack(module, prepared)
-    fit = est.fit_base(W, prepared.tau, model.nq)
+    fit = est.fit_base(W, prepared.tau, model.nq, names=symbolic.base.names)
     timings["estimate_s"] = time.perf_counter() - t
     t = time.perf_counter()
     prior_robot = _prior(model)
@@ -232,7 +242,11 @@ def identify(
         names=symbolic.base.names,
         beta_wls=fit.beta,
         beta_consistent=beta_c,
-        beta_truth=K @ est.standard_vector(plant_robot.description),
+        # MuJoCo simulates the nearest consistent repair of an inconsistent file: that is its truth
+        beta_truth=K
+        @ est.standard_vector(
+            (consistent_robot(plant_robot) if plant == "mujoco" else plant_robot).description
+        ),
         beta_nominal=K @ est.standard_vector(model.description),
         relative_std=fit.relative_std,
         condition=fit.condition,

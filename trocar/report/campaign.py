@@ -9,7 +9,8 @@ compensated in every law, each row re-runnable alone from its ``config``):
   controller's model the robot file's;
 - ``model-error``: per-link random model errors of the plant (``RunConfig.model_error_seed``:
   masses, first moments, inertias about the centre of mass ±20 %, friction ±50 %, one draw per
-  seed), the controller on the nominal model;
+  seed), the controller on the nominal model; always the Pinocchio plant, the reference placement
+  and a fixed trocar (the noise group is the baseline of those conditions);
 - ``model-error+identified``: the same plants, the controller on the model identified from 10 s
   of noisy excitation of that plant (``trocar.identification``).
 
@@ -291,7 +292,12 @@ def campaign(
         f"{', '.join(plants)} × {len(placements)} trocar placements × motions "
         f"{', '.join(motions)} × paths {', '.join(paths)}; {mismatch_draws} model-error draws)"
     )
-    (out / "campaign.json").write_text(json.dumps({"rows": rows, "summary": summary}, indent=1))
+    from trocar.validate import json_safe
+
+    # strict JSON: a run that did not finish (+inf) is written as null
+    (out / "campaign.json").write_text(
+        json.dumps(json_safe({"rows": rows, "summary": summary}), indent=1, allow_nan=False)
+    )
     (out / "campaign.md").write_text(render_campaign(summary, header))
     write_cdf(rows, out / "campaign.png")
     write_csv(rows, out / "campaign.csv")

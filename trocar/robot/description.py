@@ -296,7 +296,6 @@ class RobotDescription:
             new, f"scaled: mass x {ms.round(4).tolist()}, inertia x {is_.round(4).tolist()}"
         )
 
-
     def perturbed(
         self,
         seed: int,
@@ -319,6 +318,8 @@ class RobotDescription:
         ):  # fmt: skip
             if not (math.isfinite(value) and 0 <= value < 1):
                 raise ConfigurationError(f"{label}: a relative error in [0, 1), got {value!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+            raise ConfigurationError(f"model-error seed: an integer >= 0, got {seed!r}")
         rng = np.random.default_rng(seed)
         links = []
         for joint in self.joints:
@@ -333,12 +334,19 @@ class RobotDescription:
             m_new = link.M * f_m
             ms_new = link.first_moment * f_ms
             c_new = ms_new / m_new
-            i_origin = i_com * f_i + m_new * (np.dot(c_new, c_new) * np.eye(3) - np.outer(c_new, c_new))
+            i_origin = i_com * f_i + m_new * (
+                np.dot(c_new, c_new) * np.eye(3) - np.outer(c_new, c_new)
+            )
             new = link.with_inertia_origin(i_origin)
             links.append(
                 replace(
-                    new, M=m_new, MX=ms_new[0], MY=ms_new[1], MZ=ms_new[2],
-                    FV=link.FV * f_fv, FS=link.FS * f_fs,
+                    new,
+                    M=m_new,
+                    MX=ms_new[0],
+                    MY=ms_new[1],
+                    MZ=ms_new[2],
+                    FV=link.FV * f_fv,
+                    FS=link.FS * f_fs,
                 )  # fmt: skip
             )
         return self.with_inertias(
@@ -346,6 +354,7 @@ class RobotDescription:
             f"perturbed: seed {seed}, mass ±{mass:g}, first moments ±{first_moment:g}, inertia "
             f"about the centre of mass ±{inertia:g}, friction ±{friction:g} per link",
         )
+
 
 _ROBOT_KEYS = {"name"}, {"gravity", "notes", "description"}
 _JOINT_KEYS = (

@@ -586,6 +586,16 @@ def load_urdf_description(
             ZZ=p[9], IA=values["IA"], FV=values["FV"], FS=values["FS"],
         )  # fmt: skip
         if inertial:
+            missing = sorted(set(INERTIA_OVERRIDE_KEYS) - set(inertial))
+            if missing:
+                raise RobotFileError(
+                    f"{where}: [joints.{jn}]: the inertial parameters are overridden together or "
+                    f"not at all; missing {missing} (give all of {list(INERTIA_OVERRIDE_KEYS)})"
+                )
+            if inertial["M"] <= 0:
+                raise RobotFileError(
+                    f"{where}: [joints.{jn}].M must be > 0 kg, got {inertial['M']}"
+                )
             link = replace(link, **inertial)
             jnotes.append(
                 f"inertial parameters {', '.join(sorted(inertial))} from the robot file "

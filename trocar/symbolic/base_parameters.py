@@ -204,6 +204,15 @@ def base_parameters(robot, chain: SymbolicChain, states: int = 60, seed: int = 0
     lhs = W @ pi
     rhs = W[:, [index[c] for c in independent]] @ beta
     err = float(np.max(np.abs(lhs - rhs)) / max(np.max(np.abs(lhs)), 1e-300))
+    if len(params) != numerical_rank:
+        import warnings
+
+        warnings.warn(
+            f"{chain.name}: {len(params)} base parameters but the standard regressor's numerical "
+            f"rank is {numerical_rank} (nearly dependent columns); the regressor is still exact "
+            "(W·β = RNEA), but check the base set before identifying with it",
+            stacklevel=2,
+        )
     return BaseParameterSet(
         tuple(params), tuple(by_rules), tuple(no_effect), tuple(dependent), numerical_rank, err
     )

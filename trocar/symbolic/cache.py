@@ -20,11 +20,25 @@ __all__ = ["cache_folder", "compiled_model"]
 _LOADED: dict[str, tuple] = {}
 
 
+def _generator_digest() -> str:
+    """What the generated code depends on besides the robot: the generator's sources and the
+    versions of sympy and trocar (a changed generator must not reuse an old folder)."""
+    import sympy
+
+    import trocar
+
+    h = hashlib.sha256(f"{trocar.__version__}|{sympy.__version__}".encode())
+    for src in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(src.read_bytes())
+    return h.hexdigest()
+
+
 def cache_folder(robot) -> Path:
     """The folder of ``robot``'s generated model."""
     root = os.environ.get("TROCAR_CACHE")
     base = Path(root) if root else Path.home() / ".cache" / "trocar"
-    digest = hashlib.sha256(repr(robot.description).encode()).hexdigest()[:16]
+    key = repr(robot.description) + _generator_digest()
+    digest = hashlib.sha256(key.encode()).hexdigest()[:16]
     return base / "symbolic" / f"{robot.name}-{digest}"
 
 
@@ -47,11 +61,23 @@ def compiled_model(robot, numba: bool = True):
         # generate beside it, then rename: processes that race here all end with one whole folder
         folder.parent.mkdir(parents=True, exist_ok=True)
         tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}-", dir=folder.parent))
-        model, _ = generate(robot, tmp)
         try:
-            os.rename(tmp, folder)
-        except OSError:  # another process was first
+            model, _ = generate(robot, tmp)
+            os.chmod(tmp, 0o755)  # mkdtemp makes it private; a shared cache stays shared
+            try:
+                os.rename(tmp, folder)
+            except OSError:
+                if not folder.is_dir():  # not "another process was first": a real failure
+                    raise
+        finally:
             shutil.rmtree(tmp, ignore_errors=True)
+        if not path.is_file():
+            from trocar.errors import ConfigurationError
+
+            raise ConfigurationError(
+                f"{folder}: the cache folder has no {path.name}; delete the folder (it is "
+                "regenerated) or set TROCAR_CACHE to another folder"
+            )
     out = (load_module(path), model)
     _LOADED[key] = out
     return out

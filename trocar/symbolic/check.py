@@ -31,8 +31,11 @@ CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-shared", "-fPIC")
 def load_module(path: str | Path) -> ModuleType:
     """Import a generated Python module from its file."""
     path = Path(path)
+    if not path.is_file():
+        raise ConfigurationError(f"{path}: no such generated module")
     # a name that is the same in every process: numba's cache refers to the module by name
-    digest = hashlib.sha256(str(path.resolve()).encode()).hexdigest()[:12]
+    # (and by the file's content: a regenerated file is a new module)
+    digest = hashlib.sha256(str(path.resolve()).encode() + path.read_bytes()).hexdigest()[:12]
     name = f"trocar_generated_{path.stem}_{digest}"
     if name in sys.modules:
         return sys.modules[name]

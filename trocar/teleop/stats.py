@@ -2,29 +2,13 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from trocar.teleop.protocol import RobotState
 from trocar.teleop.rate import RateStats
-
-
-def json_safe(value):
-    """``value`` with every non-finite float replaced by None (JSON ``null``), recursively:
-    ``json.dumps(json_safe(x), allow_nan=False)`` then never writes a bare ``NaN``."""
-    if isinstance(value, float | np.floating):
-        return float(value) if math.isfinite(value) else None
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.ndarray):
-        return json_safe(value.tolist())
-    if isinstance(value, dict):
-        return {str(k): json_safe(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [json_safe(v) for v in value]
-    return value
+from trocar.validate import json_safe  # noqa: F401  (re-exported: trocar.teleop.stats.json_safe)
 
 
 def _pct(a, q) -> float:
