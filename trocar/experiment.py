@@ -231,17 +231,15 @@ RECOMMENDED = {
         "kd_trocar": [60.0, 60.0],
     },
 }
-"""What ``--law recommended`` runs (``trocar.experiment.law_variant``): the hierarchical law with
-the model-based observer and its disturbance compensation (``+dob``), a faster observer (tracking
-index 1.5, compensation low-pass 0.7 Hz), a better damped task (kd 60 instead of 25, ζ ≈ 0.55) and
-a stiffer trocar task (kp 5000, kd 60), engaged 1 s before the path (the hold lets the observer
-settle on the model error). Tuned on seeds 0–1 of the campaign's noise conditions (both plants,
-fixed and breathing trocars), then measured on seeds it was not tuned on
-(docs/results/campaign/recommended.md): under the reference noise with the velocity filter, over
-20 seeds × both plants × 5 trocar placements × fixed/breathing × the three paths, p99 of max(e, D)
-and the worst are quoted there; with per-link model errors (±20 %, friction ±50 %) and the
-nominal model, worst 0.27 mm on 12 runs (the tuning check). Against the defaults
-(``hierarchical+observer``: median 0.108 mm, worst 0.17 mm on the tuning set)."""
+"""What ``--law recommended`` runs (``law_variant``): the hierarchical law with the model-based
+observer and its disturbance compensation (``+dob``), a faster observer (tracking index 1.5,
+compensation low-pass 0.7 Hz), a better damped task (kd 60 instead of 25: ζ ≈ 0.55) and a stiffer
+trocar task (kp 5000, kd 60), engaged 1 s before the path (the hold lets the observer settle on the
+model error). Tuned on seeds 0–1, measured on seeds 100–119 (docs/results/campaign/), max(e, D):
+noise, both plants × 7 trocar placements × fixed/breathing × 3 paths (1680 runs): median 0.089 mm,
+p99 0.135 mm, worst 0.152 mm (the defaults' best, ``hierarchical+dob``: p99 0.164, worst 0.226);
+±20 % per-link model errors on the nominal model (60 runs): worst 0.328 mm (defaults: 1.19 mm);
+on the identified model: worst 0.113 mm."""
 
 
 def law_variant(spec: str) -> dict:
