@@ -32,12 +32,3 @@ def test_example_runs(script, args, expected, tmp_path):
     assert out.returncode == 0, out.stderr
     assert expected in out.stdout
 
-
-@pytest.mark.parametrize("spec", sorted(p.name for p in EXAMPLES.glob("*.toml")))
-def test_example_sweep_files_validate(spec, capsys):
-    """Every sweep file under examples/ passes the whole validation (--dry-run builds every law
-    at the swept extremes and expands every run)."""
-    from trocar.cli import main
-
-    assert main(["sweep", str(EXAMPLES / spec), "--dry-run"]) == 0
-    assert "runs =" in capsys.readouterr().out

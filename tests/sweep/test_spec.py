@@ -234,4 +234,8 @@ def test_example_sweep_files_are_valid():
 
     examples = Path(__file__).parents[2] / "examples"
     counts = {p.name: load_sweep(p).n_runs for p in sorted(examples.glob("sweep_*.toml"))}
-    assert counts == {"sweep_alpha.toml": 16, "sweep_robustness.toml": 192}
+    assert counts == {
+        "sweep_alpha.toml": 16,
+        "sweep_campaign.toml": 2160,
+        "sweep_robustness.toml": 192,
+    }
