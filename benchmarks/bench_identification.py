@@ -39,7 +39,9 @@ def main() -> int:
         module, _ = compiled_model(nominal)
         t = time.perf_counter()
         exc, cond = optimise_excitation(nominal, module, seed=0)
-        print(f"{name}: excitation optimised in {time.perf_counter() - t:.1f} s, condition {cond:.1f}")
+        print(
+            f"{name}: excitation optimised in {time.perf_counter() - t:.1f} s, condition {cond:.1f}"
+        )
         rows = []
         for draw in range(args.draws):
             plant = trocar.load_robot(perturbed_description(nominal, 100 + draw))

@@ -31,4 +31,3 @@ def test_example_runs(script, args, expected, tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert expected in out.stdout
-
