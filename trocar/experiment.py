@@ -220,8 +220,8 @@ RECOMMENDED = {
     "config": {
         "observer": "auto",
         "observer_compensation": True,
-        "observer_tracking_index": 1.5,
-        "observer_cutoff_hz": 0.7,
+        "observer_tracking_index": 3.0,
+        "observer_cutoff_hz": 2.0,
         "settle_s": 1.0,
     },
     "options": {
@@ -232,14 +232,14 @@ RECOMMENDED = {
     },
 }
 """What ``--law recommended`` runs (``law_variant``): the hierarchical law with the model-based
-observer and its disturbance compensation (``+dob``), a faster observer (tracking index 1.5,
-compensation low-pass 0.7 Hz), a better damped task (kd 60 instead of 25: ζ ≈ 0.55) and a stiffer
-trocar task (kp 5000, kd 60), engaged 1 s before the path (the hold lets the observer settle on the
-model error). Tuned on seeds 0–1, measured on seeds 100–119 (docs/results/campaign/), max(e, D):
-noise, both plants × 7 trocar placements × fixed/breathing × 3 paths (1680 runs): median 0.089 mm,
-p99 0.135 mm, worst 0.152 mm (the defaults' best, ``hierarchical+dob``: p99 0.164, worst 0.226);
-±20 % per-link model errors on the nominal model (60 runs): worst 0.328 mm (defaults: 1.19 mm);
-on the identified model: worst 0.113 mm."""
+observer and its disturbance compensation (``+dob``), a faster observer (tracking index 3 instead
+of 0.1), a better damped task (kd 60 instead of 25: ζ ≈ 0.55) and a stiffer trocar task (kp 5000,
+kd 60), engaged 1 s before the path (the hold lets the observer settle on the model error). Tuned on
+seeds 0–1, measured on seeds 100–119 (docs/results/campaign/), max(e, D): noise, both plants × 7
+trocar placements × fixed/breathing × 3 paths (1680 runs): median 0.089 mm, p99 0.120 mm, worst
+0.130 mm (the defaults' best, ``hierarchical+dob``: p99 0.164, worst 0.226); ±20 % per-link model
+errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on the identified
+model: worst 0.118 mm."""
 
 
 def law_variant(spec: str) -> dict:
