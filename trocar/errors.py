@@ -19,6 +19,26 @@ class ConfigurationError(TrocarError, ValueError):
     """An argument or option has a bad value (gain, time step, path parameter, ...)."""
 
 
+class NotPositiveDefiniteError(ConfigurationError):
+    """The joint-space inertia A(q) (or a task mobility built from it) is not positive definite
+    at a configuration: the inertial parameters are not usable there. ``q`` [m, rad] is where."""
+
+    def __init__(self, message: str, *, q=None):
+        super().__init__(message)
+        self.q = None if q is None else [float(x) for x in q]
+
+    @classmethod
+    def at(cls, q, what: str = "the joint-space inertia A(q)", whose: str = "the inertial "
+           "parameters") -> NotPositiveDefiniteError:  # fmt: skip
+        """The one message: what, where, and what to do."""
+        where = "at this configuration" if q is None else f"at q = {[float(x) for x in q]}"
+        return cls(
+            f"{what} is not positive definite {where}; {whose} are not usable there (see "
+            "`trocar robot show`, or repair them)",
+            q=q,
+        )
+
+
 class UnreachablePathError(TrocarError):
     """A path cannot be followed with the instrument through the trocar within the joint limits."""
 

@@ -32,7 +32,7 @@ class AugmentedTrocarLaw(OperationalTrocarLaw):
 
     def compute(self, q, qd, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
-        L = factor_mass_matrix(A)
+        L = factor_mass_matrix(A, q)
         Jz = np.vstack((J1, task.jacobian))
         drift = np.concatenate((dJ1qd, task.bias_acceleration))
         zdd = np.concatenate((xdd1, edd))

@@ -65,7 +65,7 @@ class DampedPostureLaw(OperationalTrocarLaw):
 
     def compute(self, q, qd, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, _edd, _posture = self._terms(q, qd, ref)
-        L = factor_mass_matrix(A)
+        L = factor_mass_matrix(A, q)
         t1 = task_inertia(J1, L, self.singularity_damping)
         grad_phi = 2.0 * task.jacobian.T @ task.error
         gamma_null = self.alpha * grad_phi - self.beta * task.jacobian.T @ task.velocity

@@ -34,7 +34,7 @@ import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.errors import ConfigurationError, TrocarError
+from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
 from trocar.instrument import TrocarGeometry, trocar_geometry
 
 __all__ = [
@@ -278,10 +278,7 @@ class DecouplingLaw(ControlLaw):
         try:
             A_chol = cho_factor(A, lower=True, check_finite=False)
         except np.linalg.LinAlgError as exc:
-            raise TrocarError(
-                f"the joint-space inertia A(q) is not positive definite at q = {q.tolist()}; the "
-                "inertial parameters are not usable there (see `trocar robot show`, or repair them)"
-            ) from exc
+            raise NotPositiveDefiniteError.at(q) from exc
         AinvJt = cho_solve(A_chol, J.T, check_finite=False)
         Lambda, lambda2 = damped_task_inertia(J @ AinvJt, self.singularity_damping)
         Jbar = AinvJt @ Lambda

@@ -126,7 +126,7 @@ class HierarchicalTrocarLaw(OperationalTrocarLaw):
 
     def compute(self, q, qd, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
-        L = factor_mass_matrix(A)
+        L = factor_mass_matrix(A, q)
         t1 = task_inertia(J1, L, self.singularity_damping)
         qdd1 = t1.Jbar @ (xdd1 - dJ1qd)
         J21 = task.jacobian @ t1.N

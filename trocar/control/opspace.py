@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-from trocar.errors import ConfigurationError, TrocarError
+from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
 
 
 class TaskInertia(NamedTuple):
@@ -48,15 +48,13 @@ def gain(value, size: int, name: str) -> np.ndarray:
     return g
 
 
-def factor_mass_matrix(A: np.ndarray):
-    """Cholesky factor of A; a clear error when A is not positive definite."""
+def factor_mass_matrix(A: np.ndarray, q=None):
+    """Cholesky factor of A; ``NotPositiveDefiniteError`` (naming ``q`` when given) when A is
+    not positive definite."""
     try:
         return cho_factor(A, lower=True, check_finite=False)
     except np.linalg.LinAlgError as exc:
-        raise TrocarError(
-            "the joint-space inertia A(q) is not positive definite at this configuration; the "
-            "inertial parameters are not usable (run `trocar robot show` and repair them)"
-        ) from exc
+        raise NotPositiveDefiniteError.at(q) from exc
 
 
 def task_inertia(J: np.ndarray, A_chol, eps: float = 1e-6) -> TaskInertia:

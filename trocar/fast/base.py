@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.errors import ConfigurationError, TrocarError
+from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
 from trocar.fast.chain import ROW, pack_robot
 
 
@@ -149,10 +149,8 @@ class FastLaw(ControlLaw):
                 f"x_d, xd_d, xdd_d, p_tr (3,) and tau_out ({self.nq},)"
             )
         if code == k.NOT_PD:
-            raise TrocarError(
-                f"the joint-space inertia A(q) (or the task mobility) is not positive definite at "
-                f"q = {np.asarray(q).tolist()}; the inertial parameters are not usable there "
-                "(see `trocar robot show`, or repair them)"
+            raise NotPositiveDefiniteError.at(
+                np.asarray(q), what="the joint-space inertia A(q) (or the task mobility)"
             )
         raise TrocarError(
             f"{self.name}: non-finite torque at q = {np.asarray(q).tolist()}, "

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from trocar.errors import ConfigurationError
+from trocar.errors import ConfigurationError, NotPositiveDefiniteError
 from trocar.sim.plant import Plant, PlantState
 
 __all__ = ["FastChainPlant"]
@@ -88,10 +88,7 @@ class FastChainPlant(Plant):
         )  # fmt: skip
         self._steps += n
         if status != 0:
-            raise ConfigurationError(
-                f"the joint-space inertia A(q) is not positive definite at q = {self.q.tolist()}; "
-                "the plant's inertial parameters are not usable there"
-            )
+            raise NotPositiveDefiniteError.at(self.q, whose="the plant's inertial parameters")
 
     def advance(self, steps: int) -> None:
         """Count ``steps`` plant steps integrated outside ``step`` (by the fast loop's kernel)."""
