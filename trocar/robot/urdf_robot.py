@@ -49,7 +49,13 @@ import numpy as np
 import pinocchio as pin
 
 from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFileError
-from trocar.robot.description import LinkInertia, RobotDescription, _check_keys, _notes
+from trocar.robot.description import (
+    LinkInertia,
+    RobotDescription,
+    _check_keys,
+    _notes,
+    _number,
+)
 from trocar.robot.tool import Tool
 
 __all__ = [
@@ -388,15 +394,6 @@ def _line_on_axis(p0: np.ndarray, d: np.ndarray, where: str, joint: str) -> floa
             "(for example along the flange z axis, offset 0)"
         )
     return s
-
-
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RobotFileError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise RobotFileError(f"{where}: must be finite, got {value!r}")
-    return out
 
 
 def load_urdf_description(

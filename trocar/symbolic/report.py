@@ -2,18 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import sympy as sp
 
+from trocar.robot.report import _angle  # the robot report's: multiples of pi as 'pi/2'
+
 __all__ = ["latex_report", "markdown_report", "operations_table"]
-
-
-def _angle(x: float) -> str:
-    k = x / (math.pi / 2)
-    if abs(k - round(k)) < 1e-12:
-        return {0: "0", 1: "π/2", -1: "−π/2", 2: "π", -2: "−π"}.get(round(k), f"{x:.6g}")
-    return f"{x:.6g}"
 
 
 def _offset(variable: str, constant: str) -> str:
@@ -22,7 +15,7 @@ def _offset(variable: str, constant: str) -> str:
         return constant
     if constant == "0":
         return variable
-    if constant.startswith(("−", "-")):
+    if constant.startswith("-"):
         return f"{variable} − {constant[1:]}"
     return f"{variable} + {constant}"
 
