@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_control.py [--json] [--closed-loop] [--sweep] [--calls N]
 
-A thin script over ``trocar.fast.bench`` (the same as ``trocar bench``); the frozen eq. (15)
+A thin script over ``trocar.bench`` (the same as ``trocar bench``); the frozen eq. (15)
 baseline lives there (``StraightforwardDecoupling``) so that ``trocar bench`` can run it from an
 installed package. See benchmarks/README.md for what is measured and how to read it.
 """

@@ -1088,18 +1088,6 @@ def check_path_reachable(
     )
 
 
-_SCENARIO_NAMES = ("Scenario", "reference_scenario", "load_scenario")
-
-
-def __getattr__(name: str):
-    # Lazy re-export (trocar.scenario imports this module).
-    if name in _SCENARIO_NAMES:
-        import trocar.scenario as scenario
-
-        return getattr(scenario, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
-
-
 class DelayedPath(Path):
     """``inner`` started ``delay`` [s] late: the tip is held at rest at ``inner``'s start for
     ``delay`` seconds, then follows ``inner`` (time ``t − delay``). ``RunConfig.settle_s`` uses it

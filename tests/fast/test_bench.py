@@ -35,7 +35,7 @@ def test_bench_table_and_bad_option(capsys):
 
 def test_bench_closed_loop_and_sweep_json(capsys):
     """Structure and consistency of the closed-loop and sweep reports (never timings)."""
-    from trocar.fast import bench
+    from trocar import bench
 
     cases = (("mujoco", "rk4", 1e-3), ("mujoco", "euler", 1e-3), ("fast-chain", "rk4", 1e-3))
     report = bench.bench_closed_loop(duration=0.05, repeats=1, baseline_duration=0.02,

@@ -65,8 +65,8 @@ def register(sub) -> None:
 def _bench(args) -> int:
     import json
 
+    from trocar import bench
     from trocar.errors import ConfigurationError
-    from trocar.fast import bench
 
     if args.calls < 100 or args.baseline_calls < 100:
         raise ConfigurationError("--calls and --baseline-calls must be >= 100 (for a p99)")
