@@ -20,6 +20,8 @@ the null space — nothing on D2M2, where 3 + 2 = 5 joints, two degrees of freed
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 from scipy.linalg import cho_solve
 
@@ -27,6 +29,33 @@ from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.control.opspace import check_finite, factor_mass_matrix, gain, task_inertia
 from trocar.errors import ConfigurationError, TrocarError
 from trocar.instrument import trocar_error_2d
+
+
+class TrocarLawTerms(NamedTuple):
+    """What the operational trocar laws share at one state (``OperationalTrocarLaw._terms``)."""
+
+    q: np.ndarray
+    """Measured joint position [m, rad] (checked finite)."""
+    qd: np.ndarray
+    """Measured joint velocity [m/s, rad/s]."""
+    A: np.ndarray
+    """Joint-space inertia A(q) [kg, kg·m²]."""
+    h: np.ndarray
+    """b(q, q̇) + g(q) [N, N·m]."""
+    x: np.ndarray
+    """Tip position, base frame [m]."""
+    J1: np.ndarray
+    """Tip Jacobian (3, nq)."""
+    dJ1qd: np.ndarray
+    """J̇ q̇ of the tip [m/s²]."""
+    task: object
+    """The 2-D trocar task (``trocar.instrument.TrocarTask2D``)."""
+    xdd1: np.ndarray
+    """Commanded tip acceleration [m/s²]."""
+    edd: np.ndarray
+    """Commanded trocar-error acceleration [m/s²]."""
+    posture: np.ndarray
+    """Posture acceleration (damping, optional stiffness) [m/s², rad/s²]."""
 
 
 class OperationalTrocarLaw(ControlLaw):
@@ -82,8 +111,8 @@ class OperationalTrocarLaw(ControlLaw):
             "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
         }
 
-    def _terms(self, q, qd, ref: Reference):
-        """Everything both laws need at this state."""
+    def _terms(self, q, qd, ref: Reference) -> TrocarLawTerms:
+        """Everything the laws need at this state (a named tuple: unpack it or use the names)."""
         q = check_finite("q (measured joint position)", q)
         qd = check_finite("qd (measured joint velocity)", qd)
         x_d = check_finite("reference x_d", ref.x_d)
@@ -105,7 +134,7 @@ class OperationalTrocarLaw(ControlLaw):
         posture = -self.posture_damping * qd
         if self.q_posture is not None:
             posture = posture + self.kp_posture * (self.q_posture - q)
-        return q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture
+        return TrocarLawTerms(q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture)
 
     def _finish(self, tau, qd, x, task, A_chol=None) -> ControlOutput:
         if self.friction_compensation:
