@@ -14,16 +14,10 @@ import pytest
 
 import trocar
 from trocar.errors import ConfigurationError, UnreachablePathError
-from trocar.paths import (
-    Scenario,
-    check_path_reachable,
-    line_path,
-    reference_scenario,
-    solve_start_configuration,
-)
+from trocar.paths import check_path_reachable, line_path, solve_start_configuration
 from trocar.robot import load_robot, parse_robot_dict
 from trocar.robot.description import resolve_robot_path
-from trocar.scenario import load_scenario
+from trocar.scenario import Scenario, load_scenario, reference_scenario
 from trocar.trocar_motion import BreathingTrocar, StepTrocar
 
 Q_NOM = np.array([0.0, math.pi / 4, -math.pi / 2, 0.0, 0.0])
