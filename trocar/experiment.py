@@ -417,7 +417,8 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
         plant_robot = plant_robot.scaled(config.mass_scale, config.inertia_scale)
     # the scenario is the operated robot's (the plant's file): a controller model of another
     # name (an identified model of the same robot) runs the same task
-    scenario = reference_scenario(robot_for(config.robot))
+    reference = reference_scenario(robot_for(config.robot))
+    scenario = reference
     if config.trocar is not None:
         scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
     if config.trocar_depth != 0.0:  # raise the trocar, keep the paths where they are in the base
@@ -430,7 +431,7 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
             helix_center_from_trocar=scenario.helix_center_from_trocar - up,
         )
     path = scenario.path(config.path)
-    moved = not np.array_equal(scenario.p_tr, reference_scenario(robot_for(config.robot)).p_tr)
+    moved = not np.array_equal(scenario.p_tr, reference.p_tr)
     if config.trocar_motion == "fixed" and scenario.trocar_motion is not None and not moved:
         trocar = scenario.trocar()  # the scenario file's own [trocar.motion]
     else:

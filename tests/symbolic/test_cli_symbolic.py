@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
+
 from trocar.cli import main
 
 
@@ -40,8 +42,9 @@ def test_bench_symbolic_times_generated_and_fast_kernels_in_one_run():
     from trocar.symbolic.bench import bench_symbolic, format_symbolic
 
     report = bench_symbolic("d2m2", calls=2000, repeats=1)
-    assert report["ratio_to_fast_chain_dynamics"]["fast chain_dynamics (A, b+g, g)"] == 1.0
-    assert all(ns > 0 for ns in report["per_call_ns"].values())
+    assert set(report["per_call_ns"]) == set(report["ratio_to_fast_chain_dynamics"])
+    assert all(np.isfinite(ns) and ns > 0 for ns in report["per_call_ns"].values())
+    assert report["operations"]["inverse_dynamics"]["multiplications"] == 130  # D2M2's count
     assert "generated inverse_dynamics" in format_symbolic(report)
 
 

@@ -88,6 +88,20 @@ class IdentificationResult:
         }
 
 
+_BUILT: dict = {}
+
+
+def _symbolic_model(robot, generated=None):
+    """The ``SymbolicModel`` of ``robot``, built once per process (a campaign identifies many
+    plants of one nominal model; building takes seconds)."""
+    from trocar.symbolic import build
+
+    key = repr(robot.description)
+    if key not in _BUILT:
+        _BUILT[key] = generated or build(robot)
+    return _BUILT[key]
+
+
 def _check_same_geometry(model, plant) -> None:
     if model.nq != plant.nq:
         raise ConfigurationError(
@@ -148,14 +162,13 @@ def identify(
     the reference encoders when ``noise``. ``excitation``: reuse one (``FourierExcitation``)
     instead of optimising a new one (the regressor does not depend on the parameters, so one
     excitation serves every plant of the same geometry)."""
-    from trocar.symbolic import build
     from trocar.symbolic.cache import compiled_model
 
     _check_same_geometry(model, plant_robot)
     timings = {}
     t0 = time.perf_counter()
     module, symbolic = compiled_model(model)
-    symbolic = symbolic or build(model)
+    symbolic = _symbolic_model(model, symbolic)
     if tuple(module.BASE_PARAMETER_NAMES) != symbolic.base.names:
         raise ConfigurationError(
             f"the cached model of {model.name!r} ({module.__file__}) has other base parameters "

@@ -35,7 +35,6 @@ from trocar.symbolic.program import Function, Program
 __all__ = ["Models", "cross", "transfer_inertia"]
 
 ZERO = sp.Integer(0)
-Vec = list
 
 
 def cross(a: Sequence, b: Sequence) -> list[sp.Expr]:
@@ -293,14 +292,19 @@ class Models:
             out = out + c.nominal("FV", j) * c.qd(j) + c.nominal("FS", j) * sp.sign(c.qd(j))
         return out
 
-    def inverse_dynamics(self) -> Function:
-        prog = Program(self.chain.reserved_names())
+    def _newton_euler(self, prog: Program, qd=True, qdd=True, gravity=True) -> list[sp.Expr]:
+        """Γ (rotor inertia and friction left out) by the customised Newton–Euler algorithm;
+        ``qd`` / ``qdd`` / ``gravity`` False: those terms are exact zeros."""
         frames = self._frames(prog)
-        w, wd, vd = self._forward(prog, frames)
+        w, wd, vd = self._forward(prog, frames, qd=qd, qdd=qdd, gravity=gravity)
         wrenches = [None] + [
             self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)
         ]
-        tau = self._backward(prog, frames, wrenches)
+        return self._backward(prog, frames, wrenches)
+
+    def inverse_dynamics(self) -> Function:
+        prog = Program(self.chain.reserved_names())
+        tau = self._newton_euler(prog)
         out = [t + self._rotor_and_friction(j) for j, t in enumerate(tau, start=1)]
         return prog.function(
             "inverse_dynamics",
@@ -312,12 +316,7 @@ class Models:
 
     def gravity(self) -> Function:
         prog = Program(self.chain.reserved_names())
-        frames = self._frames(prog)
-        w, wd, vd = self._forward(prog, frames, qd=False, qdd=False)
-        wrenches = [None] + [
-            self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)
-        ]
-        out = self._backward(prog, frames, wrenches)
+        out = self._newton_euler(prog, qd=False, qdd=False)
         return prog.function(
             "gravity", "g(q): joint forces that hold the robot against gravity [N, N·m].",
             ("q",), (self.n,), out,
@@ -325,12 +324,7 @@ class Models:
 
     def coriolis(self) -> Function:
         prog = Program(self.chain.reserved_names())
-        frames = self._frames(prog)
-        w, wd, vd = self._forward(prog, frames, qdd=False, gravity=False)
-        wrenches = [None] + [
-            self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)
-        ]
-        out = self._backward(prog, frames, wrenches)
+        out = self._newton_euler(prog, qdd=False, gravity=False)
         return prog.function(
             "coriolis", "b(q, q̇): Coriolis and centrifugal joint forces [N, N·m].",
             ("q", "qd"), (self.n,), out,
