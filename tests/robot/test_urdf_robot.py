@@ -17,11 +17,8 @@ from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFil
 from trocar.robot.mjcf import build_mjcf
 from trocar.robot.robot import RepairedParametersWarning
 from trocar.robot.tool import Tool
-from trocar.robot.urdf_robot import (
-    _urdf_xml,
-    load_urdf_description,
-    resolve_urdf_reference,
-)
+from trocar.robot.urdf_file import urdf_xml
+from trocar.robot.urdf_robot import load_urdf_description, resolve_urdf_reference
 
 PANDA_REF = "package://example-robot-data/robots/panda_description/urdf/panda.urdf"
 READY = np.array([0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4])
@@ -248,7 +245,7 @@ def test_mujoco_urdf_compiler_agrees_with_the_reduced_model(panda_urdf):
         panda_urdf, Tool("panda_link8", length=0.3), remove_links=["panda_hand"]
     )
     robot = trocar.load_robot(desc)
-    xml, _ = _urdf_xml(panda_urdf, ("panda_hand",))
+    xml, _ = urdf_xml(panda_urdf, ("panda_hand",))
     model, data = _mujoco_from_urdf(xml)
     assert model.nv == 7
     for q, qd in _states(robot, 8, 11):
@@ -265,7 +262,7 @@ def test_locked_fingers_agree_with_mujoco_on_the_whole_urdf(panda_urdf):
     finger position and velocity 0 (principal submatrix of A, subvectors of b and g)."""
     robot = trocar.load_robot(panda_urdf, tool=Tool("panda_link8", length=0.3))
     assert set(robot.description.locked_names) == {"panda_finger_joint1", "panda_finger_joint2"}
-    xml, _ = _urdf_xml(panda_urdf, ())
+    xml, _ = urdf_xml(panda_urdf, ())
     model, data = _mujoco_from_urdf(xml)
     assert model.nv == 9
     for q, qd in _states(robot, 6, 12):

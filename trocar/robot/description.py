@@ -14,15 +14,15 @@ Every validation error names the file, the table (``joints[2]`` / link name) and
 
 from __future__ import annotations
 
+import functools
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
+from trocar import validate
 from trocar.errors import ConfigurationError, RobotFileError
 from trocar.robot.dh import joint_placement
 
@@ -30,64 +30,13 @@ INERTIA_KEYS: tuple[str, ...] = (
     "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FV", "FS",
 )  # fmt: skip
 
-_PI_EXPR = re.compile(
-    r"^\s*(?P<sign>[+-])?\s*(?P<coef>\d+(\.\d*)?|\.\d+)?\s*\*?\s*pi\s*(/\s*(?P<den>\d+(\.\d*)?))?\s*$"
-)
-
-
-def _angle(value: Any, where: str) -> float:
-    """Read an angle [rad] that may be written as a number or as ``"pi/2"``, ``"-pi/2"``, ``"2*pi/3"``."""
-    if isinstance(value, str):
-        m = _PI_EXPR.match(value)
-        if m is None:
-            raise RobotFileError(
-                f"{where}: cannot read angle {value!r}; write a number in rad or an expression "
-                "like 'pi/2', '-pi/2', '2*pi/3'"
-            )
-        coef = float(m["coef"]) if m["coef"] else 1.0
-        den = float(m["den"]) if m["den"] else 1.0
-        if den == 0.0:
-            raise RobotFileError(f"{where}: cannot read angle {value!r}: division by zero")
-        out = coef * math.pi / den
-        return -out if m["sign"] == "-" else out
-    return _number(value, where)
-
-
-def _number(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise RobotFileError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    out = float(value)
-    if not math.isfinite(out):
-        raise RobotFileError(f"{where}: must be finite, got {value!r}")
-    return out
-
-
-def _string(value: Any, where: str) -> str:
-    if not isinstance(value, str):
-        raise RobotFileError(f"{where}: expected a string, got {type(value).__name__} {value!r}")
-    return value
-
-
-def _notes(value: Any, where: str) -> tuple[str, ...]:
-    if isinstance(value, str):
-        return (value,)
-    if isinstance(value, list) and all(isinstance(v, str) for v in value):
-        return tuple(value)
-    raise RobotFileError(f"{where}: expected a string or a list of strings")
-
-
-def _check_keys(table: Any, where: str, required: set[str], optional: set[str]) -> dict:
-    if not isinstance(table, dict):
-        raise RobotFileError(f"{where}: expected a table, got {type(table).__name__}")
-    unknown = set(table) - required - optional
-    if unknown:
-        raise RobotFileError(
-            f"{where}: unknown key(s) {sorted(unknown)}; allowed: {sorted(required | optional)}"
-        )
-    missing = required - set(table)
-    if missing:
-        raise RobotFileError(f"{where}: missing key(s) {sorted(missing)}")
-    return table
+# The validators of trocar.validate, raising RobotFileError (every message names the file).
+_number = functools.partial(validate.number, error=RobotFileError)
+_angle = functools.partial(validate.angle, error=RobotFileError)
+_string = functools.partial(validate.string, error=RobotFileError)
+_notes = functools.partial(validate.notes, error=RobotFileError)
+_table = functools.partial(validate.table, error=RobotFileError)
+_number_list = functools.partial(validate.number_list, error=RobotFileError)
 
 
 @dataclass(frozen=True)
@@ -316,7 +265,7 @@ class RobotDescription:
             ("mass", mass), ("first_moment", first_moment), ("inertia", inertia),
             ("friction", friction),
         ):  # fmt: skip
-            if not (math.isfinite(value) and 0 <= value < 1):
+            if validate.number(value, label, "a relative error in [0, 1)", nonnegative=True) >= 1:
                 raise ConfigurationError(f"{label}: a relative error in [0, 1), got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
             raise ConfigurationError(f"model-error seed: an integer >= 0, got {seed!r}")
@@ -367,103 +316,120 @@ _TOOL_KEYS = {"alpha", "d", "theta", "r"}, {"name", "notes"}
 
 def parse_robot_dict(data: dict, source: str = "<memory>") -> RobotDescription:
     """Validate a parsed robot file; every error names ``source``, the link and the field."""
-    _check_keys(data, source, {"robot", "joints", "tool"}, set())
-    rob = _check_keys(data["robot"], f"{source}: [robot]", *_ROBOT_KEYS)
-    name = _string(rob["name"], f"{source}: [robot].name")
-    gravity = rob.get("gravity", [0.0, 0.0, -9.81])
-    if not isinstance(gravity, list) or len(gravity) != 3:
-        raise RobotFileError(f"{source}: [robot].gravity: expected 3 numbers [m/s²]")
-    gravity_t = tuple(_number(g, f"{source}: [robot].gravity[{i}]") for i, g in enumerate(gravity))
-    notes = _notes(rob.get("notes", []), f"{source}: [robot].notes")
-    if "description" in rob:
-        notes = (_string(rob["description"], f"{source}: [robot].description"),) + notes
-
+    _table(data, source, {"robot", "joints", "tool"})
+    name, gravity, notes = parse_robot_table(data["robot"], f"{source}: [robot]")
     rows = data["joints"]
     if not isinstance(rows, list) or not rows:
         raise RobotFileError(f"{source}: [[joints]]: expected at least one [[joints]] table")
-    joints = []
-    names: set[str] = set()
+    joints: list[DHJoint] = []
     for k, row in enumerate(rows):
         label = row.get("name", "?") if isinstance(row, dict) else "?"
-        where = f"{source}: joints[{k}] ({label})"
-        _check_keys(row, where, *_JOINT_KEYS)
-        jname = _string(row["name"], f"{where}.name")
-        if jname in names:
-            raise RobotFileError(f"{where}.name: duplicate joint name {jname!r}")
-        names.add(jname)
-        jtype = row["type"]
-        if jtype not in ("P", "R"):
+        joint = _parse_joint(row, f"{source}: joints[{k}] ({label})")
+        if any(j.name == joint.name for j in joints):
             raise RobotFileError(
-                f"{where}.type: must be 'P' (prismatic) or 'R' (revolute), got {jtype!r}"
+                f"{source}: joints[{k}] ({label}).name: duplicate joint name {joint.name!r}"
             )
-        if "sigma" in row:
-            sigma = row["sigma"]
-            if sigma not in (0, 1) or isinstance(sigma, bool):
-                raise RobotFileError(f"{where}.sigma: must be 0 (revolute) or 1 (prismatic)")
-            if sigma != (1 if jtype == "P" else 0):
-                raise RobotFileError(
-                    f"{where}.sigma: sigma={sigma} contradicts type={jtype!r} "
-                    "(sigma 1 is prismatic 'P', 0 revolute 'R')"
-                )
-        lim = _check_keys(row["limits"], f"{where}.limits", *_LIMIT_KEYS)
-        q_min = _number(lim["q_min"], f"{where}.limits.q_min")
-        q_max = _number(lim["q_max"], f"{where}.limits.q_max")
-        if not q_min < q_max:
-            raise RobotFileError(f"{where}.limits: q_min ({q_min}) must be < q_max ({q_max})")
-        qd_max = _number(lim["qd_max"], f"{where}.limits.qd_max")
-        tau_max = _number(lim["tau_max"], f"{where}.limits.tau_max")
-        for key, val in (("qd_max", qd_max), ("tau_max", tau_max)):
-            if val <= 0:
-                raise RobotFileError(f"{where}.limits.{key}: must be > 0, got {val}")
-        inert = _check_keys(row["inertia"], f"{where}.inertia", set(INERTIA_KEYS), {"notes"})
-        values = {key: _number(inert[key], f"{where}.inertia.{key}") for key in INERTIA_KEYS}
-        for key in ("M", "IA", "FV", "FS"):
-            if values[key] < 0:
-                raise RobotFileError(
-                    f"{where}.inertia.{key}: must be >= 0, got {values[key]} "
-                    f"({'a negative mass' if key == 'M' else 'a negative ' + key} is not physical)"
-                )
-        jnotes = _notes(row.get("notes", []), f"{where}.notes")
-        jnotes += _notes(inert.get("notes", []), f"{where}.inertia.notes")
-        jnotes += _notes(lim.get("notes", []), f"{where}.limits.notes")
-        joints.append(
-            DHJoint(
-                name=jname,
-                type=jtype,
-                alpha=_angle(row["alpha"], f"{where}.alpha"),
-                d=_number(row["d"], f"{where}.d"),
-                theta=_angle(row["theta"], f"{where}.theta"),
-                r=_number(row["r"], f"{where}.r"),
-                q_min=q_min,
-                q_max=q_max,
-                qd_max=qd_max,
-                tau_max=tau_max,
-                inertia=LinkInertia(**values),
-                notes=jnotes,
-            )
-        )
-    tool = _check_keys(data["tool"], f"{source}: [tool]", *_TOOL_KEYS)
-    tool_frame = ToolFrame(
-        name=_string(tool.get("name", "tip"), f"{source}: [tool].name"),
-        alpha=_angle(tool["alpha"], f"{source}: [tool].alpha"),
-        d=_number(tool["d"], f"{source}: [tool].d"),
-        theta=_angle(tool["theta"], f"{source}: [tool].theta"),
-        r=_number(tool["r"], f"{source}: [tool].r"),
-        notes=_notes(tool.get("notes", []), f"{source}: [tool].notes"),
-    )
-    if math.hypot(tool_frame.d, tool_frame.r) < 1e-9:
-        raise RobotFileError(
-            f"{source}: [tool]: the instrument has zero length (d and r both 0); the instrument "
-            "line runs from the last joint frame's origin to the tip"
-        )
+        joints.append(joint)
     return RobotDescription(
         name=name,
         joints=tuple(joints),
-        tool=tool_frame,
-        gravity=gravity_t,
+        tool=_parse_tool(data["tool"], f"{source}: [tool]"),
+        gravity=gravity,
         notes=notes,
         source=source,
     )
+
+
+def parse_robot_table(rob, where: str) -> tuple[str, tuple[float, ...], tuple[str, ...]]:
+    """``[robot]`` (of a DH or a URDF robot file): its name, gravity [m/s²] (base frame) and
+    notes (the description first)."""
+    _table(rob, where, *_ROBOT_KEYS)
+    name = _string(rob["name"], f"{where}.name", nonempty=True)
+    gravity = _number_list(
+        rob.get("gravity", [0.0, 0.0, -9.81]), f"{where}.gravity", "give 3 numbers [m/s²]", size=3
+    )
+    notes = _notes(rob.get("notes", []), f"{where}.notes")
+    if "description" in rob:
+        notes = (_string(rob["description"], f"{where}.description"),) + notes
+    return name, gravity, notes
+
+
+def _parse_joint(row, where: str) -> DHJoint:
+    """One ``[[joints]]`` table: the DH row, its type, limits and the link's inertia."""
+    _table(row, where, *_JOINT_KEYS)
+    jtype = row["type"]
+    if jtype not in ("P", "R"):
+        raise RobotFileError(
+            f"{where}.type: must be 'P' (prismatic) or 'R' (revolute), got {jtype!r}"
+        )
+    if "sigma" in row:
+        sigma = row["sigma"]
+        if sigma not in (0, 1) or isinstance(sigma, bool):
+            raise RobotFileError(f"{where}.sigma: must be 0 (revolute) or 1 (prismatic)")
+        if sigma != (1 if jtype == "P" else 0):
+            raise RobotFileError(
+                f"{where}.sigma: sigma={sigma} contradicts type={jtype!r} "
+                "(sigma 1 is prismatic 'P', 0 revolute 'R')"
+            )
+    limits = _table(row["limits"], f"{where}.limits", *_LIMIT_KEYS)
+    inertia = _table(row["inertia"], f"{where}.inertia", set(INERTIA_KEYS), {"notes"})
+    notes = _notes(row.get("notes", []), f"{where}.notes")
+    notes += _notes(inertia.get("notes", []), f"{where}.inertia.notes")
+    notes += _notes(limits.get("notes", []), f"{where}.limits.notes")
+    return DHJoint(
+        name=_string(row["name"], f"{where}.name"),
+        type=jtype,
+        alpha=_angle(row["alpha"], f"{where}.alpha"),
+        d=_number(row["d"], f"{where}.d"),
+        theta=_angle(row["theta"], f"{where}.theta"),
+        r=_number(row["r"], f"{where}.r"),
+        **_parse_limits(limits, f"{where}.limits"),
+        inertia=_parse_inertia(inertia, f"{where}.inertia"),
+        notes=notes,
+    )
+
+
+def _parse_limits(lim: dict, where: str) -> dict[str, float]:
+    """``q_min < q_max`` [m, rad], ``qd_max > 0`` [m/s, rad/s], ``tau_max > 0`` [N, N·m]."""
+    q_min = _number(lim["q_min"], f"{where}.q_min")
+    q_max = _number(lim["q_max"], f"{where}.q_max")
+    if not q_min < q_max:
+        raise RobotFileError(f"{where}: q_min ({q_min}) must be < q_max ({q_max})")
+    return {
+        "q_min": q_min,
+        "q_max": q_max,
+        "qd_max": _number(lim["qd_max"], f"{where}.qd_max", positive=True),
+        "tau_max": _number(lim["tau_max"], f"{where}.tau_max", positive=True),
+    }
+
+
+def _parse_inertia(inert: dict, where: str) -> LinkInertia:
+    """The 13 SYMORO parameters; mass, rotor inertia and friction >= 0."""
+    values = {}
+    for key in INERTIA_KEYS:
+        physical = key in ("M", "IA", "FV", "FS")
+        fix = f"a negative {'mass' if key == 'M' else key} is not physical" if physical else ""
+        values[key] = _number(inert[key], f"{where}.{key}", fix, nonnegative=physical)
+    return LinkInertia(**values)
+
+
+def _parse_tool(tool, where: str) -> ToolFrame:
+    """``[tool]``: the tip frame as a DH row on the last link; the instrument has a length."""
+    _table(tool, where, *_TOOL_KEYS)
+    frame = ToolFrame(
+        name=_string(tool.get("name", "tip"), f"{where}.name"),
+        alpha=_angle(tool["alpha"], f"{where}.alpha"),
+        d=_number(tool["d"], f"{where}.d"),
+        theta=_angle(tool["theta"], f"{where}.theta"),
+        r=_number(tool["r"], f"{where}.r"),
+        notes=_notes(tool.get("notes", []), f"{where}.notes"),
+    )
+    if math.hypot(frame.d, frame.r) < 1e-9:
+        raise RobotFileError(
+            f"{where}: the instrument has zero length (d and r both 0); the instrument "
+            "line runs from the last joint frame's origin to the tip"
+        )
+    return frame
 
 
 BUILTIN_DIR = Path(__file__).parent / "data"

@@ -1,8 +1,9 @@
-"""Build a Pinocchio model from a robot description (modified DH + SYMORO parameters).
+"""Build a Pinocchio model from a robot description (modified DH or URDF, SYMORO parameters).
 
-Each joint j is a revolute (RZ) or prismatic (PZ) Pinocchio joint placed at the DH frame j with
-the constant offsets (``trocar.robot.dh.joint_placement``); the link inertia is attached in that
-frame; ``model.armature`` holds the rotor inertias IA (Pinocchio's CRBA and ABA add them to the
+Each joint j is a revolute (RZ) or prismatic (PZ) Pinocchio joint placed by
+``joint.placement`` (for a DH robot the frame j with the constant offsets,
+``trocar.robot.dh.joint_placement``; for a URDF robot the normalised joint frame of
+``trocar.robot.urdf_robot``); the link inertia is attached in that frame; ``model.armature`` holds the rotor inertias IA (Pinocchio's CRBA and ABA add them to the
 diagonal of A); the tool is an OP frame on the last joint. Pinocchio applies no joint friction:
 ``trocar.robot.Robot.friction`` provides it.
 """
@@ -14,7 +15,6 @@ import pinocchio as pin
 
 from trocar.errors import InconsistentInertiaError, RobotFileError
 from trocar.robot.description import LinkInertia, RobotDescription
-from trocar.robot.dh import joint_placement
 
 
 def link_inertia(link: LinkInertia) -> pin.Inertia:
@@ -41,37 +41,33 @@ def link_inertia(link: LinkInertia) -> pin.Inertia:
 
 
 def _se3(T: np.ndarray) -> pin.SE3:
+    T = np.asarray(T, dtype=float)
     return pin.SE3(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
 def build_pinocchio_model(description: RobotDescription) -> pin.Model:
-    """A ``pin.Model`` with joints ``description.joints`` and an OP frame named after the tool."""
-    link_frames = [f"link_{joint.name}" for joint in description.joints]
-    if description.tool.name in link_frames + ["universe"]:
-        raise RobotFileError(
-            f"{description.source}: [tool].name: {description.tool.name!r} is already the name of "
-            f"a frame of the model ({['universe'] + link_frames}); choose another tool name"
-        )
+    """A ``pin.Model`` of a description whose joints have a ``placement`` (4×4, the modified-DH
+    row with its offsets or a URDF joint's normalised placement) and move about / along their
+    local z: RZ/PZ joints, one BODY frame ``link_<joint>`` per joint, the bodies' inertias,
+    armature = IA, the tip as an OP frame named ``description.tool.name`` (and, for URDF robots,
+    the mounting frame)."""
     model = pin.Model()
     model.name = description.name
     parent = 0
     prev_frame = 0
     for joint in description.joints:
-        placement = _se3(joint_placement(joint.alpha, joint.d, joint.theta, joint.r))
         jmodel = pin.JointModelPZ() if joint.is_prismatic else pin.JointModelRZ()
         jid = model.addJoint(
             parent,
             jmodel,
-            placement,
+            _se3(joint.placement),
             joint.name,
             np.array([joint.tau_max]),
             np.array([joint.qd_max]),
             np.array([joint.q_min]),
             np.array([joint.q_max]),
         )
-        link = joint.inertia
-        inertia = link_inertia(link)
-        model.appendBodyToJoint(jid, inertia, pin.SE3.Identity())
+        model.appendBodyToJoint(jid, link_inertia(joint.inertia), pin.SE3.Identity())
         prev_frame = model.addFrame(
             pin.Frame(
                 f"link_{joint.name}", jid, prev_frame, pin.SE3.Identity(), pin.FrameType.BODY
@@ -80,15 +76,21 @@ def build_pinocchio_model(description: RobotDescription) -> pin.Model:
         )
         parent = jid
     tool = description.tool
-    last_body = model.getFrameId(f"link_{description.joints[-1].name}")
+    mount = getattr(description, "mount_frame", "")
+    if mount and getattr(tool, "mount_rows", ()) and not model.existFrame(mount):
+        model.addFrame(
+            pin.Frame(
+                mount, parent, prev_frame, _se3(tool.mount_placement), pin.FrameType.OP_FRAME
+            ),
+            False,
+        )
+    if model.existFrame(tool.name):
+        raise RobotFileError(
+            f"{description.source}: [tool].name: {tool.name!r} is already the name of a frame of "
+            f"the model ({[f.name for f in model.frames]}); choose another tool name"
+        )
     model.addFrame(
-        pin.Frame(
-            tool.name,
-            parent,
-            last_body,
-            _se3(joint_placement(tool.alpha, tool.d, tool.theta, tool.r)),
-            pin.FrameType.OP_FRAME,
-        ),
+        pin.Frame(tool.name, parent, prev_frame, _se3(tool.placement), pin.FrameType.OP_FRAME),
         False,
     )
     model.armature = description.armature

@@ -1,69 +1,67 @@
 """Robots from a URDF: the serial chain from the base to the instrument's mounting frame.
 
-``load_urdf_description(urdf, tool)`` reads a URDF with Pinocchio's parser, removes the links
-asked for (``remove_links``: a gripper the instrument replaces), locks every joint that is not
-on the path from the base to ``tool.mount_frame`` (fingers, other arms; ``pin.buildReducedModel``
-at ``locked_joints`` or 0) and writes the result as a ``UrdfRobotDescription``: one
-``UrdfJoint`` per joint of the chain with its placement, its limits and the inertia of the body it
-carries (the locked links merged in), as SYMORO parameters in its own frame — the same quantities
-as a modified-DH robot file, so ``Robot``, the laws, the instrument geometry, the scenario and both
-plants use it unchanged. The URDF is read once; ``UrdfRobotDescription.build_model`` builds the
-Pinocchio model from the description alone, and ``trocar.robot.mjcf.build_mjcf`` the MuJoCo model
-from the same description (bodies, joints, inertias, armature, damping; no meshes).
+``load_urdf_description(urdf, tool)`` reads a URDF with Pinocchio's parser and writes it as a
+``UrdfRobotDescription``, in named steps:
 
-Two normalisations keep the conventions of the DH robots (checked in the tests against the
-URDF read by Pinocchio and by MuJoCo's own URDF compiler):
+1. read the file (``trocar.robot.urdf_file``): resolve ``package://``, remove the links asked for
+   (``remove_links``: a gripper the instrument replaces), parse with Pinocchio;
+2. extract the chain (``trocar.robot.urdf_chain.extract_chain``): lock every joint that is not on
+   the path from the base to ``tool.mount_frame`` (fingers, other arms) at ``locked_joints`` or 0;
+3. normalise the joint frames (``trocar.robot.urdf_chain.normalise_frames``): every joint axis on
+   its local z (``RotZ``/``PZ`` joints, like DH), the last joint frame slid onto the instrument
+   line (``trocar.instrument`` measures the instrument from its origin);
+4. the bodies' inertias (the locked links merged in, the instrument's shaft added to the last)
+   and the robot file's overrides (``joint_defaults``, ``joints.<name>``);
+5. the limits, checked: ``<limit lower upper velocity effort>``, the viscous and Coulomb friction
+   of ``<dynamics damping friction>``, rotor inertia 0 (URDF has no armature);
+6. the description: one ``UrdfJoint`` per joint of the chain with its placement, its limits and
+   the inertia of the body it carries as SYMORO parameters in its own frame — the same quantities
+   as a modified-DH robot file, so ``Robot``, the laws, the instrument geometry, the scenario and
+   both plants use it unchanged.
 
-- every joint frame is turned so that the joint axis is its local z axis (``RotZ``/``PZ`` joints,
-  like DH), the inertias and child placements re-expressed accordingly;
-- the last joint frame is slid along its own axis (which changes nothing physically) so that its
-  origin lies on the instrument line: ``trocar.instrument`` measures the instrument from the last
-  joint frame's origin towards the tip. When the instrument runs along the last joint axis (the
-  Panda's flange z axis) the origin is the instrument's base point and ``instrument_length`` is
-  the tool's length. An instrument line that does not meet the last joint axis is refused with the
-  distance between them (the instrument geometry would need an origin off the joint frame).
-
-Joint and torque limits come from the URDF (``<limit lower upper velocity effort>``), the viscous
-and Coulomb friction from ``<dynamics damping friction>``, the rotor inertia is 0 (URDF has no
-armature); a robot file overrides any of them (``docs/urdf_robots.md``). Inertias must be
-physically consistent: inconsistent links are refused unless a repair is asked for, which is then
-reported (link, change, measured change of A(q)).
-
-``package://NAME/path`` references are resolved in the ``cmeel.prefix/share`` folder of the Python
-environment (where ``example-robot-data`` installs its robots) and in ``ROS_PACKAGE_PATH``.
+The URDF is read once; ``UrdfRobotDescription.build_model`` builds the Pinocchio model from the
+description alone, and ``trocar.robot.mjcf.build_mjcf`` the MuJoCo model from the same description
+(bodies, joints, inertias, armature, damping; no meshes). Both normalisations are checked in the
+tests against the URDF read by Pinocchio and by MuJoCo's own URDF compiler. A robot file overrides
+limits, friction, rotor inertia and inertial parameters (``docs/urdf_robots.md``). Inertias must
+be physically consistent: inconsistent links are refused unless a repair is asked for, which is
+then reported (link, change, measured change of A(q)).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import sys
 import tomllib
 import warnings
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pinocchio as pin
 
+from trocar import validate
 from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFileError
-from trocar.robot.description import (
-    LinkInertia,
-    RobotDescription,
-    _check_keys,
-    _notes,
-    _number,
-)
+from trocar.robot.description import LinkInertia, RobotDescription, parse_robot_table
+from trocar.robot.pinocchio_model import build_pinocchio_model
 from trocar.robot.tool import Tool
+from trocar.robot.urdf_chain import (
+    LINE_TOLERANCE_M,
+    NormalisedFrames,
+    extract_chain,
+    normalise_frames,
+)
+from trocar.robot.urdf_file import read_urdf_model, resolve_urdf_reference
 
 __all__ = [
+    "INERTIA_OVERRIDE_KEYS",
+    "JOINT_OVERRIDE_KEYS",
+    "LINE_TOLERANCE_M",
     "TipFrame",
     "UrdfJoint",
     "UrdfRobotDescription",
     "build_chain_model",
     "load_urdf_description",
+    "load_urdf_robot_file",
     "parse_urdf_robot_dict",
     "repair_urdf_inertias",
     "resolve_urdf_reference",
@@ -79,18 +77,13 @@ parameters of the body the joint carries, SYMORO's standard set in the joint's n
 (z along the axis; inertia about the frame origin [kg·m²], first moments [kg·m], mass [kg]), the
 locked links and, on the last joint, the instrument included. What ``trocar identify`` writes."""
 
-LINE_TOLERANCE_M = 1e-6
-"""How far the instrument line may pass from the last joint axis and still be taken as meeting
-it [m]."""
+build_chain_model = build_pinocchio_model
+"""The Pinocchio model of a description whose joints have a ``placement`` (one builder serves
+the modified-DH and the URDF robots)."""
 
 
 def _matrix_tuple(T: np.ndarray) -> tuple[tuple[float, ...], ...]:
     return tuple(tuple(float(x) for x in row) for row in np.asarray(T, dtype=float))
-
-
-def _se3(T) -> pin.SE3:
-    T = np.asarray(T, dtype=float)
-    return pin.SE3(np.ascontiguousarray(T[:3, :3]), np.ascontiguousarray(T[:3, 3]))
 
 
 @dataclass(frozen=True)
@@ -190,212 +183,7 @@ class UrdfRobotDescription(RobotDescription):
         )
 
 
-# -- building the models ----------------------------------------------------------------------
-def build_chain_model(description) -> pin.Model:
-    """A ``pin.Model`` from a description whose joints have ``placement`` (4×4) and move about /
-    along their local z: RZ/PZ joints, the bodies' inertias, armature = IA, the tip as an OP frame
-    named ``description.tool.name`` (and, for URDF robots, the mounting frame)."""
-    from trocar.robot.pinocchio_model import link_inertia
-
-    model = pin.Model()
-    model.name = description.name
-    parent = 0
-    prev_frame = 0
-    for joint in description.joints:
-        jmodel = pin.JointModelPZ() if joint.is_prismatic else pin.JointModelRZ()
-        jid = model.addJoint(
-            parent,
-            jmodel,
-            _se3(joint.placement),
-            joint.name,
-            np.array([joint.tau_max]),
-            np.array([joint.qd_max]),
-            np.array([joint.q_min]),
-            np.array([joint.q_max]),
-        )
-        model.appendBodyToJoint(jid, link_inertia(joint.inertia), pin.SE3.Identity())
-        prev_frame = model.addFrame(
-            pin.Frame(
-                f"link_{joint.name}", jid, prev_frame, pin.SE3.Identity(), pin.FrameType.BODY
-            ),
-            False,
-        )
-        parent = jid
-    tool = description.tool
-    mount = getattr(description, "mount_frame", "")
-    if mount and getattr(tool, "mount_rows", ()):
-        if not model.existFrame(mount):
-            model.addFrame(
-                pin.Frame(
-                    mount, parent, prev_frame, _se3(tool.mount_placement), pin.FrameType.OP_FRAME
-                ),
-                False,
-            )
-    if model.existFrame(tool.name):
-        raise RobotFileError(
-            f"{description.source}: [tool].name: {tool.name!r} is already the name of a frame of "
-            "the model; choose another tool name"
-        )
-    model.addFrame(
-        pin.Frame(tool.name, parent, prev_frame, _se3(tool.placement), pin.FrameType.OP_FRAME),
-        False,
-    )
-    model.armature = description.armature
-    model.gravity = pin.Motion(np.array(description.gravity), np.zeros(3))
-    return model
-
-
-# -- URDF files -------------------------------------------------------------------------------
-def _package_roots() -> list[Path]:
-    roots = []
-    for entry in sys.path:
-        p = Path(entry or ".") / "cmeel.prefix" / "share"
-        if p.is_dir():
-            roots.append(p)
-    for entry in os.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep):
-        if entry:
-            roots.append(Path(entry))
-    return roots
-
-
-def resolve_urdf_reference(reference: str | Path, relative_to: Path | None = None) -> Path:
-    """The file a URDF reference names: ``package://NAME/path`` (see the module docstring), an
-    absolute path, or a path relative to ``relative_to`` (the robot file's folder)."""
-    text = str(reference)
-    if text.startswith("package://"):
-        rest = text[len("package://") :]
-        package, _, sub = rest.partition("/")
-        tried = []
-        for root in _package_roots():
-            candidate = root / package / sub
-            tried.append(str(candidate))
-            if candidate.is_file():
-                return candidate
-        hint = (
-            "install it with `pip install example-robot-data`"
-            if package == "example-robot-data"
-            else f"install the package that ships {package!r} or add its parent to ROS_PACKAGE_PATH"
-        )
-        raise RobotFileError(
-            f"{text}: package {package!r} not found (looked in {tried or 'no package folder'}); "
-            + hint
-        )
-    path = Path(text)
-    if not path.is_absolute() and relative_to is not None:
-        path = relative_to / path
-    if not path.is_file():
-        raise RobotFileError(f"{path}: no such URDF file")
-    return path
-
-
-def _urdf_xml(path: Path, remove_links: tuple[str, ...]) -> tuple[str, list[str]]:
-    """The URDF text without ``remove_links`` (and everything below them), without visuals and
-    collisions (meshes play no part in the dynamics), and the names of its links."""
-    try:
-        root = ET.parse(path).getroot()
-    except ET.ParseError as exc:
-        raise RobotFileError(f"{path}: not a valid URDF (XML error: {exc})") from exc
-    except OSError as exc:
-        raise RobotFileError(f"{path}: cannot read the URDF: {exc}") from exc
-    if root.tag != "robot":
-        raise RobotFileError(f"{path}: not a URDF: the root element is <{root.tag}>, not <robot>")
-    links = [e.get("name") for e in root.findall("link")]
-    joints = root.findall("joint")
-    children: dict[str, list[tuple[ET.Element, str]]] = {}
-    for j in joints:
-        parent, child = j.find("parent"), j.find("child")
-        if parent is not None and child is not None:
-            children.setdefault(parent.get("link"), []).append((j, child.get("link")))
-    doomed_links: set[str] = set()
-    doomed_joints: list[ET.Element] = []
-    for name in remove_links:
-        if name not in links:
-            raise RobotFileError(
-                f"{path}: remove_links: no link {name!r} in the URDF; links: {links}"
-            )
-        stack = [name]
-        while stack:
-            link = stack.pop()
-            doomed_links.add(link)
-            for j, child in children.get(link, []):
-                doomed_joints.append(j)
-                stack.append(child)
-    for j in joints:
-        child = j.find("child")
-        if child is not None and child.get("link") in doomed_links and j not in doomed_joints:
-            doomed_joints.append(j)
-    for e in list(root):
-        if (e.tag == "link" and e.get("name") in doomed_links) or e in doomed_joints:
-            root.remove(e)
-    for link in root.findall("link"):
-        for tag in ("visual", "collision"):
-            for e in link.findall(tag):
-                link.remove(e)
-    kept = [n for n in links if n not in doomed_links]
-    return ET.tostring(root, encoding="unicode"), kept
-
-
-_AXES = {
-    "JointModelRX": ("R", (1.0, 0.0, 0.0)),
-    "JointModelRY": ("R", (0.0, 1.0, 0.0)),
-    "JointModelRZ": ("R", (0.0, 0.0, 1.0)),
-    "JointModelPX": ("P", (1.0, 0.0, 0.0)),
-    "JointModelPY": ("P", (0.0, 1.0, 0.0)),
-    "JointModelPZ": ("P", (0.0, 0.0, 1.0)),
-}
-
-
-def _joint_axis(jmodel, where: str) -> tuple[str, np.ndarray]:
-    kind = jmodel.shortname()
-    if kind in _AXES:
-        t, a = _AXES[kind]
-        return t, np.array(a)
-    if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        a = np.array(jmodel.axis, dtype=float)
-        return ("R" if "Revolute" in kind else "P"), a / np.linalg.norm(a)
-    raise RobotFileError(
-        f"{where}: joint type {kind} is not supported (trocar takes revolute and prismatic joints "
-        "with limits; a URDF 'continuous' joint needs type 'revolute' and a <limit>)"
-    )
-
-
-def _rotation_z_to(a: np.ndarray) -> np.ndarray:
-    """A rotation matrix whose third column is the unit vector ``a``."""
-    z = np.array([0.0, 0.0, 1.0])
-    c = float(z @ a)
-    if c > 1.0 - 1e-12:
-        return np.eye(3)
-    if c < -1.0 + 1e-12:
-        return np.diag([1.0, -1.0, -1.0])
-    v = np.cross(z, a)
-    s = np.linalg.norm(v)
-    k = v / s
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * K + (1 - c) * K @ K
-
-
-def _line_on_axis(p0: np.ndarray, d: np.ndarray, where: str, joint: str) -> float:
-    """Where (z [m]) the line ``p0 + t d`` meets the z axis; an error when it does not."""
-    b = float(d[2])
-    if abs(b) > 1.0 - 1e-12:  # parallel to the axis: it must be the axis
-        dist = float(np.hypot(p0[0], p0[1]))
-        s = float(p0[2])
-    else:
-        dd, e = float(d @ p0), float(p0[2])
-        denom = 1.0 - b * b
-        t = (b * e - dd) / denom
-        s = (e - b * dd) / denom
-        dist = float(np.linalg.norm(p0 + t * d - np.array([0.0, 0.0, s])))
-    if dist > LINE_TOLERANCE_M:
-        raise RobotFileError(
-            f"{where}: the instrument line (offset, axis) passes {dist * 1e3:.4g} mm from the axis "
-            f"of the last joint {joint!r}; trocar measures the instrument from a point of that "
-            "axis (trocar.instrument): mount the instrument so that its line meets the axis "
-            "(for example along the flange z axis, offset 0)"
-        )
-    return s
-
-
+# -- load_urdf_description and its steps --------------------------------------------------------
 def load_urdf_description(
     urdf: str | Path,
     tool: Tool,
@@ -423,229 +211,35 @@ def load_urdf_description(
         raise ConfigurationError(
             f"tool must be a trocar.robot.tool.Tool (mount_frame, axis, length), got {tool!r}"
         )
-    reference = str(urdf) if urdf_reference is None else urdf_reference
     path = resolve_urdf_reference(urdf, relative_to)
     where = str(source or path)
     remove_links = tuple(remove_links)
-    xml, links = _urdf_xml(path, remove_links)
-    try:
-        full = pin.buildModelFromXML(xml)
-    except (RuntimeError, ValueError) as exc:
-        raise RobotFileError(f"{path}: Pinocchio cannot read this URDF: {exc}") from exc
-    if full.nq != full.nv:
-        bad = [
-            full.names[i] for i in range(1, full.njoints) if full.joints[i].nq != full.joints[i].nv
-        ]
-        raise RobotFileError(
-            f"{path}: joint(s) {bad} have nq != nv (continuous or spherical); trocar takes revolute "
-            "and prismatic joints with limits"
-        )
-    if not full.existFrame(tool.mount_frame):
-        names = sorted({f.name for f in full.frames if f.name != "universe"})
-        raise RobotFileError(
-            f"{where}: [tool].mount_frame: no frame {tool.mount_frame!r} in {path.name} "
-            f"(links and joints: {names})"
-        )
-    mount_full = full.frames[full.getFrameId(tool.mount_frame)]
-    chain_ids = [j for j in full.supports[mount_full.parentJoint] if j != 0]
-    if not chain_ids:
-        raise RobotFileError(
-            f"{where}: [tool].mount_frame {tool.mount_frame!r} is fixed to the base: no joint "
-            "moves the instrument"
-        )
-    locked_joints = dict(locked_joints or {})
-    all_names = [full.names[i] for i in range(1, full.njoints)]
-    for jn in locked_joints:
-        if jn not in all_names:
-            raise RobotFileError(f"{where}: locked_joints: no joint {jn!r}; joints: {all_names}")
-        if full.getJointId(jn) in chain_ids:
-            raise RobotFileError(
-                f"{where}: locked_joints: {jn!r} is on the chain to {tool.mount_frame!r}; only "
-                "joints off the chain can be locked"
-            )
-    q_lock = pin.neutral(full)
-    lock_ids = [j for j in range(1, full.njoints) if j not in chain_ids]
-    for jn, value in locked_joints.items():
-        jid = full.getJointId(jn)
-        q_lock[full.idx_qs[jid]] = _number(value, f"{where}: locked_joints.{jn}")
-    model = pin.buildReducedModel(full, lock_ids, q_lock) if lock_ids else full
-    locked_names = tuple(full.names[j] for j in lock_ids)
-
+    full = read_urdf_model(path, remove_links)
+    chain = extract_chain(full, tool, locked_joints or {}, where, path)
     joint_defaults = dict(joint_defaults or {})
     joint_overrides = {k: dict(v) for k, v in (joint_overrides or {}).items()}
-    chain_names = [model.names[i] for i in range(1, model.njoints)]
-    for jn in joint_overrides:
-        if jn not in chain_names:
-            raise RobotFileError(
-                f"{where}: [joints.{jn}]: not a joint of the chain to {tool.mount_frame!r}; "
-                f"chain joints: {chain_names}"
-            )
-    for label, table in [("joint_defaults", joint_defaults)] + [
-        (f"joints.{k}", v) for k, v in joint_overrides.items()
-    ]:
-        allowed = set(JOINT_OVERRIDE_KEYS) | {"notes"}
-        if label != "joint_defaults":
-            allowed |= set(INERTIA_OVERRIDE_KEYS)
-        unknown = set(table) - allowed
-        if unknown:
-            raise RobotFileError(
-                f"{where}: [{label}]: unknown key(s) {sorted(unknown)}; allowed: "
-                f"{sorted(allowed - {'notes'})}"
-            )
-        if label == "joint_defaults" and set(table) & {"q_min", "q_max"}:
-            raise RobotFileError(f"{where}: [joint_defaults]: give q_min/q_max per joint")
-
-    # Normalise every joint frame: axis along local z; the last one slid onto the instrument line.
-    n = model.njoints - 1
-    kinds, changes = [], []
-    for jid in range(1, n + 1):
-        jtype, axis = _joint_axis(model.joints[jid], f"{path}: joint {model.names[jid]!r}")
-        kinds.append(jtype)
-        changes.append(pin.SE3(_rotation_z_to(axis), np.zeros(3)))
-        if model.parents[jid] != jid - 1:
-            raise RobotFileError(f"{path}: the chain to {tool.mount_frame!r} is not serial")
-    mount = model.frames[model.getFrameId(tool.mount_frame)]
-    R_last = changes[-1].rotation
-    mount_in_last = mount.placement  # mounting frame in the (URDF) last joint frame
-    base_point = mount_in_last.act(np.array(tool.offset))
-    direction = mount_in_last.rotation @ np.array(tool.axis)
-    last_name = model.names[n]
-    if kinds[-1] == "R":
-        s = _line_on_axis(
-            R_last.T @ base_point, R_last.T @ direction, f"{where}: [tool]", last_name
-        )
-        changes[-1] = pin.SE3(R_last, s * (R_last @ np.array([0.0, 0.0, 1.0])))
-    else:
-        changes[-1] = pin.SE3(R_last, base_point)
-
-    inertias = [model.inertias[jid] for jid in range(1, n + 1)]
-    if tool.mass > 0:
-        m, com, ic = tool.rod_inertia_in_mount()
-        inertias[-1] = inertias[-1] + mount_in_last.act(pin.Inertia(m, com, ic))
-
-    urdf_damping = np.array(model.damping, dtype=float)
-    urdf_friction = np.array(model.friction, dtype=float)
-    joints = []
-    for k, jid in enumerate(range(1, n + 1)):
-        jn = model.names[jid]
-        jw = f"{where}: joint {jn!r}"
-        prev = changes[k - 1] if k > 0 else pin.SE3.Identity()
-        placement = prev.inverse() * model.jointPlacements[jid] * changes[k]
-        inertia = changes[k].actInv(inertias[k])
-        p = inertia.toDynamicParameters()
-        values = {
-            "q_min": float(model.lowerPositionLimit[k]),
-            "q_max": float(model.upperPositionLimit[k]),
-            "qd_max": float(model.velocityLimit[k]),
-            "tau_max": float(model.effortLimit[k]),
-            "IA": 0.0,
-            "FV": float(urdf_damping[k]),
-            "FS": float(urdf_friction[k]),
-        }
-        sources = dict.fromkeys(values, "URDF")
-        sources["IA"] = "default 0 (URDF has no armature)"
-        jnotes: list[str] = []
-        inertial: dict[str, float] = {}
-        for label, table in (
-            ("joint_defaults", joint_defaults),
-            (f"joints.{jn}", joint_overrides.get(jn, {})),
-        ):
-            for key, value in table.items():
-                if key == "notes":
-                    jnotes += [value] if isinstance(value, str) else list(value)
-                    continue
-                if key in INERTIA_OVERRIDE_KEYS:
-                    inertial[key] = _number(value, f"{where}: [{label}].{key}")
-                    continue
-                values[key] = _number(value, f"{where}: [{label}].{key}")
-                sources[key] = f"robot file [{label}]"
-        for key in ("q_min", "q_max"):
-            if not math.isfinite(values[key]) or abs(values[key]) > 1e6:
-                raise RobotFileError(
-                    f"{jw}: {key}: the URDF gives no finite position limit; give it in the robot "
-                    f"file under [joints.{jn}]"
-                )
-        if not values["q_min"] < values["q_max"]:
-            raise RobotFileError(
-                f"{jw}: q_min ({values['q_min']}) must be < q_max ({values['q_max']})"
-            )
-        for key in ("qd_max", "tau_max"):
-            if not (math.isfinite(values[key]) and 0 < values[key] < 1e9):
-                raise RobotFileError(
-                    f"{jw}: {key} = {values[key]!r} (from {sources[key]}) must be finite and > 0; "
-                    f"give it in the robot file under [joints.{jn}]"
-                )
-        for key in ("IA", "FV", "FS"):
-            if values[key] < 0:
-                raise RobotFileError(f"{jw}: {key} must be >= 0, got {values[key]}")
-        link = LinkInertia(
-            M=p[0], MX=p[1], MY=p[2], MZ=p[3], XX=p[4], XY=p[5], YY=p[6], XZ=p[7], YZ=p[8],
-            ZZ=p[9], IA=values["IA"], FV=values["FV"], FS=values["FS"],
-        )  # fmt: skip
-        if inertial:
-            missing = sorted(set(INERTIA_OVERRIDE_KEYS) - set(inertial))
-            if missing:
-                raise RobotFileError(
-                    f"{where}: [joints.{jn}]: the inertial parameters are overridden together or "
-                    f"not at all; missing {missing} (give all of {list(INERTIA_OVERRIDE_KEYS)})"
-                )
-            if inertial["M"] <= 0:
-                raise RobotFileError(
-                    f"{where}: [joints.{jn}].M must be > 0 kg, got {inertial['M']}"
-                )
-            link = replace(link, **inertial)
-            jnotes.append(
-                f"inertial parameters {', '.join(sorted(inertial))} from the robot file "
-                f"[joints.{jn}] (the URDF's replaced)"
-            )
-        if link.M <= 0:
-            raise RobotFileError(
-                f"{jw}: the body it carries has zero mass; MuJoCo needs a positive mass on every "
-                "moving body (give the link an <inertial> in the URDF)"
-            )
-        jnotes.append("from URDF: " + ", ".join(f"{k} {sources[k]}" for k in JOINT_OVERRIDE_KEYS))
-        joints.append(
-            UrdfJoint(
-                name=jn,
-                type=kinds[k],
-                placement_rows=_matrix_tuple(placement.homogeneous),
-                q_min=values["q_min"],
-                q_max=values["q_max"],
-                qd_max=values["qd_max"],
-                tau_max=values["tau_max"],
-                inertia=link,
-                notes=tuple(jnotes),
-            )
-        )
-    last_change_inv = changes[-1].inverse()
-    mount_new = last_change_inv * mount_in_last
-    tip_new = mount_new * pin.SE3(np.eye(3), tool.tip_in_mount)
-    tip = TipFrame(
-        name=tool.name,
-        placement_rows=_matrix_tuple(tip_new.homogeneous),
-        mount_rows=_matrix_tuple(mount_new.homogeneous),
-        notes=(f"instrument: {tool.describe()}",),
+    _check_override_tables(chain.names, tool, joint_defaults, joint_overrides, where)
+    frames = normalise_frames(chain.model, tool, where, path)
+    inertias = _body_inertias(chain.model, tool, frames)
+    joints = tuple(
+        _urdf_joint(chain.model, k, frames, inertias[k], joint_defaults, joint_overrides, where)
+        for k in range(chain.model.njoints - 1)
     )
-    if tool.name in chain_names or tool.name == tool.mount_frame:
-        raise RobotFileError(
-            f"{where}: [tool].name {tool.name!r} is already the name of a joint or of the mounting "
-            "frame; choose another tool name"
-        )
-    g = tuple(float(x) for x in gravity)
-    if len(g) != 3 or not all(math.isfinite(x) for x in g):
-        raise RobotFileError(f"{where}: gravity must be 3 finite numbers [m/s²], got {gravity!r}")
-    description = UrdfRobotDescription(
+    g = validate.vector(
+        gravity, f"{where}: gravity", "[m/s²] in the base frame", error=RobotFileError
+    )
+    return UrdfRobotDescription(
         name=name or full.name or path.stem,
-        joints=tuple(joints),
-        tool=tip,
-        gravity=g,
+        joints=joints,
+        tool=_tip_frame(tool, frames, chain.names, where),
+        gravity=tuple(float(x) for x in g),
         notes=tuple(notes),
         source=where,
         urdf=str(path),
-        urdf_reference=reference,
+        urdf_reference=str(urdf) if urdf_reference is None else urdf_reference,
         instrument=tool,
         remove_links=remove_links,
-        locked_joints=tuple(sorted((k, float(v)) for k, v in locked_joints.items())),
+        locked_joints=tuple(sorted((k, float(v)) for k, v in chain.locked_joints.items())),
         joint_defaults=tuple(sorted((k, v) for k, v in joint_defaults.items() if k != "notes")),
         joint_overrides=tuple(
             sorted(
@@ -654,9 +248,172 @@ def load_urdf_description(
             )
         ),
         mount_frame=tool.mount_frame,
-        locked_names=locked_names,
+        locked_names=chain.locked_names,
     )
-    return description
+
+
+def _check_override_tables(
+    chain_names: list[str], tool: Tool, joint_defaults: dict, joint_overrides: dict, where: str
+) -> None:
+    """Every overridden joint is on the chain; every key is one that can be overridden."""
+    for jn in joint_overrides:
+        if jn not in chain_names:
+            raise RobotFileError(
+                f"{where}: [joints.{jn}]: not a joint of the chain to {tool.mount_frame!r}; "
+                f"chain joints: {chain_names}"
+            )
+    allowed = (*JOINT_OVERRIDE_KEYS, "notes")
+    validate.table(joint_defaults, f"{where}: [joint_defaults]", (), allowed, error=RobotFileError)
+    if set(joint_defaults) & {"q_min", "q_max"}:
+        raise RobotFileError(f"{where}: [joint_defaults]: give q_min/q_max per joint")
+    for jn, table in joint_overrides.items():
+        allowed = (*JOINT_OVERRIDE_KEYS, *INERTIA_OVERRIDE_KEYS, "notes")
+        validate.table(table, f"{where}: [joints.{jn}]", (), allowed, error=RobotFileError)
+
+
+def _body_inertias(model: pin.Model, tool: Tool, frames: NormalisedFrames) -> list[pin.Inertia]:
+    """The spatial inertia of the body each joint carries (locked links merged in by the reduced
+    model), in the URDF joint frame; the instrument's shaft added to the last body."""
+    inertias = [model.inertias[jid] for jid in range(1, model.njoints)]
+    if tool.mass > 0:
+        m, com, ic = tool.rod_inertia_in_mount()
+        inertias[-1] = inertias[-1] + frames.mount_in_last.act(pin.Inertia(m, com, ic))
+    return inertias
+
+
+def _urdf_joint(
+    model: pin.Model,
+    k: int,
+    frames: NormalisedFrames,
+    inertia: pin.Inertia,
+    joint_defaults: dict,
+    joint_overrides: dict,
+    where: str,
+) -> UrdfJoint:
+    """Joint ``k`` (0-based) of the chain in its normalised frame, with the URDF's limits and
+    friction, then the robot file's overrides, checked."""
+    jid = k + 1
+    jn = model.names[jid]
+    changes = frames.changes
+    prev = changes[k - 1] if k > 0 else pin.SE3.Identity()
+    placement = prev.inverse() * model.jointPlacements[jid] * changes[k]
+    values = {
+        "q_min": float(model.lowerPositionLimit[k]),
+        "q_max": float(model.upperPositionLimit[k]),
+        "qd_max": float(model.velocityLimit[k]),
+        "tau_max": float(model.effortLimit[k]),
+        "IA": 0.0,
+        "FV": float(np.array(model.damping, dtype=float)[k]),
+        "FS": float(np.array(model.friction, dtype=float)[k]),
+    }
+    sources = dict.fromkeys(values, "URDF")
+    sources["IA"] = "default 0 (URDF has no armature)"
+    tables = (("joint_defaults", joint_defaults), (f"joints.{jn}", joint_overrides.get(jn, {})))
+    notes, inertial = _apply_overrides(values, sources, tables, where)
+    _check_limits(values, sources, f"{where}: joint {jn!r}", jn)
+    link, inertial_notes = _body_link(changes[k].actInv(inertia), values, inertial, jn, where)
+    notes += inertial_notes
+    notes.append("from URDF: " + ", ".join(f"{key} {sources[key]}" for key in JOINT_OVERRIDE_KEYS))
+    return UrdfJoint(
+        name=jn,
+        type=frames.kinds[k],
+        placement_rows=_matrix_tuple(placement.homogeneous),
+        q_min=values["q_min"],
+        q_max=values["q_max"],
+        qd_max=values["qd_max"],
+        tau_max=values["tau_max"],
+        inertia=link,
+        notes=tuple(notes),
+    )
+
+
+def _apply_overrides(values: dict, sources: dict, tables, where: str):
+    """Write the robot file's values over the URDF's (``values`` and ``sources`` in place); the
+    notes and the inertial parameters it gives."""
+    notes: list[str] = []
+    inertial: dict[str, float] = {}
+    for label, table in tables:
+        for key, value in table.items():
+            if key == "notes":
+                notes += [value] if isinstance(value, str) else list(value)
+                continue
+            checked = validate.number(value, f"{where}: [{label}].{key}", error=RobotFileError)
+            if key in INERTIA_OVERRIDE_KEYS:
+                inertial[key] = checked
+                continue
+            values[key] = checked
+            sources[key] = f"robot file [{label}]"
+    return notes, inertial
+
+
+def _check_limits(values: dict, sources: dict, jw: str, jn: str) -> None:
+    """Finite position limits with q_min < q_max; finite positive velocity and torque limits;
+    rotor inertia and friction >= 0. URDFs write "no limit" as 0 or huge numbers: refused."""
+    for key in ("q_min", "q_max"):
+        if not math.isfinite(values[key]) or abs(values[key]) > 1e6:
+            raise RobotFileError(
+                f"{jw}: {key}: the URDF gives no finite position limit; give it in the robot "
+                f"file under [joints.{jn}]"
+            )
+    if not values["q_min"] < values["q_max"]:
+        raise RobotFileError(f"{jw}: q_min ({values['q_min']}) must be < q_max ({values['q_max']})")
+    for key in ("qd_max", "tau_max"):
+        if not (math.isfinite(values[key]) and 0 < values[key] < 1e9):
+            raise RobotFileError(
+                f"{jw}: {key} = {values[key]!r} (from {sources[key]}) must be finite and > 0; "
+                f"give it in the robot file under [joints.{jn}]"
+            )
+    for key in ("IA", "FV", "FS"):
+        validate.number(values[key], f"{jw}: {key}", nonnegative=True, error=RobotFileError)
+
+
+def _body_link(inertia: pin.Inertia, values: dict, inertial: dict, jn: str, where: str):
+    """The SYMORO parameters of the body (the URDF's, or all ten from the robot file) with IA,
+    FV, FS, and the notes that say where they came from."""
+    p = inertia.toDynamicParameters()
+    link = LinkInertia(
+        M=p[0], MX=p[1], MY=p[2], MZ=p[3], XX=p[4], XY=p[5], YY=p[6], XZ=p[7], YZ=p[8],
+        ZZ=p[9], IA=values["IA"], FV=values["FV"], FS=values["FS"],
+    )  # fmt: skip
+    notes = []
+    if inertial:
+        missing = sorted(set(INERTIA_OVERRIDE_KEYS) - set(inertial))
+        if missing:
+            raise RobotFileError(
+                f"{where}: [joints.{jn}]: the inertial parameters are overridden together or "
+                f"not at all; missing {missing} (give all of {list(INERTIA_OVERRIDE_KEYS)})"
+            )
+        validate.number(
+            inertial["M"], f"{where}: [joints.{jn}].M [kg]", positive=True, error=RobotFileError
+        )
+        link = replace(link, **inertial)
+        notes.append(
+            f"inertial parameters {', '.join(sorted(inertial))} from the robot file "
+            f"[joints.{jn}] (the URDF's replaced)"
+        )
+    if link.M <= 0:
+        raise RobotFileError(
+            f"{where}: joint {jn!r}: the body it carries has zero mass; MuJoCo needs a positive "
+            "mass on every moving body (give the link an <inertial> in the URDF)"
+        )
+    return link, notes
+
+
+def _tip_frame(tool: Tool, frames: NormalisedFrames, chain_names: list[str], where: str):
+    """The instrument tip and the mounting frame in the (normalised) last joint frame."""
+    if tool.name in chain_names or tool.name == tool.mount_frame:
+        raise RobotFileError(
+            f"{where}: [tool].name {tool.name!r} is already the name of a joint or of the mounting "
+            "frame; choose another tool name"
+        )
+    mount_new = frames.changes[-1].inverse() * frames.mount_in_last
+    tip_new = mount_new * pin.SE3(np.eye(3), tool.tip_in_mount)
+    return TipFrame(
+        name=tool.name,
+        placement_rows=_matrix_tuple(tip_new.homogeneous),
+        mount_rows=_matrix_tuple(mount_new.homogeneous),
+        notes=(f"instrument: {tool.describe()}",),
+    )
 
 
 def check_urdf_consistency(description: UrdfRobotDescription, repair: bool, epsilon: float):
@@ -708,39 +465,18 @@ def repair_urdf_inertias(description: UrdfRobotDescription, epsilon: float = 1e-
 
 
 # -- robot files that point at a URDF ---------------------------------------------------------
-_ROBOT_KEYS = {"name"}, {"gravity", "notes", "description"}
 _URDF_KEYS = {"file"}, {"remove_links", "locked_joints", "notes"}
 _TOOL_KEYS = {"mount_frame", "length"}, {"axis", "offset", "mass", "name", "notes"}
-
-
-def _table(data: Any, where: str, keys: tuple[set[str], set[str]]) -> dict:
-    return _check_keys(data, where, *keys)
 
 
 def parse_urdf_robot_dict(data: dict, source: str = "<memory>") -> UrdfRobotDescription:
     """Validate a robot file with a ``[urdf]`` table (format: ``docs/urdf_robots.md``) and build
     its description. Errors name the file, the table and the key."""
-    allowed = {"robot", "urdf", "tool", "joint_defaults", "joints"}
-    unknown = set(data) - allowed
-    if unknown:
-        raise RobotFileError(
-            f"{source}: unknown table(s) {sorted(unknown)}; allowed: {sorted(allowed)}"
-        )
-    for key in ("robot", "urdf", "tool"):
-        if key not in data:
-            raise RobotFileError(f"{source}: missing table [{key}]")
-    rob = _table(data["robot"], f"{source}: [robot]", _ROBOT_KEYS)
-    if not isinstance(rob["name"], str) or not rob["name"]:
-        raise RobotFileError(f"{source}: [robot].name: expected a non-empty string")
-    notes = _notes(rob.get("notes", []), f"{source}: [robot].notes")
-    if "description" in rob:
-        notes = (str(rob["description"]),) + notes
-    gravity = rob.get("gravity", [0.0, 0.0, -9.81])
-    if not isinstance(gravity, list) or len(gravity) != 3:
-        raise RobotFileError(f"{source}: [robot].gravity: expected 3 numbers [m/s²]")
-    gravity = tuple(_number(g, f"{source}: [robot].gravity[{i}]") for i, g in enumerate(gravity))
-
-    urdf = _table(data["urdf"], f"{source}: [urdf]", _URDF_KEYS)
+    validate.table(
+        data, source, {"robot", "urdf", "tool"}, {"joint_defaults", "joints"}, error=RobotFileError
+    )
+    name, gravity, notes = parse_robot_table(data["robot"], f"{source}: [robot]")
+    urdf = validate.table(data["urdf"], f"{source}: [urdf]", *_URDF_KEYS, error=RobotFileError)
     if not isinstance(urdf["file"], str):
         raise RobotFileError(f"{source}: [urdf].file: expected a path or a package:// reference")
     remove = urdf.get("remove_links", [])
@@ -749,9 +485,33 @@ def parse_urdf_robot_dict(data: dict, source: str = "<memory>") -> UrdfRobotDesc
     locked = urdf.get("locked_joints", {})
     if not isinstance(locked, dict):
         raise RobotFileError(f"{source}: [urdf].locked_joints: expected a table joint = value")
-    notes += _notes(urdf.get("notes", []), f"{source}: [urdf].notes")
+    notes += validate.notes(urdf.get("notes", []), f"{source}: [urdf].notes", error=RobotFileError)
+    tool, tool_notes = _parse_tool_table(data["tool"], f"{source}: [tool]")
+    defaults = data.get("joint_defaults", {})
+    if not isinstance(defaults, dict):
+        raise RobotFileError(f"{source}: [joint_defaults]: expected a table")
+    overrides = data.get("joints", {})
+    if not isinstance(overrides, dict) or not all(isinstance(v, dict) for v in overrides.values()):
+        raise RobotFileError(f"{source}: [joints]: expected tables [joints.<URDF joint name>]")
+    return load_urdf_description(
+        urdf["file"],
+        tool,
+        name=name,
+        remove_links=remove,
+        locked_joints=locked,
+        joint_defaults=defaults,
+        joint_overrides=overrides,
+        gravity=gravity,
+        notes=notes + tool_notes,
+        source=source,
+        urdf_reference=urdf["file"],
+        relative_to=Path(source).parent if source != "<memory>" else None,
+    )
 
-    t = _table(data["tool"], f"{source}: [tool]", _TOOL_KEYS)
+
+def _parse_tool_table(table, where: str) -> tuple[Tool, tuple[str, ...]]:
+    """``[tool]``: the instrument (``Tool``) and its notes."""
+    t = validate.table(table, where, *_TOOL_KEYS, error=RobotFileError)
     try:
         tool = Tool(
             mount_frame=t["mount_frame"],
@@ -762,29 +522,9 @@ def parse_urdf_robot_dict(data: dict, source: str = "<memory>") -> UrdfRobotDesc
             name=t.get("name", "tip"),
         )
     except ConfigurationError as exc:
-        raise RobotFileError(f"{source}: [tool]: {exc}") from None
-    notes += tuple(f"tool: {n}" for n in _notes(t.get("notes", []), f"{source}: [tool].notes"))
-
-    defaults = data.get("joint_defaults", {})
-    if not isinstance(defaults, dict):
-        raise RobotFileError(f"{source}: [joint_defaults]: expected a table")
-    overrides = data.get("joints", {})
-    if not isinstance(overrides, dict) or not all(isinstance(v, dict) for v in overrides.values()):
-        raise RobotFileError(f"{source}: [joints]: expected tables [joints.<URDF joint name>]")
-    return load_urdf_description(
-        urdf["file"],
-        tool,
-        name=rob["name"],
-        remove_links=remove,
-        locked_joints=locked,
-        joint_defaults=defaults,
-        joint_overrides=overrides,
-        gravity=gravity,
-        notes=notes,
-        source=source,
-        urdf_reference=urdf["file"],
-        relative_to=Path(source).parent if source != "<memory>" else None,
-    )
+        raise RobotFileError(f"{where}: {exc}") from None
+    notes = validate.notes(t.get("notes", []), f"{where}.notes", error=RobotFileError)
+    return tool, tuple(f"tool: {n}" for n in notes)
 
 
 def load_urdf_robot_file(path: Path) -> UrdfRobotDescription:
