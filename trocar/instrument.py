@@ -28,6 +28,7 @@ import numpy as np
 import pinocchio as pin
 
 from trocar.errors import ConfigurationError
+from trocar.validate import vector
 
 __all__ = [
     "TrocarGeometry",
@@ -108,28 +109,14 @@ class TrocarTask2D(NamedTuple):
         return float(np.linalg.norm(self.error))
 
 
-def _vector3(value, what: str) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (3,):
-        raise ConfigurationError(f"{what} must be a 3-vector in the base frame [m], got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ConfigurationError(f"{what} is not finite: {v}")
-    return v
-
-
 def _joint_vector(robot, value, what: str) -> np.ndarray:
-    v = np.asarray(value, dtype=float)
-    if v.shape != (robot.nq,):
-        raise ConfigurationError(f"{what} must have shape ({robot.nq},), got {v.shape}")
-    if not np.all(np.isfinite(v)):
-        raise ConfigurationError(f"{what} is not finite: {v}")
-    return v
+    return vector(value, what, f"one value per joint of robot {robot.name!r}", size=robot.nq)
 
 
 def trocar_geometry(robot, q, p_tr) -> TrocarGeometry:
     """D, φ, the projection p_l, J_l and ∇φ for joint position ``q`` and trocar point ``p_tr`` [m]."""
     q = _joint_vector(robot, q, "q")
-    p_tr = _vector3(p_tr, "trocar point p_tr")
+    p_tr = vector(p_tr, "trocar point p_tr [m]")
     line = robot.instrument_line(q)
     u = line.direction_in_base
     depth = float((p_tr - line.origin_in_base) @ u)
@@ -154,7 +141,7 @@ def trocar_geometry(robot, q, p_tr) -> TrocarGeometry:
 def trocar_distance(robot, q, p_tr) -> float:
     """D [m]: distance from the trocar point ``p_tr`` [m] to the instrument line at ``q``."""
     q = _joint_vector(robot, q, "q")
-    p_tr = _vector3(p_tr, "trocar point p_tr")
+    p_tr = vector(p_tr, "trocar point p_tr [m]")
     line = robot.instrument_line(q)
     r = p_tr - line.origin_in_base
     return float(np.linalg.norm(r - (r @ line.direction_in_base) * line.direction_in_base))
@@ -208,7 +195,7 @@ def trocar_error_2d(
     what the data held before.
     """
     q = _joint_vector(robot, q, "q")
-    p_tr = _vector3(p_tr, "trocar point p_tr")
+    p_tr = vector(p_tr, "trocar point p_tr [m]")
     model = robot.model
     if data is None:
         data = getattr(robot, "_data", None)
@@ -232,8 +219,8 @@ def trocar_error_2d(
         return TrocarTask2D(error, jacobian, B)
 
     qd = _joint_vector(robot, qd, "qd")
-    pd = np.zeros(3) if pd_tr is None else _vector3(pd_tr, "trocar velocity pd_tr")
-    pdd = np.zeros(3) if pdd_tr is None else _vector3(pdd_tr, "trocar acceleration pdd_tr")
+    pd = np.zeros(3) if pd_tr is None else vector(pd_tr, "trocar velocity pd_tr [m/s]")
+    pdd = np.zeros(3) if pdd_tr is None else vector(pdd_tr, "trocar acceleration pdd_tr [m/s²]")
     pin.forwardKinematics(model, data, q, qd, np.zeros(robot.nq))
     vel = pin.getVelocity(model, data, joint, _LWA)
     acc = pin.getClassicalAcceleration(model, data, joint, _LWA)

@@ -16,14 +16,13 @@ scenario written for one robot's geometry can be written for another (a URDF arm
 
 from __future__ import annotations
 
-import math
-import re
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path as FilePath
 
 import numpy as np
 
+from trocar import validate
 from trocar.errors import ConfigurationError
 from trocar.paths import (
     DEFAULT_HOLD_S,
@@ -59,13 +58,8 @@ PATH_NAMES = ("line", "circle", "helix")
 """The reference paths every scenario defines."""
 
 
-def _vec(name: str, value, n: int = 3) -> np.ndarray:
-    try:
-        out = np.array(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"{name} must be {n} numbers, got {value!r}") from exc
-    if out.shape != (n,) or not np.all(np.isfinite(out)):
-        raise ConfigurationError(f"{name} must be {n} finite numbers, got {value!r}")
+def _frozen_vector(value, where: str, size: int | None = 3) -> np.ndarray:
+    out = validate.vector(value, where, size=size)
     out.flags.writeable = False
     return out
 
@@ -110,14 +104,10 @@ class Scenario:
     description: str = ""
 
     def __post_init__(self) -> None:
-        q = np.array(self.q_nom, dtype=float).reshape(-1)
-        if q.size == 0 or not np.all(np.isfinite(q)):
-            raise ConfigurationError(f"q_nom must be finite numbers, got {self.q_nom!r}")
-        q.flags.writeable = False
-        object.__setattr__(self, "q_nom", q)
+        object.__setattr__(self, "q_nom", _frozen_vector(self.q_nom, "q_nom [m, rad]", None))
         for f in fields(self):
             if f.name == "p_tr" or f.name.endswith(("_from_trocar", "_direction", "_normal")):
-                object.__setattr__(self, f.name, _vec(f.name, getattr(self, f.name)))
+                object.__setattr__(self, f.name, _frozen_vector(getattr(self, f.name), f.name))
         if self.trocar_motion is not None and not isinstance(self.trocar_motion, TrocarMotion):
             raise ConfigurationError(
                 f"trocar_motion must be a TrocarMotion, got {self.trocar_motion!r}"
@@ -239,41 +229,8 @@ class Scenario:
 
 
 # -- scenario files ---------------------------------------------------------------------------
-_PI_EXPR = re.compile(
-    r"^\s*(?P<sign>[+-])?\s*(?P<coef>\d+(\.\d*)?|\.\d+)?\s*\*?\s*pi\s*(/\s*(?P<den>\d+(\.\d*)?))?\s*$"
-)
-
-
-def _angle(value, where: str) -> float:
-    """A number, or ``"pi/4"``, ``"-pi/2"``, ``"2*pi/3"`` [rad]."""
-    if isinstance(value, str):
-        m = _PI_EXPR.match(value)
-        if m is None:
-            raise ConfigurationError(
-                f"{where}: cannot read {value!r}; write a number or an expression like 'pi/4'"
-            )
-        out = (float(m["coef"]) if m["coef"] else 1.0) * math.pi
-        den = float(m["den"]) if m["den"] else 1.0
-        if den == 0.0:
-            raise ConfigurationError(f"{where}: {value!r} divides by zero; write e.g. 'pi/4'")
-        out /= den
-        return -out if m["sign"] == "-" else out
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigurationError(f"{where}: expected a finite number, got {value!r}")
-    return float(value)
-
-
 def _table(data: dict, key: str, where: str, allowed: set[str]) -> dict:
-    table = data.get(key, {})
-    if not isinstance(table, dict):
-        raise ConfigurationError(f"{where}: [{key}] must be a table")
-    unknown = sorted(set(table) - allowed)
-    if unknown:
-        raise ConfigurationError(
-            f"{where}: [{key}]: unknown key(s) {', '.join(unknown)}; allowed: "
-            f"{', '.join(sorted(allowed))}"
-        )
-    return table
+    return validate.table(data.get(key, {}), f"{where}: [{key}]", (), allowed)
 
 
 def _place(table: dict, key: str, section: str, where: str, frames: dict[str, np.ndarray]):
@@ -283,7 +240,7 @@ def _place(table: dict, key: str, section: str, where: str, frames: dict[str, np
         raise ConfigurationError(
             f"{where}: [{section}] relative_to = {rel!r}; use one of {', '.join(frames)}"
         )
-    return frames[rel] + _vec(f"{where}: [{section}] {key}", table[key])
+    return frames[rel] + validate.vector(table[key], f"{where}: [{section}] {key}", "3 numbers [m]")
 
 
 def load_scenario(file, robot) -> Scenario:
@@ -297,16 +254,13 @@ def load_scenario(file, robot) -> Scenario:
         raise ConfigurationError(f"{where}: scenario file not found") from None
     except (OSError, tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigurationError(f"{where}: cannot read the scenario file: {exc}") from None
-    unknown = sorted(set(data) - {"scenario", "trocar", "line", "circle", "helix"})
-    if unknown:
-        raise ConfigurationError(f"{where}: unknown table(s) {', '.join(unknown)}")
+    validate.table(data, where, (), {"scenario", "trocar", "line", "circle", "helix"})
     head = _table(data, "scenario", where, {"name", "robot", "description", "q_nom", "hold"})
     if "q_nom" not in head:
         raise ConfigurationError(f"{where}: [scenario] q_nom is required (the nominal posture)")
-    q_raw = head["q_nom"]
-    if not isinstance(q_raw, list):
-        raise ConfigurationError(f"{where}: [scenario] q_nom must be a list")
-    q_nom = np.array([_angle(v, f"{where}: [scenario] q_nom[{k}]") for k, v in enumerate(q_raw)])
+    q_nom = np.array(
+        validate.number_list(head["q_nom"], f"{where}: [scenario] q_nom", item=validate.angle)
+    )
     written_for = head.get("robot")
     if written_for is not None and written_for != robot.name:
         raise ConfigurationError(
@@ -351,7 +305,7 @@ def load_scenario(file, robot) -> Scenario:
             if key in table:
                 value = table[key]
                 if key == "start_angle":
-                    value = _angle(value, f"{where}: [{section}] {key}")
+                    value = validate.angle(value, f"{where}: [{section}] {key}")
                 kwargs[f"{section}_{key}"] = value
     try:
         return Scenario(**kwargs)
@@ -364,7 +318,6 @@ def _motion(table, p_tr: np.ndarray, where: str) -> TrocarMotion:
     if not isinstance(table, dict) or "kind" not in table:
         raise ConfigurationError(f"{w} must be a table with kind = 'fixed'|'breathing'|'step'")
     kind = table["kind"]
-    args = {k: v for k, v in table.items() if k != "kind"}
     allowed = {
         "fixed": set(),
         "breathing": {"amplitude", "frequency", "direction", "phase"},
@@ -372,9 +325,8 @@ def _motion(table, p_tr: np.ndarray, where: str) -> TrocarMotion:
     }
     if kind not in allowed:
         raise ConfigurationError(f"{w} kind = {kind!r}; use 'fixed', 'breathing' or 'step'")
-    unknown = sorted(set(args) - allowed[kind])
-    if unknown:
-        raise ConfigurationError(f"{w}: unknown key(s) {', '.join(unknown)} for kind {kind!r}")
+    args = {k: v for k, v in table.items() if k != "kind"}
+    validate.table(args, f"{w} (kind {kind!r})", (), allowed[kind])
     try:
         if kind == "fixed":
             return FixedTrocar(p_tr)

@@ -18,8 +18,7 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
-from trocar.validate import finite_number as _finite
-from trocar.validate import vector3 as _vec3
+from trocar.validate import number, vector
 
 __all__ = [
     "BreathingTrocar",
@@ -90,7 +89,7 @@ class FixedTrocar(TrocarMotion):
     """A trocar point that does not move: ``p`` [m] (3,)."""
 
     def __init__(self, p) -> None:
-        self.p0 = _vec3("trocar position", p)
+        self.p0 = vector(p, "trocar position [m]")
 
     def _evaluate(self, t):
         z = np.zeros(3)
@@ -113,11 +112,11 @@ class BreathingTrocar(TrocarMotion):
     """
 
     def __init__(self, p0, amplitude=0.005, frequency=0.25, direction=(0.0, 0.0, 1.0), phase=0.0):
-        self.p0 = _vec3("trocar position p0", p0)
-        self.amplitude = _finite("breathing amplitude [m]", amplitude, nonnegative=True)
-        self.frequency = _finite("breathing frequency [Hz]", frequency, positive=True)
-        self.phase = _finite("breathing phase [rad]", phase)
-        d = _vec3("breathing direction", direction)
+        self.p0 = vector(p0, "trocar position p0 [m]")
+        self.amplitude = number(amplitude, "breathing amplitude [m]", nonnegative=True)
+        self.frequency = number(frequency, "breathing frequency [Hz]", positive=True)
+        self.phase = number(phase, "breathing phase [rad]")
+        d = vector(direction, "breathing direction")
         n = float(np.linalg.norm(d))
         if n < 1e-12:
             raise ConfigurationError("breathing direction must be a non-zero vector")
@@ -160,10 +159,10 @@ class StepTrocar(TrocarMotion):
     """
 
     def __init__(self, p0, offset, t_step, ramp=0.0) -> None:
-        self.p0 = _vec3("trocar position p0", p0)
-        self.offset = _vec3("trocar step offset", offset)
-        self.t_step = _finite("trocar step time t_step [s]", t_step, nonnegative=True)
-        self.ramp = _finite("trocar step ramp [s]", ramp, nonnegative=True)
+        self.p0 = vector(p0, "trocar position p0 [m]")
+        self.offset = vector(offset, "trocar step offset [m]")
+        self.t_step = number(t_step, "trocar step time t_step [s]", nonnegative=True)
+        self.ramp = number(ramp, "trocar step ramp [s]", nonnegative=True)
 
     @property
     def impulse(self) -> np.ndarray:
@@ -251,7 +250,7 @@ class DelayedTrocar(TrocarMotion):
         if not isinstance(inner, TrocarMotion):
             raise ConfigurationError(f"DelayedTrocar takes a TrocarMotion, got {inner!r}")
         self.inner = inner
-        self.delay = _finite("settle delay [s]", delay, nonnegative=True)
+        self.delay = number(delay, "settle delay [s]", nonnegative=True)
         self.p0 = inner.p0.copy()
 
     def _evaluate(self, t):

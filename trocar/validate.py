@@ -71,14 +71,14 @@ def number(
             _message(f"{where} must be a number, got {type(value).__name__} {value!r}", fix)
         )
     out = float(value)
+    if positive and not out > 0:  # NaN included
+        raise error(_message(f"{where} must be > 0, got {out!r}", fix))
+    if nonnegative and not out >= 0:
+        raise error(_message(f"{where} must be >= 0, got {out!r}", fix))
     if not math.isfinite(out):
         raise error(_message(f"{where} is not finite ({out!r}): it must be a finite number", fix))
     if integer and not out.is_integer():
         raise error(_message(f"{where} must be an integer, got {out!r}", fix))
-    if positive and out <= 0:
-        raise error(_message(f"{where} must be > 0, got {out!r}", fix))
-    if nonnegative and out < 0:
-        raise error(_message(f"{where} must be >= 0, got {out!r}", fix))
     return int(out) if integer else out
 
 
@@ -101,19 +101,23 @@ def vector(
 ) -> np.ndarray:
     """``value`` as ``size`` finite floats, a new array of shape ``(size,)`` (``size=None``: any
     non-zero length). Strings and bools are refused, also as entries."""
-    need = "at least one finite number" if size is None else f"{size} finite numbers"
-    if size == 3:
-        need += " (a 3-vector)"
+
+    def need() -> str:
+        if size is None:
+            return "at least one finite number"
+        return f"{size} finite numbers" + (" (a 3-vector)" if size == 3 else "")
+
     if isinstance(value, str | bytes) or not _all_real(value):
-        raise error(_message(f"{where} must be {need}, got {type(value).__name__} {value!r}", fix))
+        got = f"{type(value).__name__} {value!r}"
+        raise error(_message(f"{where} must be {need()}, got {got}", fix))
     try:
         out = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
-        raise error(_message(f"{where} must be {need}, got {value!r}", fix)) from exc
+        raise error(_message(f"{where} must be {need()}, got {value!r}", fix)) from exc
     if out.size == 0 or (size is not None and out.shape != (size,)):
-        raise error(_message(f"{where} must be {need}, got {value!r}", fix))
-    if not np.all(np.isfinite(out)):
-        raise error(_message(f"{where} is not finite ({value!r}): it must be {need}", fix))
+        raise error(_message(f"{where} must be {need()}, got {value!r}", fix))
+    if not np.isfinite(out).all():
+        raise error(_message(f"{where} is not finite ({value!r}): it must be {need()}", fix))
     return out
 
 
@@ -128,13 +132,13 @@ def number_list(
 ) -> tuple[float, ...]:
     """A list read from a file, every entry checked by ``item`` (``number`` or ``angle``) so that
     a message names the entry (``where[2]``). ``size``: the required length (None: any >= 1)."""
-    n = "at least one" if size is None else str(size)
     if (
         not isinstance(value, list | tuple)
         or not value
         or (size is not None and len(value) != size)
     ):
-        raise error(_message(f"{where} must be a list of {n} numbers, got {value!r}", fix))
+        need = "a non-empty list of numbers" if size is None else f"a list of {size} numbers"
+        raise error(_message(f"{where} must be {need}, got {value!r}", fix))
     return tuple(item(v, f"{where}[{i}]", fix, error=error) for i, v in enumerate(value))
 
 

@@ -27,6 +27,7 @@ import numpy as np
 
 from trocar.errors import ConfigurationError
 from trocar.robot.description import LinkInertia, RobotDescription
+from trocar.validate import number
 
 
 def inertia_about_com(link: LinkInertia) -> np.ndarray:
@@ -499,8 +500,7 @@ def repair_inertias(
         raise ConfigurationError(
             f"repair method {method!r} unknown; choose one of {list(REPAIR_METHODS)}"
         )
-    if not (math.isfinite(epsilon) and epsilon > 0):
-        raise ConfigurationError(f"repair epsilon must be > 0 [kg·m²], got {epsilon}")
+    epsilon = number(epsilon, "repair epsilon [kg·m²]", positive=True)
     if method == "mass-matrix" and samples < 1:
         raise ConfigurationError(f"repair samples must be >= 1, got {samples}")
     return _repair_cached(

@@ -11,24 +11,19 @@ All lengths in [m], the mass in [kg]; vectors are in the mounting frame.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import number, string, vector
 
 __all__ = ["Tool"]
 
 
 def _triple(value, what: str) -> tuple[float, float, float]:
-    try:
-        arr = np.asarray(value, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as exc:
-        raise ConfigurationError(f"tool {what} must be 3 numbers, got {value!r}") from exc
-    if arr.shape != (3,) or not np.all(np.isfinite(arr)):
-        raise ConfigurationError(f"tool {what} must be 3 finite numbers, got {value!r}")
-    return (float(arr[0]), float(arr[1]), float(arr[2]))
+    x, y, z = vector(value, f"tool {what}")
+    return (float(x), float(y), float(z))
 
 
 @dataclass(frozen=True)
@@ -51,12 +46,9 @@ class Tool:
     name: str = "tip"
 
     def __post_init__(self) -> None:
-        if not isinstance(self.mount_frame, str) or not self.mount_frame:
-            raise ConfigurationError(
-                f"tool mount_frame must be the name of a frame of the URDF, got {self.mount_frame!r}"
-            )
-        if not isinstance(self.name, str) or not self.name:
-            raise ConfigurationError(f"tool name must be a non-empty string, got {self.name!r}")
+        frame_fix = "give the name of a frame of the URDF (a link or a joint)"
+        string(self.mount_frame, "tool mount_frame", frame_fix, nonempty=True)
+        string(self.name, "tool name", "the name of the tip frame, e.g. 'tip'", nonempty=True)
         axis = np.array(_triple(self.axis, "axis"))
         norm = float(np.linalg.norm(axis))
         if not norm > 1e-9:
@@ -66,21 +58,16 @@ class Tool:
             )
         object.__setattr__(self, "axis", tuple(float(a) for a in axis / norm))
         object.__setattr__(self, "offset", _triple(self.offset, "offset"))
-        length = self.length
-        if isinstance(length, bool) or not isinstance(length, int | float):
-            raise ConfigurationError(f"tool length must be a number [m], got {length!r}")
-        if not (math.isfinite(length) and length > 0.0):
-            raise ConfigurationError(
-                f"tool length must be > 0 [m] (the instrument has zero length otherwise), "
-                f"got {length!r}"
-            )
-        object.__setattr__(self, "length", float(length))
-        mass = self.mass
-        if isinstance(mass, bool) or not isinstance(mass, int | float) or not math.isfinite(mass):
-            raise ConfigurationError(f"tool mass must be a finite number [kg], got {mass!r}")
-        if mass < 0:
-            raise ConfigurationError(f"tool mass must be >= 0 [kg], got {mass!r}")
-        object.__setattr__(self, "mass", float(mass))
+        length = number(
+            self.length,
+            "tool length",
+            "give the instrument's length [m] from its base point to the tip (the instrument has "
+            "zero length otherwise)",
+            positive=True,
+        )
+        object.__setattr__(self, "length", length)
+        mass = number(self.mass, "tool mass [kg]", "0 for a massless instrument", nonnegative=True)
+        object.__setattr__(self, "mass", mass)
 
     @property
     def tip_in_mount(self) -> np.ndarray:

@@ -19,15 +19,16 @@ Two things URDF cannot say, stated here rather than hidden:
 from __future__ import annotations
 
 import math
-import warnings
 from typing import NamedTuple
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from trocar.robot.description import RobotDescription
-from trocar.robot.dh import joint_placement
-from trocar.robot.inertia import RepairReport, check_description, inertia_about_com, repair_inertias
+from trocar.robot.inertia import RepairReport, inertia_about_com
+from trocar.robot.writer import comment_text, consistent_or_repaired
+from trocar.robot.writer import number_text as _f
+from trocar.robot.writer import vector_text as _vec
 
 
 class UrdfModel(NamedTuple):
@@ -43,15 +44,6 @@ class UrdfModel(NamedTuple):
     """Name of the massless tool link (the instrument tip)."""
     armature: tuple[float, ...] = ()
     """Rotor inertias IA [kg·m², kg] that the URDF cannot hold: add them to A."""
-
-
-def _f(x: float) -> str:
-    x = float(x)
-    return "0" if x == 0.0 else repr(x)
-
-
-def _vec(v) -> str:
-    return " ".join(_f(x) for x in v)
 
 
 def _rpy(R: np.ndarray) -> np.ndarray:
@@ -75,19 +67,14 @@ def build_urdf(
 ) -> UrdfModel:
     """The URDF of ``description`` (see the module docstring); ``epsilon`` [kg·m²] and
     ``repair_method`` go to ``repair_inertias`` when a link is inconsistent."""
-    repair = None
-    if not all(c.consistent for c in check_description(description)):
-        from trocar.robot.robot import RepairedParametersWarning
-
-        repair = repair_inertias(description, epsilon=epsilon, method=repair_method)
-        warnings.warn(
-            f"URDF of robot {description.name!r} built from REPAIRED inertial parameters "
-            f"({repair.description.modifications[-1]}); URDF cannot hold inconsistent inertias",
-            RepairedParametersWarning,
-            stacklevel=2,
-        )
-        description = repair.description
-    source = str(description.source).replace("--", "- -")
+    description, repair = consistent_or_repaired(
+        description,
+        epsilon=epsilon,
+        method=repair_method,
+        what="URDF",
+        why="URDF cannot hold inconsistent inertias",
+    )
+    source = comment_text(description.source)
     lines = [
         '<?xml version="1.0"?>',
         f"<robot name={quoteattr(description.name)}>",
@@ -96,7 +83,7 @@ def build_urdf(
         + ", ".join(f"{j.name} {_f(j.inertia.IA)}" for j in description.joints),
     ]
     for mod in description.modifications:
-        lines.append("       modified: " + mod.replace("--", "- -"))
+        lines.append("       modified: " + comment_text(mod))
     lines[-1] += " -->"
     lines.append('  <link name="base_link"/>')
     parent = "base_link"
@@ -118,7 +105,7 @@ def build_urdf(
             f'  <joint name={quoteattr(joint.name)} type="{kind}">',
             f"    <parent link={quoteattr(parent)}/>",
             f"    <child link={quoteattr(child)}/>",
-            "    " + _origin(joint_placement(joint.alpha, joint.d, joint.theta, joint.r)),
+            "    " + _origin(joint.placement),
             '    <axis xyz="0 0 1"/>',
             f'    <limit lower="{_f(joint.q_min)}" upper="{_f(joint.q_max)}" '
             f'effort="{_f(joint.tau_max)}" velocity="{_f(joint.qd_max)}"/>',
@@ -132,7 +119,7 @@ def build_urdf(
         f'  <joint name={quoteattr(tool.name + "_joint")} type="fixed">',
         f"    <parent link={quoteattr(parent)}/>",
         f"    <child link={quoteattr(tool.name)}/>",
-        "    " + _origin(joint_placement(tool.alpha, tool.d, tool.theta, tool.r)),
+        "    " + _origin(tool.placement),
         "  </joint>",
         "</robot>",
         "",
