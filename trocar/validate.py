@@ -157,7 +157,7 @@ def angle(
     forms = "a number [rad] or an expression like 'pi/2', '-pi/2', '2*pi/3'"
     m = _PI_EXPRESSION.match(value)
     if m is None:
-        raise error(_message(f"{where} must be an angle, {forms}; got {value!r}", fix))
+        raise error(_message(f"{where} must be an angle: {forms}; got {value!r}", fix))
     den = float(m["den"]) if m["den"] else 1.0
     if den == 0.0:
         raise error(

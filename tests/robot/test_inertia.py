@@ -11,6 +11,7 @@ import math
 
 import mujoco
 import numpy as np
+import pinocchio as pin
 import pytest
 
 import trocar
@@ -21,6 +22,7 @@ from trocar.robot.inertia import (
     check_description,
     check_link,
     inertia_about_com,
+    inertia_about_origin,
     mass_matrix_definiteness,
     mass_matrix_inertia_regressor,
     measure_mass_matrix_change,
@@ -271,3 +273,120 @@ def test_published_mass_matrix_is_positive_definite(d2m2):
     bad = mass_matrix_definiteness(d2m2.with_inertias(links, "test: ZZ3 = -1"), samples=50)
     assert bad.not_positive_definite == 50 and bad.min_eigenvalue < 0
     assert math.isfinite(bad.min_eigenvalue)
+
+
+# -- cross-checks against Pinocchio's pseudo-inertia and log-Cholesky parameters ---------------
+_SYMORO_IN_PIN_ORDER = ("M", "MX", "MY", "MZ", "XX", "XY", "YY", "XZ", "YZ", "ZZ")
+
+
+def _pin_pseudo_inertia(link: LinkInertia) -> np.ndarray:
+    """The 4×4 pseudo-inertia J = [[Σ_O, h], [hᵀ, M]] of Pinocchio, from the SYMORO parameters."""
+    pi = np.array([getattr(link, k) for k in _SYMORO_IN_PIN_ORDER])
+    return pin.PseudoInertia.FromDynamicParameters(pi).toMatrix()
+
+
+def _random_rotation(rng) -> np.ndarray:
+    q, r = np.linalg.qr(rng.normal(size=(3, 3)))
+    q = q @ np.diag(np.sign(np.diag(r)))
+    return q if np.linalg.det(q) > 0 else -q
+
+
+def _link_from(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> LinkInertia:
+    io = inertia_about_origin(mass, com, inertia_com)
+    link = LinkInertia(MX=mass * com[0], MY=mass * com[1], MZ=mass * com[2], M=mass)
+    return link.with_inertia_origin(io)
+
+
+def _random_bodies(seed: int, n: int) -> list[LinkInertia]:
+    """Half of them real mass distributions (point clouds: consistent), half with principal moments
+    drawn at random around the triangle inequality and the positivity limits (often inconsistent),
+    each at a random orientation and centre of mass, plus D2M2's published links (inconsistent)."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        mass = rng.uniform(0.1, 10.0)
+        com = rng.normal(scale=0.2, size=3)
+        R = _random_rotation(rng)
+        if k % 2 == 0:
+            pts = rng.normal(scale=rng.uniform(0.01, 0.3, size=3), size=(20, 3))
+            pts -= pts.mean(axis=0)
+            sigma = mass / len(pts) * pts.T @ pts
+            ic = np.trace(sigma) * np.eye(3) - sigma
+        else:
+            moments = rng.uniform(-0.2, 1.0, size=3)
+            moments[2] = moments[0] + moments[1] + rng.uniform(-0.3, 0.3)  # near the triangle
+            ic = R @ np.diag(rng.permutation(moments)) @ R.T
+        out.append(_link_from(mass, com, R @ ic @ R.T if k % 2 == 0 else ic))
+    return out + [j.inertia for j in trocar.load_robot("d2m2").description.joints]
+
+
+def test_consistency_is_a_positive_definite_pseudo_inertia():
+    """Wensing et al.: a body is physically consistent exactly when its pseudo-inertia J is
+    positive definite. trocar's check (principal moments of I_c and triangle slack, which it
+    reports) agrees with Pinocchio's J on real and deliberately inconsistent bodies."""
+    bodies = _random_bodies(seed=3, n=400)
+    verdicts = []
+    for link in bodies:
+        c = check_link(link)
+        if abs(c.margin) < 1e-9:  # on the boundary to round-off: either answer is right
+            continue
+        pd = bool(np.linalg.eigvalsh(_pin_pseudo_inertia(link))[0] > 0)
+        assert c.consistent == pd, c.describe()
+        verdicts.append(pd)
+    assert 100 < sum(verdicts) < len(verdicts) - 100  # both kinds, many of each
+
+
+def test_sigma_about_the_centre_of_mass_matches_pinocchio(d2m2, repair_mass_matrix):
+    """The Σ_c the repair works on is the Schur complement of Pinocchio's pseudo-inertia,
+    Σ_O − h hᵀ / M; after the repair it is ⪰ ε 1 (so J is positive definite)."""
+    from trocar.robot.inertia import _sigma_com
+
+    for link in _random_bodies(seed=4, n=50) + [j.inertia for j in d2m2.joints]:
+        J = _pin_pseudo_inertia(link)
+        schur = J[:3, :3] - np.outer(J[:3, 3], J[:3, 3]) / J[3, 3]
+        np.testing.assert_allclose(_sigma_com(link), schur, rtol=0, atol=1e-12)
+    for joint in repair_mass_matrix.description.joints:
+        J = _pin_pseudo_inertia(joint.inertia)
+        assert np.linalg.eigvalsh(J)[0] > 0
+        assert np.linalg.eigvalsh(_sigma_com(joint.inertia))[0] >= EPS * (1 - 1e-6)
+
+
+def test_every_log_cholesky_value_passes_trocars_check():
+    """Pinocchio's log-Cholesky parameters (what identification fits) give consistent bodies
+    only: trocar's check accepts every one, and their pseudo-inertia is the one trocar's
+    parameters give."""
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        theta = rng.normal(scale=0.5, size=10)
+        lc = pin.LogCholeskyParameters(theta)
+        link = LinkInertia(**dict(zip(_SYMORO_IN_PIN_ORDER, lc.toDynamicParameters(), strict=True)))
+        assert check_link(link).consistent
+        np.testing.assert_allclose(
+            _pin_pseudo_inertia(link), lc.toPseudoInertia().toMatrix(), rtol=1e-12, atol=1e-14
+        )
+
+
+def test_log_cholesky_round_trip_against_pinocchio():
+    """Pinocchio maps log-Cholesky parameters to a body and gives no inverse; identification's
+    inverse (a small least squares), then Pinocchio's map, gives the body back."""
+    from trocar.identification.estimate import _INERTIAL, _log_cholesky_start
+
+    bodies = [b for b in _random_bodies(seed=6, n=40) if check_link(b).margin > 1e-6]
+    assert len(bodies) > 20
+    for link in bodies:
+        theta = _log_cholesky_start(np.array([getattr(link, k) for k in _INERTIAL]))
+        back = pin.LogCholeskyParameters(theta).toDynamicParameters()
+        expected = np.array([getattr(link, k) for k in _SYMORO_IN_PIN_ORDER])
+        np.testing.assert_allclose(back, expected, rtol=1e-9, atol=1e-12)
+
+
+def test_a_flat_body_is_consistent_though_its_pseudo_inertia_is_singular():
+    """The boundary rule ``check_link`` keeps: a flat body (I_zz = I_xx + I_yy, all its mass in a
+    plane) is a real body, MuJoCo accepts it; its pseudo-inertia is singular, not positive
+    definite. A body past that boundary is refused by all three."""
+    flat = LinkInertia(XX=1.0, YY=1.0, ZZ=2.0, M=2.0)
+    assert check_link(flat).consistent and _mujoco_accepts(flat)
+    assert np.linalg.eigvalsh(_pin_pseudo_inertia(flat))[0] == pytest.approx(0.0, abs=1e-12)
+    beyond = dataclasses.replace(flat, ZZ=2.0 + 1e-6)
+    assert not check_link(beyond).consistent and not _mujoco_accepts(beyond)
+    assert np.linalg.eigvalsh(_pin_pseudo_inertia(beyond))[0] < 0

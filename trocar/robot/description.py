@@ -105,6 +105,19 @@ class LinkInertia:
         )
 
 
+def inertia_about_com(link: LinkInertia) -> np.ndarray:
+    """``I_c = I_O − M (|c|² 1 − c cᵀ)`` [kg·m²]: the inertia about the centre of mass, in the
+    link frame's axes."""
+    c = link.com
+    return link.inertia_origin - link.M * (float(c @ c) * np.eye(3) - np.outer(c, c))
+
+
+def inertia_about_origin(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
+    """Parallel-axis theorem: ``I_O = I_c + M (|c|² 1 − c cᵀ)`` [kg·m²]."""
+    c = np.asarray(com, dtype=float)
+    return inertia_com + mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
+
+
 @dataclass(frozen=True)
 class DHJoint:
     """One row of the modified-DH table plus the joint's limits and its link's inertia.
@@ -278,14 +291,9 @@ class RobotDescription:
             if link.M <= 0:
                 links.append(replace(link, FV=link.FV * f_fv, FS=link.FS * f_fs))
                 continue
-            c = link.com
-            i_com = link.inertia_origin - link.M * (np.dot(c, c) * np.eye(3) - np.outer(c, c))
             m_new = link.M * f_m
             ms_new = link.first_moment * f_ms
-            c_new = ms_new / m_new
-            i_origin = i_com * f_i + m_new * (
-                np.dot(c_new, c_new) * np.eye(3) - np.outer(c_new, c_new)
-            )
+            i_origin = inertia_about_origin(m_new, ms_new / m_new, inertia_about_com(link) * f_i)
             new = link.with_inertia_origin(i_origin)
             links.append(
                 replace(
@@ -403,13 +411,23 @@ def _parse_limits(lim: dict, where: str) -> dict[str, float]:
     }
 
 
+_PHYSICAL = {
+    "M": "M is the link's mass [kg]",
+    "IA": "IA is the rotor inertia [kg·m², kg on a prismatic joint]",
+    "FV": "FV is the viscous friction [N·m·s/rad, N·s/m]",
+    "FS": "FS is the Coulomb friction [N·m, N]",
+}
+"""The parameters that cannot be negative, and what they are."""
+
+
 def _parse_inertia(inert: dict, where: str) -> LinkInertia:
     """The 13 SYMORO parameters; mass, rotor inertia and friction >= 0."""
-    values = {}
-    for key in INERTIA_KEYS:
-        physical = key in ("M", "IA", "FV", "FS")
-        fix = f"a negative {'mass' if key == 'M' else key} is not physical" if physical else ""
-        values[key] = _number(inert[key], f"{where}.{key}", fix, nonnegative=physical)
+    values = {
+        key: _number(
+            inert[key], f"{where}.{key}", _PHYSICAL.get(key, ""), nonnegative=key in _PHYSICAL
+        )
+        for key in INERTIA_KEYS
+    }
     return LinkInertia(**values)
 
 

@@ -14,6 +14,16 @@ joint-space inertia A(q): many inertia parameters do not act on the dynamics of 
 norm (``method="nearest"``) can change A much more than needed. Nothing is ever repaired silently:
 every repaired description lists the change in ``modifications``, and the ``RepairReport`` holds
 the per-link changes and the measured change of A(q), b(q, q̇) and g(q).
+
+Pinocchio has the same quantities: ``pin.PseudoInertia`` (J = [[Σ_O, h], [hᵀ, M]], consistent
+exactly when J ≻ 0, Σ_c being its Schur complement) and ``pin.LogCholeskyParameters`` (a map onto
+the consistent bodies, which ``trocar.identification`` fits). This module keeps its own few lines
+for two reasons. The check reports more than a yes/no: the principal moments of I_c and the
+triangle slack, which the error messages and ``trocar robot show`` name. And the repair is pinned:
+the repaired D2M2 parameters are what every published result was computed with, and Pinocchio's
+route to I_c and Σ_c rounds differently (by 1e-16 kg·m² on D2M2's link 4), which would move them.
+``tests/robot/test_inertia.py`` checks both against Pinocchio (J ≻ 0 against ``check_link`` on
+real and deliberately inconsistent bodies, Σ_c against J's Schur complement, log-Cholesky values).
 """
 
 from __future__ import annotations
@@ -26,20 +36,13 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
-from trocar.robot.description import LinkInertia, RobotDescription
+from trocar.robot.description import (
+    LinkInertia,
+    RobotDescription,
+    inertia_about_com,
+    inertia_about_origin,
+)
 from trocar.validate import number
-
-
-def inertia_about_com(link: LinkInertia) -> np.ndarray:
-    """``I_c = I_O − M (|c|² 1 − c cᵀ)`` [kg·m²]."""
-    c = link.com
-    return link.inertia_origin - link.M * (float(c @ c) * np.eye(3) - np.outer(c, c))
-
-
-def inertia_about_origin(mass: float, com: np.ndarray, inertia_com: np.ndarray) -> np.ndarray:
-    """Parallel-axis theorem: ``I_O = I_c + M (|c|² 1 − c cᵀ)`` [kg·m²]."""
-    c = np.asarray(com, dtype=float)
-    return inertia_com + mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
 
 
 @dataclass(frozen=True)
@@ -75,7 +78,11 @@ class LinkConsistency:
 
 
 def check_link(link: LinkInertia, index: int = 0, name: str = "") -> LinkConsistency:
-    """Consistency of one link's SYMORO parameters (see module docstring)."""
+    """Consistency of one link's SYMORO parameters (see module docstring).
+
+    The same verdict as a positive definite ``pin.PseudoInertia`` away from the boundary; kept for
+    what it reports (principal moments, triangle slack) and for its boundary rule: a flat body
+    (triangle equality, Σ_c singular) is accepted, as MuJoCo accepts it."""
     ic = inertia_about_com(link)
     ic = 0.5 * (ic + ic.T)
     eig = np.linalg.eigvalsh(ic)
