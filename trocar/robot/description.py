@@ -118,8 +118,24 @@ def inertia_about_origin(mass: float, com: np.ndarray, inertia_com: np.ndarray) 
     return inertia_com + mass * (float(c @ c) * np.eye(3) - np.outer(c, c))
 
 
+class JointKind:
+    """``sigma`` and ``is_prismatic`` of a joint from its ``type`` (``"R"`` or ``"P"``): shared by
+    the modified-DH joints and the URDF joints."""
+
+    type: str
+
+    @property
+    def sigma(self) -> int:
+        """SYMORO's sigma: 0 revolute, 1 prismatic."""
+        return 1 if self.type == "P" else 0
+
+    @property
+    def is_prismatic(self) -> bool:
+        return self.type == "P"
+
+
 @dataclass(frozen=True)
-class DHJoint:
+class DHJoint(JointKind):
     """One row of the modified-DH table plus the joint's limits and its link's inertia.
 
     ``alpha`` [rad], ``d`` [m], ``theta`` offset [rad], ``r`` offset [m]; the joint variable q adds
@@ -139,15 +155,6 @@ class DHJoint:
     tau_max: float
     inertia: LinkInertia
     notes: tuple[str, ...] = ()
-
-    @property
-    def sigma(self) -> int:
-        """SYMORO's sigma: 0 revolute, 1 prismatic."""
-        return 1 if self.type == "P" else 0
-
-    @property
-    def is_prismatic(self) -> bool:
-        return self.type == "P"
 
     @property
     def placement(self) -> np.ndarray:

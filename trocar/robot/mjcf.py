@@ -104,13 +104,8 @@ def build_mjcf(
             f"{description.source}: link(s) {massless} have zero mass; MuJoCo needs a positive "
             "mass and inertia on every moving body: give them a (small) mass in the robot file"
         )
-    description, repair = consistent_or_repaired(
-        description,
-        epsilon=epsilon,
-        method=repair_method,
-        what="MJCF",
-        why="MuJoCo refuses inconsistent bodies",
-    )
+    why = "MuJoCo refuses inconsistent bodies"
+    description, repair = consistent_or_repaired(description, epsilon, repair_method, "MJCF", why)
     lines = _header_lines(description, timestep, integrator) + _body_lines(description)
     lines += ["  </worldbody>", "  <actuator>"]
     for joint in description.joints:

@@ -67,13 +67,8 @@ def build_urdf(
 ) -> UrdfModel:
     """The URDF of ``description`` (see the module docstring); ``epsilon`` [kg·m²] and
     ``repair_method`` go to ``repair_inertias`` when a link is inconsistent."""
-    description, repair = consistent_or_repaired(
-        description,
-        epsilon=epsilon,
-        method=repair_method,
-        what="URDF",
-        why="URDF cannot hold inconsistent inertias",
-    )
+    why = "URDF cannot hold inconsistent inertias"
+    description, repair = consistent_or_repaired(description, epsilon, repair_method, "URDF", why)
     source = comment_text(description.source)
     lines = [
         '<?xml version="1.0"?>',

@@ -41,7 +41,7 @@ import pinocchio as pin
 
 from trocar import validate
 from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFileError
-from trocar.robot.description import LinkInertia, RobotDescription, parse_robot_table
+from trocar.robot.description import JointKind, LinkInertia, RobotDescription, parse_robot_table
 from trocar.robot.pinocchio_model import build_pinocchio_model
 from trocar.robot.tool import Tool
 from trocar.robot.urdf_chain import (
@@ -87,13 +87,13 @@ def _matrix_tuple(T: np.ndarray) -> tuple[tuple[float, ...], ...]:
 
 
 @dataclass(frozen=True)
-class UrdfJoint:
+class UrdfJoint(JointKind):
     """One joint of the chain (moving about / along its local z axis) and the body it carries.
 
     ``placement_rows``: 4×4 placement of this joint frame in the previous one at q = 0 [m].
     ``type``: ``"R"`` revolute or ``"P"`` prismatic. Limits ``q_min``/``q_max`` [rad, m],
     ``qd_max`` [rad/s, m/s], ``tau_max`` [N·m, N]. ``inertia``: SYMORO parameters of the body in
-    this joint frame, with IA, FV, FS (``LinkInertia``). ``urdf_name``: the URDF joint's name.
+    this joint frame, with IA, FV, FS (``LinkInertia``). ``name``: the URDF joint's name.
     """
 
     name: str
@@ -110,15 +110,6 @@ class UrdfJoint:
     def placement(self) -> np.ndarray:
         """4×4 placement of this joint frame in the previous one at q = 0 [m]."""
         return np.array(self.placement_rows)
-
-    @property
-    def sigma(self) -> int:
-        """SYMORO's sigma: 0 revolute, 1 prismatic."""
-        return 1 if self.type == "P" else 0
-
-    @property
-    def is_prismatic(self) -> bool:
-        return self.type == "P"
 
 
 @dataclass(frozen=True)

@@ -34,11 +34,12 @@ def comment_text(text: str) -> str:
 
 
 def consistent_or_repaired(
-    description: RobotDescription, *, epsilon: float, method: str, what: str, why: str
+    description: RobotDescription, epsilon: float, method: str, what: str, why: str
 ) -> tuple[RobotDescription, RepairReport | None]:
     """``(description, None)`` when every link is consistent, else the repaired description and
-    its report, with a ``RepairedParametersWarning`` naming ``what`` is built and ``why``. A URDF
-    robot is repaired body by body (``repair_urdf_inertias``, its change of A(q) measured)."""
+    its report, with a ``RepairedParametersWarning`` naming ``what`` is built and ``why``.
+    ``epsilon`` [kg·m²] and ``method`` go to ``repair_inertias``; a URDF robot is repaired body by
+    body (``repair_urdf_inertias``, its change of A(q) measured)."""
     if all(c.consistent for c in check_description(description)):
         return description, None
     from trocar.robot.robot import RepairedParametersWarning
