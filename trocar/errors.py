@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterable
+
 
 class TrocarError(Exception):
     """Root of every error raised on purpose by trocar."""
@@ -23,13 +25,17 @@ class NotPositiveDefiniteError(ConfigurationError):
     """The joint-space inertia A(q) (or a task mobility built from it) is not positive definite
     at a configuration: the inertial parameters are not usable there. ``q`` [m, rad] is where."""
 
-    def __init__(self, message: str, *, q=None):
+    def __init__(self, message: str, *, q: Iterable[float] | None = None) -> None:
         super().__init__(message)
-        self.q = None if q is None else [float(x) for x in q]
+        self.q: list[float] | None = None if q is None else [float(x) for x in q]
 
     @classmethod
-    def at(cls, q, what: str = "the joint-space inertia A(q)", whose: str = "the inertial "
-           "parameters") -> NotPositiveDefiniteError:  # fmt: skip
+    def at(
+        cls,
+        q: Iterable[float] | None,
+        what: str = "the joint-space inertia A(q)",
+        whose: str = "the inertial parameters",
+    ) -> NotPositiveDefiniteError:
         """The one message: what, where, and what to do."""
         where = "at this configuration" if q is None else f"at q = {[float(x) for x in q]}"
         return cls(
@@ -49,7 +55,9 @@ class SimulationDiverged(TrocarError):
     The partial log is still written; ``log_path`` says where, ``step`` when it stopped.
     """
 
-    def __init__(self, message: str, *, step: int | None = None, log_path: str | None = None):
+    def __init__(
+        self, message: str, *, step: int | None = None, log_path: str | None = None
+    ) -> None:
         super().__init__(message)
         self.step = step
         self.log_path = log_path

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_solve
 
-from trocar.control.hierarchical import OperationalTrocarLaw
+from trocar.control.hierarchical import OperationalTrocarLaw, task_rates
 from trocar.control.law import ControlOutput, Reference
 from trocar.control.opspace import factor_mass_matrix, task_inertia
 
@@ -30,11 +30,11 @@ class AugmentedTrocarLaw(OperationalTrocarLaw):
 
     name = "augmented"
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
         L = factor_mass_matrix(A, q)
         Jz = np.vstack((J1, task.jacobian))
-        drift = np.concatenate((dJ1qd, task.bias_acceleration))
+        drift = np.concatenate((dJ1qd, task_rates(task)[1]))
         zdd = np.concatenate((xdd1, edd))
         tz = task_inertia(Jz, L, self.singularity_damping)
         qdd = tz.Jbar @ (zdd - drift) + tz.N @ cho_solve(L, posture, check_finite=False)

@@ -19,12 +19,15 @@ augmented laws add.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from trocar.control.hierarchical import OperationalTrocarLaw
+from trocar.control.hierarchical import OperationalTrocarLaw, task_rates
 from trocar.control.law import ControlOutput, Reference
 from trocar.control.opspace import factor_mass_matrix, task_inertia
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 
 class DampedPostureLaw(OperationalTrocarLaw):
@@ -35,7 +38,9 @@ class DampedPostureLaw(OperationalTrocarLaw):
     IGNORED_OPTIONS = ("kp_trocar", "kd_trocar", "kp_posture", "q_posture")
     """Options of the trocar-task laws that this law has no use for: refused, not ignored."""
 
-    def __init__(self, robot, alpha: float = -4600.0, beta: float = 150.0, **options) -> None:
+    def __init__(
+        self, robot: Robot, alpha: float = -4600.0, beta: float = 150.0, **options: Any
+    ) -> None:
         unused = sorted(set(options) & set(self.IGNORED_OPTIONS))
         if unused:
             raise ConfigurationError(
@@ -63,12 +68,12 @@ class DampedPostureLaw(OperationalTrocarLaw):
             p.pop(k, None)
         return p
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, _edd, _posture = self._terms(q, qd, ref)
         L = factor_mass_matrix(A, q)
         t1 = task_inertia(J1, L, self.singularity_damping)
         grad_phi = 2.0 * task.jacobian.T @ task.error
-        gamma_null = self.alpha * grad_phi - self.beta * task.jacobian.T @ task.velocity
+        gamma_null = self.alpha * grad_phi - self.beta * task.jacobian.T @ task_rates(task)[0]
         gamma_null = gamma_null - self.posture_damping * qd + h
         F = t1.Lambda @ (xdd1 - dJ1qd) + t1.Jbar.T @ h
         tau = J1.T @ F + t1.N.T @ gamma_null

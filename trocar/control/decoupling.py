@@ -31,11 +31,13 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import cho_factor, cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
 from trocar.instrument import TrocarGeometry, trocar_geometry
+from trocar.robot.protocol import Robot
 
 __all__ = [
     "DEFAULT_ALPHA",
@@ -104,7 +106,7 @@ class DecouplingTerms(NamedTuple):
     """Γ = Jᵀ F + (I − Jᵀ J̄ᵀ) Γ_null + friction compensation (nq,) [N, N·m], before saturation."""
 
 
-def gain_matrix(value, name: str, dim: int = 3) -> np.ndarray:
+def gain_matrix(value: ArrayLike, name: str, dim: int = 3) -> np.ndarray:
     """A task gain as a (dim×dim) matrix, from a scalar, a (dim,) diagonal or a (dim×dim)
     symmetric positive semi-definite matrix; ``ConfigurationError`` otherwise."""
     g = np.asarray(value, dtype=float)
@@ -124,7 +126,7 @@ def gain_matrix(value, name: str, dim: int = 3) -> np.ndarray:
     return g.copy()
 
 
-def _gain_for_log(K: np.ndarray):
+def _gain_for_log(K: np.ndarray) -> float | list[float] | list[list[float]]:
     """A gain matrix as JSON: a scalar if isotropic, the diagonal if diagonal, else nested lists."""
     d = np.diag(K)
     if np.array_equal(K, np.diag(d)):
@@ -132,7 +134,9 @@ def _gain_for_log(K: np.ndarray):
     return K.tolist()
 
 
-def pd_acceleration(x, xd, ref: Reference, kp: np.ndarray, kd: np.ndarray) -> np.ndarray:
+def pd_acceleration(
+    x: np.ndarray, xd: np.ndarray, ref: Reference, kp: np.ndarray, kd: np.ndarray
+) -> np.ndarray:
     """Ẍ* = Ẍ_d + K_d (Ẋ_d − Ẋ) + K_p (X_d − X) [m/s²] for tip position ``x`` [m] and velocity
     ``xd`` [m/s]; ``kp`` [1/s²], ``kd`` [1/s] are 3×3 matrices."""
     return ref.xdd_d + kd @ (ref.xd_d - xd) + kp @ (ref.x_d - x)
@@ -150,7 +154,7 @@ def damped_task_inertia(mobility: np.ndarray, floor: float) -> tuple[np.ndarray,
     return 0.5 * (Lambda + Lambda.T), lambda2
 
 
-def _checked(named: dict[str, tuple[object, tuple[int, ...]]]) -> list[np.ndarray]:
+def _checked(named: dict[str, tuple[ArrayLike, tuple[int, ...]]]) -> list[np.ndarray]:
     """The values of ``{what: (value, shape)}`` as float arrays of the given shapes, all finite;
     otherwise ``ConfigurationError`` naming the first bad one. One finiteness test for all (this
     runs at every control tick); the names are looked at only on failure."""
@@ -186,14 +190,14 @@ class DecouplingLaw(ControlLaw):
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         reading: str = "compensated",
         *,
-        kp=DEFAULT_KP,
-        kd=DEFAULT_KD,
+        kp: ArrayLike = DEFAULT_KP,
+        kd: ArrayLike = DEFAULT_KD,
         alpha: float = DEFAULT_ALPHA,
         friction_compensation: bool = False,
-        tau_limit=None,
+        tau_limit: ArrayLike | None = None,
         singularity_damping: float = DEFAULT_SINGULARITY_DAMPING,
     ) -> None:
         if reading not in READINGS:
@@ -248,10 +252,12 @@ class DecouplingLaw(ControlLaw):
             "singularity_damping": self.singularity_damping,
         }
 
-    def check_inputs(self, q, qd, ref: Reference):
+    def check_inputs(
+        self, q: np.ndarray, qd: np.ndarray, ref: Reference
+    ) -> tuple[np.ndarray, np.ndarray, Reference]:
         """(q, q̇, reference) as float arrays, or ``ConfigurationError`` naming the bad input."""
         nq = self.nq
-        named = {
+        named: dict[str, tuple[ArrayLike, tuple[int, ...]]] = {
             "measured joint position q": (q, (nq,)),
             "measured joint velocity qd": (qd, (nq,)),
             "reference tip position x_d": (ref.x_d, (3,)),
@@ -265,7 +271,7 @@ class DecouplingLaw(ControlLaw):
         ref = Reference(*fields)
         return q, qd, ref
 
-    def terms(self, q, qd, ref: Reference) -> DecouplingTerms:
+    def terms(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> DecouplingTerms:
         """Evaluate eq. (15) at measured ``q`` [m, rad], ``qd`` [m/s, rad/s], returning every term."""
         q, qd, ref = self.check_inputs(q, qd, ref)
         robot = self.robot
@@ -320,7 +326,7 @@ class DecouplingLaw(ControlLaw):
             tau=tau,
         )
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         """Joint torque [N, N·m] of eq. (15) for the measured state and the reference."""
         t = self.terms(q, qd, ref)
         tau, n_saturated = self.saturate(t.tau)

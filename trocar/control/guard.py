@@ -71,7 +71,7 @@ class TrocarGuard(ControlLaw):
             "hold_damping_ratio": self.hold_damping_ratio,
         }
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         self._step += 1
         if self.q_hold is None:
             out = self.law.compute(q, qd, ref)

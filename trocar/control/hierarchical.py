@@ -23,12 +23,14 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.control.opspace import check_finite, factor_mass_matrix, gain, task_inertia
 from trocar.errors import ConfigurationError, TrocarError
-from trocar.instrument import trocar_error_2d
+from trocar.instrument import TrocarTask2D, trocar_error_2d
+from trocar.robot.protocol import Robot
 
 
 class TrocarLawTerms(NamedTuple):
@@ -48,14 +50,22 @@ class TrocarLawTerms(NamedTuple):
     """Tip Jacobian (3, nq)."""
     dJ1qd: np.ndarray
     """J̇ q̇ of the tip [m/s²]."""
-    task: object
-    """The 2-D trocar task (``trocar.instrument.TrocarTask2D``)."""
+    task: TrocarTask2D
+    """The 2-D trocar task."""
     xdd1: np.ndarray
     """Commanded tip acceleration [m/s²]."""
     edd: np.ndarray
     """Commanded trocar-error acceleration [m/s²]."""
     posture: np.ndarray
     """Posture acceleration (damping, optional stiffness) [m/s², rad/s²]."""
+
+
+def task_rates(task: TrocarTask2D) -> tuple[np.ndarray, np.ndarray]:
+    """(ė [m/s], ë at q̈ = 0 [m/s²]) of a trocar task, which ``trocar_error_2d`` computes whenever
+    it is given q̇ (``OperationalTrocarLaw._terms`` always gives it)."""
+    if task.velocity is None or task.bias_acceleration is None:
+        raise TrocarError("the trocar task was computed without qd: its rates are unknown")
+    return task.velocity, task.bias_acceleration
 
 
 class OperationalTrocarLaw(ControlLaw):
@@ -69,17 +79,17 @@ class OperationalTrocarLaw(ControlLaw):
 
     def __init__(
         self,
-        robot,
-        kp: float = 3000.0,
-        kd: float = 25.0,
-        kp_trocar: float = 3000.0,
-        kd_trocar: float = 25.0,
-        posture_damping: float = 1.0,
-        q_posture=None,
-        kp_posture: float = 0.0,
+        robot: Robot,
+        kp: ArrayLike = 3000.0,
+        kd: ArrayLike = 25.0,
+        kp_trocar: ArrayLike = 3000.0,
+        kd_trocar: ArrayLike = 25.0,
+        posture_damping: ArrayLike = 1.0,
+        q_posture: ArrayLike | None = None,
+        kp_posture: ArrayLike = 0.0,
         friction_compensation: bool = False,
         singularity_damping: float = 1e-6,
-        tau_limit=None,
+        tau_limit: ArrayLike | None = None,
     ) -> None:
         super().__init__(robot, tau_limit)
         self.kp = gain(kp, 3, "kp")
@@ -111,7 +121,7 @@ class OperationalTrocarLaw(ControlLaw):
             "tau_limit": None if self.tau_limit is None else self.tau_limit.tolist(),
         }
 
-    def _terms(self, q, qd, ref: Reference) -> TrocarLawTerms:
+    def _terms(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> TrocarLawTerms:
         """Everything the laws need at this state (a named tuple: unpack it or use the names)."""
         q = check_finite("q (measured joint position)", q)
         qd = check_finite("qd (measured joint velocity)", qd)
@@ -130,13 +140,15 @@ class OperationalTrocarLaw(ControlLaw):
         # breathing trocar's ẍ_Tr is ~0.01 m/s², a few µm of error at these gains).
         task = trocar_error_2d(robot, q, p_tr, qd, pd_tr, None)
         xdd1 = xdd_d + self.kd * (xd_d - J1 @ qd) + self.kp * (x_d - x)
-        edd = -self.kp_trocar * task.error - self.kd_trocar * task.velocity
+        edd = -self.kp_trocar * task.error - self.kd_trocar * task_rates(task)[0]
         posture = -self.posture_damping * qd
         if self.q_posture is not None:
             posture = posture + self.kp_posture * (self.q_posture - q)
         return TrocarLawTerms(q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture)
 
-    def _finish(self, tau, qd, x, task, A_chol=None) -> ControlOutput:
+    def _finish(
+        self, tau: np.ndarray, qd: np.ndarray, x: np.ndarray, task: TrocarTask2D
+    ) -> ControlOutput:
         if self.friction_compensation:
             tau = tau + self.robot.friction(qd)
         if not np.all(np.isfinite(tau)):
@@ -153,14 +165,14 @@ class HierarchicalTrocarLaw(OperationalTrocarLaw):
 
     name = "hierarchical"
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         q, qd, A, h, x, J1, dJ1qd, task, xdd1, edd, posture = self._terms(q, qd, ref)
         L = factor_mass_matrix(A, q)
         t1 = task_inertia(J1, L, self.singularity_damping)
         qdd1 = t1.Jbar @ (xdd1 - dJ1qd)
         J21 = task.jacobian @ t1.N
         t2 = task_inertia(J21, L, self.singularity_damping)
-        qdd = qdd1 + t2.Jbar @ (edd - task.bias_acceleration - task.jacobian @ qdd1)
+        qdd = qdd1 + t2.Jbar @ (edd - task_rates(task)[1] - task.jacobian @ qdd1)
         N21 = t1.N - t2.Jbar @ J21
         qdd = qdd + N21 @ cho_solve(L, posture, check_finite=False)
         tau = A @ qdd + h

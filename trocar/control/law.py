@@ -8,11 +8,13 @@ loop, from a ``Robot`` (the controller's model, which may differ from the plant'
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 
 class Reference(NamedTuple):
@@ -30,7 +32,12 @@ class Reference(NamedTuple):
     """Trocar velocity [m/s] (3,), None when the trocar is fixed or its velocity is unknown."""
 
     @staticmethod
-    def fixed(x_d, p_tr, xd_d=None, xdd_d=None) -> Reference:
+    def fixed(
+        x_d: ArrayLike,
+        p_tr: ArrayLike,
+        xd_d: ArrayLike | None = None,
+        xdd_d: ArrayLike | None = None,
+    ) -> Reference:
         """A reference with zero desired velocity/acceleration unless given."""
         z = np.zeros(3)
         return Reference(
@@ -67,7 +74,7 @@ class ControlLaw(ABC):
 
     name: str = "law"
 
-    def __init__(self, robot, tau_limit=None) -> None:
+    def __init__(self, robot: Robot, tau_limit: ArrayLike | None = None) -> None:
         self.robot = robot
         self.nq = robot.nq
         if isinstance(tau_limit, str):
@@ -78,7 +85,7 @@ class ControlLaw(ABC):
                 )
             tau_limit = robot.tau_max
         if tau_limit is None:
-            self.tau_limit = None
+            self.tau_limit: np.ndarray | None = None
         else:
             lim = np.broadcast_to(np.asarray(tau_limit, dtype=float), (robot.nq,)).copy()
             if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
@@ -92,7 +99,7 @@ class ControlLaw(ABC):
     def reset(self) -> None:  # noqa: B027 - optional hook, most laws have no state
         """Forget any internal state (filters, guard latch) before a new run."""
 
-    def parameters(self) -> dict:
+    def parameters(self) -> dict[str, Any]:
         """Gains and options, JSON-serialisable, for the log's metadata."""
         return {"name": self.name}
 

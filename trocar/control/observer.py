@@ -31,10 +31,12 @@ the low-pass keeps the estimate's noise out of the torque).
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import solve_discrete_are
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 DEFAULT_TRACKING_INDEX = 0.1
 """Default tracking index λ = σ_d T² / σ_m of every joint (the ratio of the disturbance's effect
@@ -82,10 +84,10 @@ class ModelObserver:
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         period: float = 1e-3,
-        sigma_measurement=None,
-        sigma_disturbance=None,
+        sigma_measurement: ArrayLike | None = None,
+        sigma_disturbance: ArrayLike | None = None,
         friction: bool = True,
         prediction: str = "midpoint",
         tracking_index: float = DEFAULT_TRACKING_INDEX,
@@ -141,7 +143,12 @@ class ModelObserver:
             "gain": self.gain.tolist(),
         }
 
-    def update(self, q_measured, tau_applied, qd_initial=None) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self,
+        q_measured: np.ndarray,
+        tau_applied: np.ndarray | None,
+        qd_initial: np.ndarray | None = None,
+    ) -> tuple[np.ndarray, np.ndarray]:
         """One period: predict with ``tau_applied`` (held during the period that just ended),
         correct with ``q_measured``; returns the estimates (q̂, q̂d). The first call initialises
         the estimate at the measurement (velocity ``qd_initial``, zero when None)."""
@@ -150,6 +157,11 @@ class ModelObserver:
             self.q = q_m.copy()
             self.qd = np.zeros_like(q_m) if qd_initial is None else np.array(qd_initial, float)
             return self.q.copy(), self.qd.copy()
+        if tau_applied is None:
+            raise ConfigurationError(
+                "the observer needs the torque applied during the last period: tau_applied may "
+                "be None only on the first update after reset()"
+            )
         T = self.period
         fd = self.robot.forward_dynamics
         acc0 = fd(self.q, self.qd, tau_applied, with_friction=self.friction)
@@ -196,7 +208,7 @@ class ObservedLaw(ControlLaw):
         self._blend = observer.period / (tc + observer.period)
         self._d_filtered = np.zeros(law.robot.nq)
         self.name = f"{law.name}+{'dob' if compensate_disturbance else 'observer'}"
-        self._tau_prev = None
+        self._tau_prev: np.ndarray | None = None
 
     def reset(self) -> None:
         self.law.reset()
@@ -211,7 +223,7 @@ class ObservedLaw(ControlLaw):
             "observer": self.observer.describe(),
         }
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         if self._tau_prev is None:
             q_hat, qd_hat = self.observer.update(q, None, qd_initial=qd)
         else:

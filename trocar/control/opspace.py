@@ -11,9 +11,13 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 from scipy.linalg import cho_factor, cho_solve
 
 from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
+
+MassFactor = tuple[np.ndarray, bool]
+"""A Cholesky factor of A as ``scipy.linalg.cho_factor`` returns it: (factor, lower)."""
 
 
 class TaskInertia(NamedTuple):
@@ -29,7 +33,7 @@ class TaskInertia(NamedTuple):
     """True when the mobility was regularised at this state."""
 
 
-def check_finite(name: str, value) -> np.ndarray:
+def check_finite(name: str, value: ArrayLike) -> np.ndarray:
     """``value`` as a float array, or a TrocarError naming ``name`` when it holds NaN/inf."""
     arr = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(arr)):
@@ -40,7 +44,7 @@ def check_finite(name: str, value) -> np.ndarray:
     return arr
 
 
-def gain(value, size: int, name: str) -> np.ndarray:
+def gain(value: ArrayLike, size: int, name: str) -> np.ndarray:
     """A gain given as a scalar or a vector, as a (size,) array; must be finite and ≥ 0."""
     g = np.broadcast_to(np.asarray(value, dtype=float), (size,)).copy()
     if not np.all(np.isfinite(g)) or np.any(g < 0):
@@ -48,7 +52,7 @@ def gain(value, size: int, name: str) -> np.ndarray:
     return g
 
 
-def factor_mass_matrix(A: np.ndarray, q=None):
+def factor_mass_matrix(A: np.ndarray, q: np.ndarray | None = None) -> MassFactor:
     """Cholesky factor of A; ``NotPositiveDefiniteError`` (naming ``q`` when given) when A is
     not positive definite."""
     try:
@@ -57,7 +61,7 @@ def factor_mass_matrix(A: np.ndarray, q=None):
         raise NotPositiveDefiniteError.at(q) from exc
 
 
-def task_inertia(J: np.ndarray, A_chol, eps: float = 1e-6) -> TaskInertia:
+def task_inertia(J: np.ndarray, A_chol: MassFactor, eps: float = 1e-6) -> TaskInertia:
     """Λ, J̄ and N for task Jacobian ``J`` (m×nq), with damping below mobility eigenvalue ``eps``."""
     AinvJt = cho_solve(A_chol, J.T, check_finite=False)
     mob = J @ AinvJt

@@ -49,7 +49,7 @@ class ZohCompensated(ControlLaw):
             "zoh_compensation": {"period_s": self.period, "friction": self.friction},
         }
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         q = np.asarray(q, dtype=float)
         qd = np.asarray(qd, dtype=float)
         h = 0.5 * self.period

@@ -33,7 +33,7 @@ __all__ = [
 ]
 
 
-def __getattr__(name):
+def __getattr__(name: str) -> type:
     if name == "MujocoPlant":
         from trocar.sim.mujoco_plant import MujocoPlant
 

@@ -16,7 +16,7 @@ import json
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -142,7 +142,7 @@ class Log:
                 )
 
     # -- files --------------------------------------------------------------------------------
-    def save(self, path, *, compress: bool = False) -> Path:
+    def save(self, path: str | Path, *, compress: bool = False) -> Path:
         """Write the log as an NPZ file (arrays + ``metadata`` JSON string); returns the path."""
         path = Path(path)
         if path.suffix != ".npz":
@@ -151,12 +151,12 @@ class Log:
         meta = dict(self.metadata)
         meta["format"] = FORMAT_NAME
         meta["format_version"] = FORMAT_VERSION
-        payload = self.arrays()
+        payload: dict[str, Any] = self.arrays()
         payload["metadata"] = np.array(json.dumps(meta, default=_json_default, sort_keys=True))
         (np.savez_compressed if compress else np.savez)(path, **payload)
         return path
 
-    def to_csv(self, path) -> Path:
+    def to_csv(self, path: str | Path) -> Path:
         """Export the arrays as one CSV row per sample (``q_1 … q_nq``, ``x_x x_y x_z`` columns).
 
         The metadata goes into a sibling JSON file ``<path>.meta.json``; returns the CSV path.
@@ -185,7 +185,7 @@ class Log:
         return path
 
 
-def _json_default(obj):
+def _json_default(obj: object) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     if isinstance(obj, np.generic):
@@ -195,7 +195,7 @@ def _json_default(obj):
     return repr(obj)
 
 
-def load_log(path) -> Log:
+def load_log(path: str | Path) -> Log:
     """Read an NPZ log written by ``Log.save``; raises ``LogFormatError`` naming the file and the
     missing or malformed field."""
     path = Path(path)

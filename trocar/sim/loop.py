@@ -29,15 +29,38 @@ import importlib.metadata
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from trocar.control.law import Reference
+from trocar.control.law import ControlLaw, Reference
 from trocar.errors import ConfigurationError, SimulationDiverged
+from trocar.paths import PathSample
+from trocar.robot.protocol import Robot
 from trocar.sim.log import Log
 from trocar.sim.metrics import Metrics, path_metrics
-from trocar.sim.plant import substep_count
-from trocar.sim.sensors import IdealSensor
+from trocar.sim.plant import Plant, substep_count
+from trocar.sim.sensors import IdealSensor, JointSensor
+
+
+class PathSource(Protocol):
+    """What the loop asks of a tip path (``trocar.paths.Path`` and its kin): the desired tip
+    motion at time ``t`` [s]. Its length is its ``total_duration`` (or ``duration``) [s]; a
+    ``sample_many(t)`` for an array of times is used when present."""
+
+    def sample(self, t: float) -> PathSample:
+        """Position [m], velocity [m/s], acceleration [m/s²] at ``t`` [s], (3,) each."""
+        ...
+
+
+class TrocarSource(Protocol):
+    """What the loop asks of a trocar motion (``trocar.trocar_motion.TrocarMotion``)."""
+
+    def sample(self, t: float) -> tuple[np.ndarray, np.ndarray | None]:
+        """Trocar position [m] and velocity [m/s] (None: unknown) at ``t`` [s], base frame."""
+        ...
+
 
 RUNAWAY_FACTOR = 3.0
 """A joint faster than this many times its qd_max has run away."""
@@ -102,9 +125,9 @@ class SimResult:
         )
 
 
-def package_versions() -> dict:
+def package_versions() -> dict[str, str | None]:
     """Versions of trocar and of the numerical packages, for the log's metadata."""
-    out = {}
+    out: dict[str, str | None] = {}
     for dist, module in (("trocar", "trocar"), ("numpy", "numpy"), ("pin", "pinocchio")):
         try:
             out[module] = importlib.metadata.version(dist)
@@ -122,7 +145,7 @@ def package_versions() -> dict:
     return out
 
 
-def _describe(obj) -> dict | str:
+def _describe(obj: object) -> dict | str:
     if hasattr(obj, "describe"):
         try:
             return obj.describe()
@@ -131,7 +154,7 @@ def _describe(obj) -> dict | str:
     return type(obj).__name__
 
 
-def _robot_record(robot) -> dict:
+def _robot_record(robot: Robot) -> dict[str, Any]:
     d = robot.description
     return {
         "name": d.name,
@@ -141,14 +164,16 @@ def _robot_record(robot) -> dict:
     }
 
 
-def _duration(path) -> float:
+def _duration(path: PathSource) -> float:
     for name in ("total_duration", "duration"):
         if hasattr(path, name):
             return float(getattr(path, name))
     raise ConfigurationError("the path has no duration: give max_steps")
 
 
-def _start_configuration(robot, path, trocar, q_guess) -> np.ndarray:
+def _start_configuration(
+    robot: Robot, path: PathSource, trocar: TrocarSource, q_guess: np.ndarray
+) -> np.ndarray:
     from trocar.paths import solve_start_configuration
 
     p_tr, _ = trocar.sample(0.0)
@@ -158,19 +183,19 @@ def _start_configuration(robot, path, trocar, q_guess) -> np.ndarray:
 
 
 def simulate(
-    law,
-    plant,
-    path,
-    trocar,
+    law: ControlLaw,
+    plant: Plant,
+    path: PathSource,
+    trocar: TrocarSource,
     *,
-    sensor=None,
+    sensor: JointSensor | None = None,
     control_dt: float = 1e-3,
-    q0=None,
-    qd0=None,
-    q_guess=None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
+    q_guess: ArrayLike | None = None,
     max_steps: int | None = None,
-    log_path=None,
-    metadata: dict | None = None,
+    log_path: str | Path | None = None,
+    metadata: dict[str, Any] | None = None,
     stop_on_divergence: bool = True,
     runaway_factor: float = RUNAWAY_FACTOR,
     limit_margin: float = LIMIT_MARGIN,
@@ -202,7 +227,7 @@ def simulate(
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
 
-    n, q0, qd0, meta = prepare_run(
+    n, q_start, qd_start, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
         runaway_factor, limit_margin,
     )  # fmt: skip
@@ -222,8 +247,8 @@ def simulate(
     _sample_path(path, t_all, log)
     pd_tr_all = _sample_trocar(trocar, t_all, log)
 
-    plant.reset(q0, qd0)
-    sensor.reset(control_dt, q0, qd0)
+    plant.reset(q_start, qd_start)
+    sensor.reset(control_dt, q_start, qd_start)
     law.reset()
 
     diverged: Divergence | None = None
@@ -303,7 +328,7 @@ def simulate(
     )
 
 
-def _guard_record(log, done: int, control_dt: float, law) -> dict | None:
+def _guard_record(log: Log, done: int, control_dt: float, law: ControlLaw) -> dict | None:
     """When a guard switched the law to a safe hold: when, and why (None otherwise)."""
     held = np.flatnonzero(np.asarray(log.holding[:done], dtype=bool))
     if held.size == 0:
@@ -318,9 +343,19 @@ def _guard_record(log, done: int, control_dt: float, law) -> dict | None:
 
 
 def prepare_run(
-    law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
-    runaway_factor, limit_margin,
-):  # fmt: skip
+    law: ControlLaw,
+    plant: Plant,
+    path: PathSource,
+    trocar: TrocarSource,
+    sensor: object,
+    control_dt: float,
+    q0: ArrayLike | None,
+    qd0: ArrayLike | None,
+    q_guess: ArrayLike | None,
+    max_steps: int | None,
+    runaway_factor: float,
+    limit_margin: float,
+) -> tuple[int, np.ndarray, np.ndarray, dict[str, Any]]:
     """What every closed loop (this one and ``trocar.fast.loop``) settles before the first tick:
     the number of ticks, the initial state (solved when ``q0`` is None) and the log's metadata."""
     kin = plant.kinematics
@@ -332,8 +367,8 @@ def prepare_run(
     if q0 is None:
         guess = 0.5 * (kin.q_min + kin.q_max) if q_guess is None else np.asarray(q_guess, float)
         q0 = _start_configuration(kin, path, trocar, guess)
-    q0 = np.array(q0, dtype=float)
-    qd0 = np.zeros(plant.nq) if qd0 is None else np.array(qd0, dtype=float)
+    q_start = np.array(q0, dtype=float)
+    qd_start = np.zeros(plant.nq) if qd0 is None else np.array(qd0, dtype=float)
     meta = {
         "start_time_utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "versions": package_versions(),
@@ -347,14 +382,14 @@ def prepare_run(
         "plant": _describe(plant),
         "sensor": _describe(sensor),
         "seed": getattr(sensor, "seed", None),
-        "q0": q0.tolist(),
-        "qd0": qd0.tolist(),
+        "q0": q_start.tolist(),
+        "qd0": qd_start.tolist(),
         "divergence_thresholds": {"runaway_factor": runaway_factor, "limit_margin": limit_margin},
     }
-    return n, q0, qd0, meta
+    return n, q_start, qd_start, meta
 
 
-def _safe_params(law) -> dict:
+def _safe_params(law: ControlLaw) -> dict:
     try:
         params = law.parameters()
     except Exception as exc:
@@ -362,7 +397,7 @@ def _safe_params(law) -> dict:
     return dict(params) if isinstance(params, dict) else {"parameters": params}
 
 
-def _sample_path(path, t_all, log) -> None:
+def _sample_path(path: PathSource, t_all: np.ndarray, log: Log) -> None:
     if hasattr(path, "sample_many"):
         ps = path.sample_many(t_all)
         log.x_d[:], log.xd_d[:], log.xdd_d[:] = ps.position, ps.velocity, ps.acceleration
@@ -372,14 +407,14 @@ def _sample_path(path, t_all, log) -> None:
         log.x_d[k], log.xd_d[k], log.xdd_d[k] = ps.position, ps.velocity, ps.acceleration
 
 
-def _sample_trocar(trocar, t_all, log) -> list:
+def _sample_trocar(trocar: TrocarSource, t_all: np.ndarray, log: Log) -> list[np.ndarray | None]:
     """Fill ``log.p_tr``; returns the trocar velocity per tick (None where unknown)."""
     if getattr(trocar, "is_fixed", False):
         p, v = trocar.sample(0.0)
         log.p_tr[:] = p
         v = None if v is None else np.asarray(v, dtype=float)
         return [v] * len(t_all)
-    out = []
+    out: list[np.ndarray | None] = []
     for k, t in enumerate(t_all):
         p, v = trocar.sample(float(t))
         log.p_tr[k] = p
@@ -387,7 +422,15 @@ def _sample_trocar(trocar, t_all, log) -> list:
     return out
 
 
-def _finish(log, done, control_dt, diverged, plant, wall, log_path):
+def _finish(
+    log: Log,
+    done: int,
+    control_dt: float,
+    diverged: Divergence | None,
+    plant: Plant,
+    wall: float,
+    log_path: str | Path | None,
+) -> tuple[Log, Path | None]:
     log.metadata["n_ticks"] = done
     log.metadata["wall_time_s"] = wall
     log.metadata["plant_time_s"] = plant.time
@@ -398,13 +441,20 @@ def _finish(log, done, control_dt, diverged, plant, wall, log_path):
     return out, written
 
 
-def _line_distance(p, origin, direction) -> float:
+def _line_distance(p: np.ndarray, origin: np.ndarray, direction: np.ndarray) -> float:
     """Distance [m] from point ``p`` to the line through ``origin`` along the unit ``direction``."""
     r = np.asarray(p, dtype=float) - origin
     return float(np.linalg.norm(r - (r @ direction) * direction))
 
 
-def _check_state(q, qd, lo, hi, qd_lim, names):
+def _check_state(
+    q: np.ndarray,
+    qd: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    qd_lim: np.ndarray,
+    names: list[str],
+) -> tuple[str, str] | None:
     if (abs(qd) <= qd_lim).all() and (q >= lo).all() and (q <= hi).all():
         return None  # fast path; NaN fails every comparison, so it lands below
     if not (np.isfinite(q).all() and np.isfinite(qd).all()):

@@ -7,11 +7,16 @@ RMS is what the paper calls the torque "oscillation" (noise-driven chatter; it g
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from trocar.sim.log import Log
 
 
 @dataclass(frozen=True)
@@ -57,7 +62,7 @@ def _max(v: np.ndarray) -> float:
     return float(np.max(v)) if v.size else float("nan")
 
 
-def compute_metrics(log, from_s: float | None = None) -> Metrics:
+def compute_metrics(log: Log, from_s: float | None = None) -> Metrics:
     """Metrics of ``log`` (a ``trocar.sim.log.Log``); raises ``ConfigurationError`` when empty.
     ``from_s`` [s]: only the ticks at ``t ≥ from_s``; None: the log's own ``metrics_from_s``
     (the end of a run's settle phase, ``RunConfig.settle_s``; 0 without one)."""
@@ -103,7 +108,7 @@ def compute_metrics(log, from_s: float | None = None) -> Metrics:
     )
 
 
-def path_metrics(log) -> Metrics | None:
+def path_metrics(log: Log) -> Metrics | None:
     """``compute_metrics(log)`` over the log's path part (after its ``metrics_from_s``); None
     when no tick reached it (an empty log, or a run stopped during its settle phase)."""
     if log.n == 0:
@@ -114,7 +119,9 @@ def path_metrics(log) -> Metrics | None:
     return compute_metrics(log)
 
 
-def format_metrics(metrics: Metrics, joint_names=None, title: str | None = None) -> str:
+def format_metrics(
+    metrics: Metrics, joint_names: Iterable[str] | None = None, title: str | None = None
+) -> str:
     """A plain-text table of ``metrics`` (mm, µs, N/N·m) for the terminal."""
     nq = len(metrics.peak_torque)
     names = list(joint_names) if joint_names is not None else [f"q{j + 1}" for j in range(nq)]

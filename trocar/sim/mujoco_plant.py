@@ -28,8 +28,11 @@ import warnings
 
 import mujoco
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.description import RobotDescription
+from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState
 
 _MJCF_INTEGRATOR = {
@@ -55,11 +58,13 @@ class MujocoPlant(Plant):
     ``"euler"``, ``"implicitfast"`` or ``"implicit"``.
     """
 
-    def __init__(self, description, dt: float = 1e-4, integrator: str = "rk4") -> None:
+    def __init__(
+        self, description: RobotDescription | Robot, dt: float = 1e-4, integrator: str = "rk4"
+    ) -> None:
         from trocar.robot.mjcf import build_mjcf
         from trocar.robot.robot import RepairedParametersWarning, load_robot
 
-        if hasattr(description, "description") and hasattr(description, "model"):
+        if not isinstance(description, RobotDescription):
             description = description.description  # a Robot
         if integrator not in INTEGRATORS:
             raise ConfigurationError(
@@ -72,10 +77,9 @@ class MujocoPlant(Plant):
             warnings.simplefilter("ignore")  # warned below, pointing at the caller
             mjcf = build_mjcf(description, timestep=dt, integrator=_MJCF_INTEGRATOR[integrator])
         self.mjcf = mjcf
-        self.repair = mjcf.repair
-        repaired = self.repair is not None and bool(getattr(self.repair, "changed", True))
-        if repaired:
-            effective = self.repair.description
+        self.repair = repair = mjcf.repair
+        if repair is not None and repair.changed:
+            effective = repair.description
             warnings.warn(
                 f"MujocoPlant for {description.name!r} uses REPAIRED inertial parameters "
                 f"({effective.modifications[-1] if effective.modifications else 'see repair'})",
@@ -111,7 +115,7 @@ class MujocoPlant(Plant):
             and m.nv == self.nq
         )
 
-    def _find_motors(self, joint_ids) -> np.ndarray | None:
+    def _find_motors(self, joint_ids: list[int]) -> np.ndarray | None:
         """Actuator index per joint when every joint has a gear-1 motor, else None."""
         m = self.model
         index = []
@@ -138,7 +142,7 @@ class MujocoPlant(Plant):
     def time(self) -> float:
         return float(self.data.time)
 
-    def reset(self, q, qd=None) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         q, qd = self._check_state(q, qd)
         mujoco.mj_resetData(self.model, self.data)
         self.data.qpos[self._qpos_adr] = q
@@ -158,7 +162,7 @@ class MujocoPlant(Plant):
             q_out[:] = self.data.qpos[self._qpos_adr]
             qd_out[:] = self.data.qvel[self._dof_adr]
 
-    def step(self, tau, duration: float) -> None:
+    def step(self, tau: ArrayLike, duration: float) -> None:
         tau = self._check_tau(tau)
         n = self._substeps(duration)
         if self._actuation is not None:

@@ -19,8 +19,10 @@ from __future__ import annotations
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
@@ -37,7 +39,7 @@ class PinocchioPlant(Plant):
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         dt: float = 1e-4,
         integrator: str = "rk4",
         *,
@@ -83,7 +85,7 @@ class PinocchioPlant(Plant):
     def time(self) -> float:
         return self._time
 
-    def reset(self, q, qd=None) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         q, qd = self._check_state(q, qd)
         self._q[:] = q
         self._qd[:] = qd
@@ -97,7 +99,7 @@ class PinocchioPlant(Plant):
         q_out[:] = self._q
         qd_out[:] = self._qd
 
-    def step(self, tau, duration: float) -> None:
+    def step(self, tau: ArrayLike, duration: float) -> None:
         tau = self._check_tau(tau)
         n = self._substeps(duration)
         h = self._dt

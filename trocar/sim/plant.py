@@ -13,11 +13,13 @@ time in [s].
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 DIVISOR_RTOL = 1e-9
 """Relative tolerance on ``duration / dt`` being an integer."""
@@ -75,12 +77,12 @@ class Plant(ABC):
     robot: a control loop written against it does not know which it drives.
 
     Attributes every plant provides: ``nq``; ``dt`` plant step [s]; ``time`` simulated time [s];
-    ``kinematics``, a ``trocar.Robot`` with the plant's geometry, used by the loop to compute true
+    ``kinematics``, a ``Robot`` (``trocar.robot.protocol``) with the plant's geometry, used by the loop to compute true
     task quantities (tip position, trocar distance) from the true state.
     """
 
     nq: int
-    kinematics: object
+    kinematics: Robot
 
     @property
     @abstractmethod
@@ -93,11 +95,11 @@ class Plant(ABC):
         """Simulated time since the last ``reset`` [s]."""
 
     @abstractmethod
-    def reset(self, q, qd=None) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         """Set the true state (q̇ = 0 when ``qd`` is None) and the time to 0."""
 
     @abstractmethod
-    def step(self, tau, duration: float) -> None:
+    def step(self, tau: ArrayLike, duration: float) -> None:
         """Apply ``tau`` [N, N·m] (nq,) held constant for ``duration`` [s] (a multiple of ``dt``)."""
 
     @abstractmethod
@@ -111,27 +113,27 @@ class Plant(ABC):
         qd_out[:] = qd
 
     @abstractmethod
-    def describe(self) -> dict:
+    def describe(self) -> dict[str, Any]:
         """JSON-serialisable description for the log's metadata (engine, dt, integrator, ...)."""
 
     # -- helpers for subclasses ---------------------------------------------------------------
     def _substeps(self, duration: float) -> int:
         """``substep_count(duration, self.dt)``, remembered for the last duration (a loop asks
         for the same control period every tick)."""
-        cache = getattr(self, "_substep_cache", None)
+        cache: tuple[float, float, int] | None = getattr(self, "_substep_cache", None)
         if cache is not None and cache[0] == duration and cache[1] == self.dt:
             return cache[2]
         n = substep_count(duration, self.dt)
         self._substep_cache = (duration, self.dt, n)
         return n
 
-    def _check_tau(self, tau) -> np.ndarray:
+    def _check_tau(self, tau: ArrayLike) -> np.ndarray:
         tau = np.asarray(tau, dtype=float)
         if tau.shape != (self.nq,):
             raise ConfigurationError(f"tau must have shape ({self.nq},), got {tau.shape}")
         return tau
 
-    def _check_state(self, q, qd) -> tuple[np.ndarray, np.ndarray]:
+    def _check_state(self, q: ArrayLike, qd: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
         q = np.array(q, dtype=float)
         qd = np.zeros(self.nq) if qd is None else np.array(qd, dtype=float)
         if q.shape != (self.nq,) or qd.shape != (self.nq,):

@@ -18,11 +18,14 @@ known initial condition, zero by default) and the filter starts in steady state 
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.description import RobotDescription
+from trocar.robot.protocol import Robot
 
 ENCODER_COUNTS = 2**16
 """Counts per revolution of the reference scenario's encoders."""
@@ -37,6 +40,9 @@ PRISMATIC_SIGMA = 1e-5
 
 FILTERS = ("first-order", "butterworth2")
 
+FilterCoefficients = tuple[tuple[float, float, float], tuple[float, float]]
+"""``((b0, b1, b2), (a1, a2))`` of ``y = b0 x + b1 x₋₁ + b2 x₋₂ − a1 y₋₁ − a2 y₋₂``."""
+
 
 class Measurement(NamedTuple):
     """Measured joint state."""
@@ -47,20 +53,45 @@ class Measurement(NamedTuple):
     """Measured (estimated) velocity [m/s, rad/s] (nq,)."""
 
 
+class JointSensor(Protocol):
+    """What the closed loop asks of a sensor (``IdealSensor``, ``Sensor``)."""
+
+    def reset(
+        self, period: float, q0: np.ndarray | None = None, qd0: np.ndarray | None = None
+    ) -> None:
+        """Start a run at control period ``period`` [s] from the state (q0, qd0)."""
+        ...
+
+    def measure(self, q_true: np.ndarray, qd_true: np.ndarray) -> Measurement:
+        """One control tick: what the controller sees of the true state."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-serialisable description for the log's metadata."""
+        ...
+
+
 class IdealSensor:
     """The true state, unchanged (copies)."""
 
-    def reset(self, period: float, q0=None, qd0=None) -> None:
+    def reset(
+        self, period: float, q0: np.ndarray | None = None, qd0: np.ndarray | None = None
+    ) -> None:
         """Nothing to forget."""
 
-    def measure(self, q_true, qd_true) -> Measurement:
+    def measure(self, q_true: np.ndarray, qd_true: np.ndarray) -> Measurement:
         return Measurement(np.array(q_true, dtype=float), np.array(qd_true, dtype=float))
 
     def describe(self) -> dict:
         return {"class": "IdealSensor", "noise": False}
 
 
-def _per_joint(value, prismatic: np.ndarray, revolute_default: float, prismatic_default: float):
+def _per_joint(
+    value: ArrayLike | None,
+    prismatic: np.ndarray,
+    revolute_default: float,
+    prismatic_default: float,
+) -> np.ndarray:
     if value is None:
         return np.where(prismatic, prismatic_default, revolute_default).astype(float)
     out = np.broadcast_to(np.asarray(value, dtype=float), prismatic.shape).copy()
@@ -81,18 +112,18 @@ class Sensor:
 
     def __init__(
         self,
-        prismatic,
+        prismatic: Robot | RobotDescription | ArrayLike,
         *,
-        quantization=None,
-        sigma=None,
+        quantization: ArrayLike | None = None,
+        sigma: ArrayLike | None = None,
         seed: int | None = 0,
         velocity: str = "finite-difference",
         filter_cutoff_hz: float | None = None,
         filter: str = "butterworth2",
     ) -> None:
-        if hasattr(prismatic, "description"):  # a Robot
+        if isinstance(prismatic, Robot):
             prismatic = prismatic.description
-        if hasattr(prismatic, "joints"):  # a RobotDescription
+        if isinstance(prismatic, RobotDescription):
             prismatic = [j.is_prismatic for j in prismatic.joints]
         self.prismatic = np.asarray(prismatic, dtype=bool).reshape(-1)
         self.nq = self.prismatic.size
@@ -125,24 +156,47 @@ class Sensor:
         self._noisy = bool(np.any(self.sigma > 0))
         self._rng = np.random.default_rng(seed)
         self._noise = np.zeros(self.nq)
-        self._period = None
+        self._period: float | None = None
         self._q_prev = np.zeros(self.nq)
         self._first = True
         self._qd0 = np.zeros(self.nq)
-        self._b = self._a = None
+        self._coefficients: FilterCoefficients | None = None
         self._z1 = np.zeros(self.nq)
         self._z2 = np.zeros(self.nq)
 
     @classmethod
-    def paper(cls, robot, *, seed: int | None = 0, filter_cutoff_hz: float | None = None, **kw):
+    def paper(
+        cls,
+        robot: Robot | RobotDescription,
+        *,
+        seed: int | None = 0,
+        filter_cutoff_hz: float | None = None,
+        **kw: Any,
+    ) -> Sensor:
         """The reference scenario's encoders for ``robot``'s joint types."""
         return cls(robot, seed=seed, filter_cutoff_hz=filter_cutoff_hz, **kw)
 
+    @property
+    def filter_coefficients(self) -> FilterCoefficients | None:
+        """The velocity filter's coefficients at the period of the last ``reset`` (None: no
+        filter, or not reset yet)."""
+        return self._coefficients
+
+    @property
+    def _b(self) -> tuple[float, float, float] | None:
+        """Numerator of ``filter_coefficients`` (read by ``trocar.fast.loop``)."""
+        return None if self._coefficients is None else self._coefficients[0]
+
+    @property
+    def _a(self) -> tuple[float, float] | None:
+        """Denominator ``(a1, a2)`` of ``filter_coefficients`` (read by ``trocar.fast.loop``)."""
+        return None if self._coefficients is None else self._coefficients[1]
+
     # -- filter design ------------------------------------------------------------------------
-    def _design(self, period: float):
-        """(b, a) coefficients of the velocity filter at ``period`` [s], or (None, None)."""
+    def _design(self, period: float) -> FilterCoefficients | None:
+        """(b, a) coefficients of the velocity filter at ``period`` [s], or None (no filter)."""
         if self.filter_cutoff_hz is None:
-            return None, None
+            return None
         nyquist = 0.5 / period
         if self.filter_cutoff_hz >= nyquist:
             raise ConfigurationError(
@@ -160,24 +214,24 @@ class Sensor:
         b0 = k * k / norm
         return (b0, 2.0 * b0, b0), (2.0 * (k * k - 1.0) / norm, (1.0 - r2 * k + k * k) / norm)
 
-    def _filter_init(self, value: np.ndarray) -> None:
+    def _filter_init(self, value: np.ndarray, coefficients: FilterCoefficients) -> None:
         """Direct form II transposed state for a steady input/output ``value``."""
-        b0, b1, b2 = self._b
-        a1, a2 = self._a
+        (b0, b1, b2), (a1, a2) = coefficients
         # steady state: y = x = value; z1 = y − b0 x; z2 = b2 x − a2 y
         self._z2[:] = (b2 - a2) * value
         self._z1[:] = (b1 - a1) * value + self._z2
 
-    def _filter(self, x: np.ndarray) -> np.ndarray:
-        b0, b1, b2 = self._b
-        a1, a2 = self._a
+    def _filter(self, x: np.ndarray, coefficients: FilterCoefficients) -> np.ndarray:
+        (b0, b1, b2), (a1, a2) = coefficients
         y = b0 * x + self._z1
         self._z1[:] = b1 * x - a1 * y + self._z2
         self._z2[:] = b2 * x - a2 * y
         return y
 
     # -- use ----------------------------------------------------------------------------------
-    def reset(self, period: float, q0=None, qd0=None) -> None:
+    def reset(
+        self, period: float, q0: np.ndarray | None = None, qd0: np.ndarray | None = None
+    ) -> None:
         """Start a run at control period ``period`` [s]: re-seed, clear the filter.
 
         ``qd0`` [m/s, rad/s] is the velocity reported at the first tick (default 0); ``q0`` is
@@ -187,14 +241,14 @@ class Sensor:
         if not (np.isfinite(period) and period > 0):
             raise ConfigurationError(f"sensor period must be > 0 s, got {period!r}")
         self._period = period
-        self._b, self._a = self._design(period)
+        self._coefficients = self._design(period)
         self._rng = np.random.default_rng(self.seed)
         self._first = True
         self._qd0[:] = 0.0 if qd0 is None else np.asarray(qd0, dtype=float)
-        if self._b is not None:
-            self._filter_init(self._qd0)
+        if self._coefficients is not None:
+            self._filter_init(self._qd0, self._coefficients)
 
-    def measure_position(self, q_true) -> np.ndarray:
+    def measure_position(self, q_true: np.ndarray) -> np.ndarray:
         """``quantize(q_true + noise)`` [m, rad]; draws one noise sample per joint."""
         q = np.array(q_true, dtype=float)
         if q.shape != (self.nq,):
@@ -206,7 +260,7 @@ class Sensor:
             q = np.where(self._quantized, np.round(q / self._step) * self._step, q)
         return q
 
-    def measure(self, q_true, qd_true) -> Measurement:
+    def measure(self, q_true: np.ndarray, qd_true: np.ndarray) -> Measurement:
         """One control tick: measured position and velocity (call once per period, in order)."""
         if self._period is None:
             raise ConfigurationError("call sensor.reset(period) before measure()")
@@ -219,19 +273,18 @@ class Sensor:
             qd_m = (q_m - self._q_prev) / self._period
         self._first = False
         self._q_prev[:] = q_m
-        if self._b is not None and self.velocity != "true":
-            qd_m = self._filter(qd_m)
+        if self._coefficients is not None and self.velocity != "true":
+            qd_m = self._filter(qd_m, self._coefficients)
         return Measurement(q_m, qd_m)
 
-    def frequency_response(self, f_hz, period: float) -> np.ndarray:
+    def frequency_response(self, f_hz: ArrayLike, period: float) -> np.ndarray:
         """Complex gain of the velocity filter at ``f_hz`` [Hz] for ``period`` [s] (1 when none)."""
-        (b, a) = self._design(period)
+        coefficients = self._design(period)
         f = np.asarray(f_hz, dtype=float)
-        if b is None:
+        if coefficients is None:
             return np.ones_like(f, dtype=complex)
         z = np.exp(-2j * np.pi * f * period)
-        b0, b1, b2 = b
-        a1, a2 = a
+        (b0, b1, b2), (a1, a2) = coefficients
         return (b0 + b1 * z + b2 * z * z) / (1.0 + a1 * z + a2 * z * z)
 
     def describe(self) -> dict:
