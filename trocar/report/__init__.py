@@ -11,13 +11,20 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 __all__ = ["log_array", "log_metadata", "robot_for_log", "robot_name_for_log"]
+
+
+@overload
+def log_array(log: Any, name: str, *, required: Literal[True] = True) -> np.ndarray: ...
+@overload
+def log_array(log: Any, name: str, *, required: bool) -> np.ndarray | None: ...
 
 
 def log_array(log: Any, name: str, *, required: bool = True) -> np.ndarray | None:
@@ -43,7 +50,7 @@ def log_array(log: Any, name: str, *, required: bool = True) -> np.ndarray | Non
     return np.asarray(value, dtype=float)
 
 
-def log_metadata(log: Any) -> dict:
+def log_metadata(log: Any) -> dict[str, Any]:
     """The log's metadata record as a dict (it may be stored as a JSON string or bytes)."""
     meta = getattr(log, "metadata", None)
     if meta is None:
@@ -86,7 +93,7 @@ def robot_name_for_log(log: Any) -> str:
     return str(name or source or "")
 
 
-def robot_for_log(log: Any, override: str | Path | None = None):
+def robot_for_log(log: Any, override: str | Path | None = None) -> Robot:
     """The robot a log was run with: ``override`` (built-in name or robot file) when given, else
     the robot file recorded in the metadata when it still exists, else the recorded built-in name.
 

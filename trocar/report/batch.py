@@ -9,15 +9,23 @@ from __future__ import annotations
 
 import os
 import traceback
+from collections.abc import Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from trocar.report.progress import Progress
+
+if TYPE_CHECKING:
+    from trocar.experiment import RunConfig
+
+Row = dict[str, Any]
+"""One run's row: ``label``, ``config``, ``log``, ``status``, ``metrics``, ``error``, ..."""
 
 _ROBOTS: dict = {}
 
 
-def run_one(config, log_path: str | None, prefer_compiled: bool = False) -> dict:
+def run_one(config: RunConfig, log_path: str | None, prefer_compiled: bool = False) -> Row:
     """Run one configuration; returns its row (never raises for a failing run).
     ``prefer_compiled``: on the compiled loop when the configuration has one; the row's
     ``loop`` says which ran (``"compiled"`` or ``"python"``)."""
@@ -26,7 +34,7 @@ def run_one(config, log_path: str | None, prefer_compiled: bool = False) -> dict
     from trocar.errors import TrocarError
     from trocar.experiment import run_experiment
 
-    row = {"label": config.label, "config": config.as_dict(), "log": log_path}
+    row: Row = {"label": config.label, "config": config.as_dict(), "log": log_path}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -60,13 +68,13 @@ def default_workers() -> int:
 
 
 def run_batch(
-    configs,
-    log_dir=None,
+    configs: Iterable[RunConfig],
+    log_dir: str | Path | None = None,
     workers: int | None = None,
     progress: bool = True,
-    log_paths=None,
+    log_paths: Iterable[str | Path | None] | None = None,
     prefer_compiled: bool = True,
-) -> list[dict]:
+) -> list[Row]:
     """Run ``configs`` (list of ``RunConfig``) on ``workers`` processes; rows in input order.
     Logs go to ``log_paths[i]`` when given, else ``log_dir/<label>.npz`` when ``log_dir`` is.
     ``prefer_compiled`` (default): each run on the compiled loop when its configuration has one
@@ -75,7 +83,7 @@ def run_batch(
     configs = list(configs)
     workers = default_workers() if workers is None else max(1, int(workers))
     if log_paths is not None:
-        paths = [None if p is None else str(p) for p in log_paths]
+        paths: list[str | None] = [None if p is None else str(p) for p in log_paths]
         if len(paths) != len(configs):
             raise ValueError("log_paths must have one entry per configuration")
     else:
@@ -86,7 +94,7 @@ def run_batch(
             else:
                 Path(log_dir).mkdir(parents=True, exist_ok=True)
                 paths.append(str(Path(log_dir) / f"{c.label}.npz"))
-    rows: list[dict | None] = [None] * len(configs)
+    rows: dict[int, Row] = {}
     with Progress(len(configs), "runs", enabled=progress) as bar:
         if workers == 1:
             for i, (c, p) in enumerate(zip(configs, paths, strict=True)):
@@ -102,4 +110,4 @@ def run_batch(
                     i = futures[fut]
                     rows[i] = fut.result()
                     bar.advance(configs[i].label)
-    return rows
+    return [rows[i] for i in range(len(configs))]

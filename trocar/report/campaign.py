@@ -24,13 +24,16 @@ max(e, D), one curve per law and group).
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.experiment import RunConfig, law_variant
-from trocar.report.batch import run_batch
+from trocar.report.batch import Row, run_batch
 
 __all__ = ["CAMPAIGN_LAWS", "PLACEMENTS", "campaign", "plan_campaign", "summarise_campaign"]
 
@@ -54,26 +57,30 @@ CAMPAIGN_LAWS = ("hierarchical+observer", "hierarchical+dob", "decoupling-compen
 """The campaign's default laws: the two best beyond the paper and the paper's eq. (15)."""
 
 
-def _placed(base: RunConfig, name: str, p_tr_ref) -> RunConfig:
+def _placed(base: RunConfig, name: str, p_tr_ref: np.ndarray) -> RunConfig:
     dx, dy, dz, depth = PLACEMENTS[name]
     trocar = None if (dx, dy, dz) == (0.0, 0.0, 0.0) else tuple(np.add(p_tr_ref, (dx, dy, dz)))
     return replace(base, trocar=trocar, trocar_depth=depth)
 
 
+CampaignRun = tuple[str, str, dict[str, Any], RunConfig]
+"""(law spec, group, labels of the row, configuration) of one run of the campaign."""
+
+
 def plan_campaign(
-    laws,
-    paths=("line", "circle", "helix"),
+    laws: Iterable[str],
+    paths: Sequence[str] = ("line", "circle", "helix"),
     seeds: int = 20,
-    plants=("pinocchio", "mujoco"),
-    placements=tuple(PLACEMENTS),
-    motions=("fixed", "breathing"),
+    plants: Sequence[str] = ("pinocchio", "mujoco"),
+    placements: Sequence[str] = tuple(PLACEMENTS),
+    motions: Sequence[str] = ("fixed", "breathing"),
     mismatch_draws: int = 0,
     identified: dict[int, str] | None = None,
     robot: str = "d2m2",
     duration: float | None = None,
     first_seed: int = 0,
     settle_s: float = 0.0,
-):
+) -> list[CampaignRun]:
     """(law spec, group, labels, RunConfig) of every run. ``identified``: draw → identified
     robot file, for the ``model-error+identified`` group. Noise seeds and model-error draws are
     ``first_seed`` … ``first_seed + seeds − 1`` (and ``+ mismatch_draws − 1``): a campaign can be
@@ -84,7 +91,7 @@ def plan_campaign(
 
     p_tr_ref = reference_scenario(load_robot(robot)).p_tr
     base = RunConfig(robot=robot, noise="noisy+filter", duration=duration, settle_s=settle_s)
-    runs = []
+    runs: list[CampaignRun] = []
     for spec in laws:
         variant = law_variant(spec)
         law_base = replace(base, **variant).with_options(friction_compensation=True)
@@ -106,12 +113,12 @@ def plan_campaign(
     return runs
 
 
-def _value(row, key) -> float:
+def _value(row: Row, key: str) -> float:
     m = row.get("metrics")
     return float("inf") if not m or row["status"] != "ok" else float(m[key])
 
 
-def _stats(x) -> dict:
+def _stats(x: ArrayLike) -> dict[str, float]:
     x = np.asarray(x, dtype=float)
     # order statistics (no interpolation): a run that did not finish is +inf and stays one
     return {
@@ -122,12 +129,12 @@ def _stats(x) -> dict:
     }
 
 
-def summarise_campaign(rows) -> dict:
+def summarise_campaign(rows: Iterable[Row]) -> dict[str, dict[str, dict[str, Any]]]:
     """law → group → {runs, not_finished, e / D / max(e, D): median, p95, p99, worst [m]}."""
-    out: dict = {}
+    out: dict[str, dict[str, list[Row]]] = {}
     for row in rows:
         out.setdefault(row["law"], {}).setdefault(row["group"], []).append(row)
-    summary = {}
+    summary: dict[str, dict[str, dict[str, Any]]] = {}
     for law, groups in out.items():
         summary[law] = {}
         for group, sel in groups.items():
@@ -172,7 +179,7 @@ CSV_COLUMNS = (
 )  # fmt: skip
 
 
-def write_csv(rows, path) -> None:
+def write_csv(rows: Iterable[Row], path: str | Path) -> None:
     """One line per run: what it was and its two numbers (the full rows are in the JSON)."""
     import csv
 
@@ -191,7 +198,7 @@ def write_csv(rows, path) -> None:
             )  # fmt: skip
 
 
-def write_cdf(rows, path) -> None:
+def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
     """Empirical distribution of max(e, D) [mm] per law and group (log x axis)."""
     import matplotlib
 
@@ -226,7 +233,7 @@ def write_cdf(rows, path) -> None:
     plt.close(fig)
 
 
-def _identify_draws(robot: str, draws, out: Path, progress: bool) -> dict[int, str]:
+def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool) -> dict[int, str]:
     """Identify each drawn plant from one 10 s period of noisy excitation; draw → robot file."""
     import trocar
     from trocar.identification.excitation import optimise_excitation
@@ -237,7 +244,7 @@ def _identify_draws(robot: str, draws, out: Path, progress: bool) -> dict[int, s
     nominal = trocar.load_robot(robot)
     module, _ = compiled_model(nominal)
     excitation, _ = optimise_excitation(nominal, module, seed=0)
-    files = {}
+    files: dict[int, str] = {}
     (out / "identified").mkdir(parents=True, exist_ok=True)
     for draw in draws:
         plant = trocar.load_robot(perturbed_description(nominal, draw))
@@ -251,13 +258,13 @@ def _identify_draws(robot: str, draws, out: Path, progress: bool) -> dict[int, s
 
 
 def campaign(
-    out,
-    laws,
-    paths=("line", "circle", "helix"),
+    out: str | Path,
+    laws: Iterable[str],
+    paths: Sequence[str] = ("line", "circle", "helix"),
     seeds: int = 20,
-    plants=("pinocchio", "mujoco"),
-    placements=tuple(PLACEMENTS),
-    motions=("fixed", "breathing"),
+    plants: Sequence[str] = ("pinocchio", "mujoco"),
+    placements: Sequence[str] = tuple(PLACEMENTS),
+    motions: Sequence[str] = ("fixed", "breathing"),
     mismatch_draws: int = 0,
     identify_draws: bool = True,
     robot: str = "d2m2",
@@ -267,7 +274,7 @@ def campaign(
     prefer_compiled: bool = True,
     first_seed: int = 0,
     settle_s: float = 0.0,
-) -> dict:
+) -> dict[str, Any]:
     """Run the campaign; write ``campaign.json``, ``campaign.md``, ``campaign.png``."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

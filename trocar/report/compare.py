@@ -19,23 +19,25 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from trocar.experiment import RunConfig, law_variant
-from trocar.report.batch import run_batch
+from trocar.report.batch import Row, run_batch
 
 PATHS = ("line", "circle", "helix")
-CONDITIONS = {
+CONDITIONS: dict[str, dict[str, Any]] = {
     "ideal": dict(noise="ideal"),
     "noisy": dict(noise="noisy"),
     "noisy+filter": dict(noise="noisy+filter"),
     "mass+20%": dict(noise="noisy+filter", mass_scale=1.2, inertia_scale=1.2),
     "mass-20%": dict(noise="noisy+filter", mass_scale=0.8, inertia_scale=0.8),
 }
-MOVING = {
+MOVING: dict[str, dict[str, Any]] = {
     "breathing": dict(noise="noisy+filter", trocar_motion="breathing"),
     "relocation": dict(noise="noisy+filter", trocar_motion="step"),
 }
@@ -61,15 +63,16 @@ TARGETS = {
 
 
 def plan(
-    laws=DEFAULT_LAWS,
-    paths=PATHS,
-    duration=None,
+    laws: Iterable[str] = DEFAULT_LAWS,
+    paths: Iterable[str] = PATHS,
+    duration: float | None = None,
     base: RunConfig | None = None,
     robot: str = "d2m2",
-):
+) -> list[tuple[str, str, RunConfig]]:
     """(law spec, condition name, RunConfig) for every run of the comparison."""
     base = RunConfig(robot=robot, duration=duration) if base is None else base
-    runs = []
+    runs: list[tuple[str, str, RunConfig]] = []
+    paths = tuple(paths)
     for spec in laws:
         variant = law_variant(spec)
         for path in paths:
@@ -87,16 +90,16 @@ def plan(
 
 
 def compare(
-    out,
-    laws=DEFAULT_LAWS,
-    paths=PATHS,
-    workers=None,
-    progress=True,
-    duration=None,
+    out: str | Path,
+    laws: Iterable[str] = DEFAULT_LAWS,
+    paths: Iterable[str] = PATHS,
+    workers: int | None = None,
+    progress: bool = True,
+    duration: float | None = None,
     robot: str = "d2m2",
     settle_s: float = 0.0,
     prefer_compiled: bool = True,
-):
+) -> dict[str, Any]:
     """Run the comparison on ``robot``; write the table (Markdown, JSON), the figure and the
     logs. ``settle_s``: engage every controller this long before its path (``RunConfig``).
     ``prefer_compiled``: the compiled loop wherever a configuration has one (``run_batch``)."""
@@ -125,7 +128,7 @@ def compare(
     return {"out": str(out), "rows": rows, "summary": table}
 
 
-def _metric(row, key):
+def _metric(row: Row, key: str) -> float:
     m = row.get("metrics")
     return float("nan") if not m else float(m[key])
 
@@ -138,7 +141,7 @@ def robot_tau_max(robot_name: str) -> np.ndarray:
     return load_robot(robot_name).tau_max
 
 
-def relative_increment(row, tau_max) -> float:
+def relative_increment(row: Row, tau_max: np.ndarray) -> float:
     """Σ_j RMS Δτ_j / τ_max,j [-]: the torque increment with every joint on the same footing (a
     plain sum would add N on the carriage to N·m on the wrist)."""
     m = row.get("metrics")
@@ -147,7 +150,7 @@ def relative_increment(row, tau_max) -> float:
     return float(np.sum(np.asarray(m["torque_increment_rms"]) / tau_max))
 
 
-def summarise(rows) -> dict:
+def summarise(rows: Sequence[Row]) -> dict[str, dict[str, Any]]:
     """Per law and condition, the worst over the paths (NaN-safe; a condition whose runs did not
     all finish is flagged ``all_finished = False`` and cannot meet a target), the targets met, and
     the torque increment under noise + filter beside eq. (15) compensated's: relative sum
@@ -157,9 +160,9 @@ def summarise(rows) -> dict:
         key=lambda n: DEFAULT_LAWS.index(n) if n in DEFAULT_LAWS else 99,
     )
     tau_max = {name: robot_tau_max(name) for name in {r["config"]["robot"] for r in rows}}
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for law in laws:
-        per = {}
+        per: dict[str, Any] = {}
         for cond in [*CONDITIONS, *MOVING]:
             sel = [r for r in rows if r["law"] == law and r["condition"] == cond]
             if not sel:
@@ -219,11 +222,11 @@ def summarise(rows) -> dict:
     return out
 
 
-def _mm(v):
+def _mm(v: float | None) -> str:
     return "—" if v is None or not np.isfinite(v) else f"{v * 1e3:.3g}"
 
 
-def loop_words(rows) -> str:
+def loop_words(rows: Sequence[Row]) -> str:
     """Which loop ran the rows, in words (the compute times depend on it)."""
     loops = {r.get("loop") for r in rows if r.get("metrics")}
     if loops == {"compiled"}:
@@ -237,7 +240,7 @@ def loop_words(rows) -> str:
     )
 
 
-def render_markdown(rows, summary) -> str:
+def render_markdown(rows: Sequence[Row], summary: dict[str, dict[str, Any]]) -> str:
     robots = sorted({r["config"]["robot"] for r in rows})
     lines = [
         f"# trocar compare — {', '.join(robots)}",
@@ -300,7 +303,7 @@ def render_markdown(rows, summary) -> str:
             )
     lines += ["", "## Verdict", ""]
 
-    def word(flag):
+    def word(flag: bool | None) -> str:
         return "?" if flag is None else ("not above" if flag else "ABOVE")
 
     for law, per in summary.items():
@@ -314,13 +317,13 @@ def render_markdown(rows, summary) -> str:
     return "\n".join(lines)
 
 
-def _joint_word(flag) -> str:
+def _joint_word(flag: bool | None) -> str:
     if flag is None:
         return "?"
     return "not above on any joint" if flag else "above on at least one joint"
 
 
-def write_figure(rows, path) -> None:
+def write_figure(rows: Sequence[Row], path: str | Path) -> None:
     """Bar chart: worst D max and tracking max per law and condition (log scale)."""
     from matplotlib.figure import Figure
 

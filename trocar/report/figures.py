@@ -13,13 +13,18 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from trocar.errors import ConfigurationError
 from trocar.report import log_array, log_metadata, robot_for_log
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from mpl_toolkits.mplot3d import Axes3D
 
 PAPER_REAL_ROBOT_BOUND_M = 0.02
 """Paper, real D2M2: tracking error < 2 cm and trocar distance D < 2 cm [m]."""
@@ -28,9 +33,9 @@ PAPER_SIMULATION_TRACKING_BOUND_M = 1e-3
 FORMATS = {".png": "png", ".svg": "svg", ".pdf": "pdf"}
 PNG_DPI = 150
 
-_BOUND_STYLE = {"color": "0.35", "linewidth": 1.0}
-_REAL_STYLE = {**_BOUND_STYLE, "linestyle": "--"}
-_SIM_STYLE = {**_BOUND_STYLE, "linestyle": ":"}
+_BOUND_STYLE: dict[str, Any] = {"color": "0.35", "linewidth": 1.0}
+_REAL_STYLE: dict[str, Any] = {**_BOUND_STYLE, "linestyle": "--"}
+_SIM_STYLE: dict[str, Any] = {**_BOUND_STYLE, "linestyle": ":"}
 
 
 class FigureFile(NamedTuple):
@@ -65,7 +70,7 @@ def save_figure(fig: Figure, path: str | Path) -> FigureFile:
     return FigureFile(path, fig)
 
 
-def _as_logs(logs: Any) -> list:
+def _as_logs(logs: Any) -> list[Any]:
     if isinstance(logs, (list, tuple)):
         if not logs:
             raise ConfigurationError("give at least one log to plot")
@@ -88,7 +93,7 @@ def log_label(log: Any) -> str:
     return " · ".join(parts) or "run"
 
 
-def _labels(logs: list, labels: Sequence[str] | None) -> list[str]:
+def _labels(logs: list[Any], labels: Sequence[str] | None) -> list[str]:
     if labels is None:
         return [log_label(log) for log in logs]
     labels = list(labels)
@@ -108,7 +113,7 @@ def _positive(v_mm: np.ndarray) -> np.ndarray:
     return v
 
 
-def _floor_log_axis(ax) -> None:
+def _floor_log_axis(ax: Axes) -> None:
     """Keep a log length axis from spanning decades of rounding noise (see LOG_AXIS_FLOOR_MM)."""
     if ax.get_yscale() == "log":
         bottom, top = ax.get_ylim()
@@ -116,13 +121,13 @@ def _floor_log_axis(ax) -> None:
             ax.set_ylim(bottom=LOG_AXIS_FLOOR_MM)
 
 
-def _joint_units(robot, nq: int) -> list[str]:
+def _joint_units(robot: Robot | None, nq: int) -> list[str]:
     if robot is None:
         return ["N or N·m"] * nq
     return ["N" if joint.is_prismatic else "N·m" for joint in robot.description.joints]
 
 
-def _robot_or_none(log: Any, robot):
+def _robot_or_none(log: Any, robot: Robot | None) -> Robot | None:
     if robot is not None:
         return robot
     try:
@@ -132,7 +137,7 @@ def _robot_or_none(log: Any, robot):
 
 
 # -- panels ----------------------------------------------------------------------------------
-def _draw_tracking(ax, logs, labels, yscale: str, bounds: bool) -> None:
+def _draw_tracking(ax: Axes, logs: list[Any], labels: list[str], yscale: str, bounds: bool) -> None:
     for log, label in zip(logs, labels, strict=True):
         t = log_array(log, "t")
         e_mm = log_array(log, "e") * 1e3
@@ -151,7 +156,7 @@ def _draw_tracking(ax, logs, labels, yscale: str, bounds: bool) -> None:
     ax.legend(fontsize="small")
 
 
-def _draw_distance(ax, logs, labels, yscale: str, bounds: bool) -> None:
+def _draw_distance(ax: Axes, logs: list[Any], labels: list[str], yscale: str, bounds: bool) -> None:
     for log, label in zip(logs, labels, strict=True):
         t = log_array(log, "t")
         d_mm = log_array(log, "D") * 1e3
@@ -167,7 +172,9 @@ def _draw_distance(ax, logs, labels, yscale: str, bounds: bool) -> None:
     ax.legend(fontsize="small")
 
 
-def _draw_torque(ax, t, tau_j, name: str, unit: str, limit: float | None) -> None:
+def _draw_torque(
+    ax: Axes, t: np.ndarray, tau_j: np.ndarray, name: str, unit: str, limit: float | None
+) -> None:
     """One joint's force/torque; the limit as ± lines (kept off scale, and said so, when it is
     more than twice the peak, so the signal stays readable)."""
     ax.plot(t, tau_j, linewidth=1.0, label=f"τ of {name}")
@@ -185,7 +192,7 @@ def _draw_torque(ax, t, tau_j, name: str, unit: str, limit: float | None) -> Non
     ax.legend(fontsize="x-small", loc="upper right")
 
 
-def _equal_3d(ax, points_mm: np.ndarray) -> None:
+def _equal_3d(ax: Axes3D, points_mm: np.ndarray) -> None:
     pts = points_mm[np.all(np.isfinite(points_mm), axis=1)]
     if pts.size == 0:
         return
@@ -198,7 +205,7 @@ def _equal_3d(ax, points_mm: np.ndarray) -> None:
     ax.set_box_aspect((1, 1, 1))
 
 
-def _draw_path_3d(ax, log) -> None:
+def _draw_path_3d(ax: Axes3D, log: Any) -> None:
     x = log_array(log, "x") * 1e3
     x_d = log_array(log, "x_d") * 1e3
     p_tr = log_array(log, "p_tr") * 1e3
@@ -220,7 +227,7 @@ def _draw_path_3d(ax, log) -> None:
 
 # -- figures ---------------------------------------------------------------------------------
 def tracking_and_distance_figure(
-    logs, labels: Sequence[str] | None = None, *, yscale: str = "log", bounds: bool = True
+    logs: Any, labels: Sequence[str] | None = None, *, yscale: str = "log", bounds: bool = True
 ) -> Figure:
     """Figs. 7/9/11: tracking error (left) and trocar distance D (right) over time, in mm.
 
@@ -239,7 +246,7 @@ def tracking_and_distance_figure(
 
 
 def plot_tracking_and_distance(
-    logs,
+    logs: Any,
     path: str | Path,
     labels: Sequence[str] | None = None,
     *,
@@ -251,7 +258,7 @@ def plot_tracking_and_distance(
     return save_figure(fig, path)
 
 
-def torques_figure(log, *, robot=None, title: str | None = None) -> Figure:
+def torques_figure(log: Any, *, robot: Robot | None = None, title: str | None = None) -> Figure:
     """Figs. 8/10: one panel per joint, force [N] / torque [N·m] over time, ± the torque limit.
 
     ``robot``: gives joint names, units and limits; by default the robot recorded in the log's
@@ -269,9 +276,11 @@ def torques_figure(log, *, robot=None, title: str | None = None) -> Figure:
     names = (
         [j.name for j in robot.description.joints] if robot else [f"q{j + 1}" for j in range(nq)]
     )
-    limits = list(robot.tau_max) if robot is not None else [None] * nq
+    limits: list[float | None] = (
+        [float(x) for x in robot.tau_max] if robot is not None else [None] * nq
+    )
     fig = Figure(figsize=(8, 1.6 * nq + 0.8), layout="constrained")
-    axes = np.atleast_1d(fig.subplots(nq, 1, sharex=True))
+    axes = fig.subplots(nq, 1, sharex=True, squeeze=False)[:, 0]
     for j, ax in enumerate(axes):
         _draw_torque(ax, t, tau[:, j], names[j], units[j], limits[j])
     axes[-1].set_xlabel("time t [s]")
@@ -279,12 +288,14 @@ def torques_figure(log, *, robot=None, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_torques(log, path: str | Path, *, robot=None, title: str | None = None) -> FigureFile:
+def plot_torques(
+    log: Any, path: str | Path, *, robot: Robot | None = None, title: str | None = None
+) -> FigureFile:
     """Write ``torques_figure`` (Figs. 8/10) to ``path``."""
     return save_figure(torques_figure(log, robot=robot, title=title), path)
 
 
-def path_3d_figure(log, *, title: str | None = None) -> Figure:
+def path_3d_figure(log: Any, *, title: str | None = None) -> Figure:
     """Fig. 12: desired and real tip paths in 3-D [mm], with the trocar point."""
     fig = Figure(figsize=(7, 6.5), layout="constrained")
     ax = fig.add_subplot(projection="3d")
@@ -294,7 +305,7 @@ def path_3d_figure(log, *, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_path_3d(log, path: str | Path, *, title: str | None = None) -> FigureFile:
+def plot_path_3d(log: Any, path: str | Path, *, title: str | None = None) -> FigureFile:
     """Write ``path_3d_figure`` (Fig. 12) to ``path``."""
     return save_figure(path_3d_figure(log, title=title), path)
 
@@ -316,7 +327,7 @@ class SweepRow(NamedTuple):
     """RMS of τ_j[k] − τ_j[k−1] per joint [N, N·m]."""
 
 
-def _row_value(row: Any, name: str):
+def _row_value(row: Any, name: str) -> Any:
     for source in (row, getattr(row, "metrics", None)):
         if source is None:
             continue
@@ -336,7 +347,7 @@ def _row_value(row: Any, name: str):
     raise ConfigurationError(f"an α-sweep row has no {name!r} (see trocar.report.figures.SweepRow)")
 
 
-def alpha_sweep_figure(rows: Iterable[Any], *, robot=None) -> Figure:
+def alpha_sweep_figure(rows: Iterable[Any], *, robot: Robot | None = None) -> Figure:
     """The α sweep of §3.4: D max, tracking error max and RMS torque increment vs |α|, log axes,
     one line per reading of eq. (15) (torque increments: one line per joint, style per reading).
     """
@@ -395,12 +406,14 @@ def alpha_sweep_figure(rows: Iterable[Any], *, robot=None) -> Figure:
     return fig
 
 
-def plot_alpha_sweep(rows: Iterable[Any], path: str | Path, *, robot=None) -> FigureFile:
+def plot_alpha_sweep(
+    rows: Iterable[Any], path: str | Path, *, robot: Robot | None = None
+) -> FigureFile:
     """Write ``alpha_sweep_figure`` to ``path``."""
     return save_figure(alpha_sweep_figure(rows, robot=robot), path)
 
 
-def run_figure(log, *, robot=None, title: str | None = None) -> Figure:
+def run_figure(log: Any, *, robot: Robot | None = None, title: str | None = None) -> Figure:
     """One page summarising one run: tracking error and D over time (with the paper's bounds),
     joint forces/torques (N and N·m on separate axes) and the 3-D tip path."""
     robot = _robot_or_none(log, robot)
@@ -422,7 +435,7 @@ def run_figure(log, *, robot=None, title: str | None = None) -> Figure:
     ax_d = fig.add_subplot(grid[0, 1])
     _draw_tracking(ax_e, [log], ["this run"], "log", True)
     _draw_distance(ax_d, [log], ["this run"], "log", True)
-    groups = {}
+    groups: dict[str, list[int]] = {}
     for j, unit in enumerate(units):
         groups.setdefault(unit, []).append(j)
     if len(groups) == 1:
@@ -462,6 +475,8 @@ def run_figure(log, *, robot=None, title: str | None = None) -> Figure:
     return fig
 
 
-def plot_run(log, path: str | Path, *, robot=None, title: str | None = None) -> FigureFile:
+def plot_run(
+    log: Any, path: str | Path, *, robot: Robot | None = None, title: str | None = None
+) -> FigureFile:
     """Write ``run_figure`` (the page of ``trocar plot``) to ``path``."""
     return save_figure(run_figure(log, robot=robot, title=title), path)

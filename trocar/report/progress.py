@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import sys
 import time
+from typing import TextIO
 
 
 class Progress:
     """``with Progress(total, "runs") as bar: ... bar.advance(label)``."""
 
-    def __init__(self, total: int, unit: str = "runs", stream=None, enabled: bool = True) -> None:
+    def __init__(
+        self, total: int, unit: str = "runs", stream: TextIO | None = None, enabled: bool = True
+    ) -> None:
         self.total = max(int(total), 1)
         self.unit = unit
         self.stream = sys.stderr if stream is None else stream
@@ -23,7 +26,7 @@ class Progress:
     def __enter__(self) -> Progress:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         if self.enabled and self._tty:
             self.stream.write("\n")
             self.stream.flush()

@@ -21,6 +21,7 @@ import pinocchio as pin
 
 from trocar.errors import ConfigurationError
 from trocar.report import log_array, log_metadata, robot_name_for_log
+from trocar.robot.protocol import Robot
 
 THREE_VERSION = "187"
 THREE_ASSET = "three-r187-trocar.min.js"
@@ -73,7 +74,9 @@ def _mm(values: np.ndarray | None, n: int) -> list[float | None]:
     return [float(v) if math.isfinite(v) else None for v in out]
 
 
-def replay_data(log: Any, robot, fps: float = 50.0, title: str | None = None) -> dict:
+def replay_data(
+    log: Any, robot: Robot, fps: float = 50.0, title: str | None = None
+) -> dict[str, Any]:
     """The animation data of a run: frames subsampled from the log, joint origins by FK [m].
 
     Only samples whose ``t``, ``q``, ``x``, ``x_d`` and ``p_tr`` are finite are shown (a diverged run is
@@ -159,7 +162,9 @@ def _asset(name: str) -> str:
     return resources.files("trocar.report").joinpath("assets", name).read_text(encoding="utf-8")
 
 
-def replay_html(log: Any, robot, fps: float = 50.0, title: str | None = None) -> tuple[str, int]:
+def replay_html(
+    log: Any, robot: Robot, fps: float = 50.0, title: str | None = None
+) -> tuple[str, int]:
     """The replay page as a string, and the number of frames in it."""
     from trocar import __version__
 
@@ -181,7 +186,7 @@ def replay_html(log: Any, robot, fps: float = 50.0, title: str | None = None) ->
 
 
 def write_replay_html(
-    log: Any, robot, path: str | Path, fps: float = 50.0, title: str | None = None
+    log: Any, robot: Robot, path: str | Path, fps: float = 50.0, title: str | None = None
 ) -> ReplayInfo:
     """Write the replay of ``log`` (run with ``robot``) to ``path``: one HTML file, ~0.6 MB.
 

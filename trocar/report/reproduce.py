@@ -18,13 +18,15 @@ from __future__ import annotations
 
 import json
 import platform
+from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from trocar.experiment import NOISE_CONDITIONS, RunConfig
-from trocar.report.batch import run_batch
+from trocar.report.batch import Row, run_batch
 from trocar.report.compare import loop_words, relative_increment, robot_tau_max
 
 PATHS = ("line", "circle", "helix")
@@ -38,7 +40,9 @@ PAPER = {
 }
 
 
-def plan(base: RunConfig | None = None, alphas=ALPHAS, quick: bool = False) -> list[RunConfig]:
+def plan(
+    base: RunConfig | None = None, alphas: Sequence[float] = ALPHAS, quick: bool = False
+) -> list[RunConfig]:
     """The list of runs (see the module docstring). ``quick``: shorter sweep for tests."""
     base = RunConfig() if base is None else base
     runs: list[RunConfig] = []
@@ -90,13 +94,13 @@ def _label(config: RunConfig) -> str:
 
 
 def reproduce(
-    out,
+    out: str | Path,
     workers: int | None = None,
     progress: bool = True,
     quick: bool = False,
     duration: float | None = None,
     prefer_compiled: bool = True,
-) -> dict:
+) -> dict[str, Any]:
     """Run the plan, write logs, figures, ``metrics.json`` and ``report.md`` into ``out``.
     ``duration`` caps each run's simulated time [s] (for smoke tests). ``prefer_compiled``: the
     compiled loop wherever a configuration has one (``run_batch``). Returns the summary."""
@@ -136,14 +140,16 @@ def _group(c: RunConfig) -> str:
     return "grid"
 
 
-def _m(row, key, scale=1.0):
+def _m(row: Row, key: str, scale: float = 1.0) -> float:
     m = row.get("metrics")
     if not m or m.get(key) is None:
         return float("nan")
     return float(m[key]) * scale
 
 
-def _find(rows, group, path, law, noise, alpha=None):
+def _find(
+    rows: Sequence[Row], group: str, path: str, law: str, noise: str, alpha: float | None = None
+) -> Row | None:
     for r in rows:
         c = r["config"]
         if r["group"] != group or c["path"] != path or c["law"] != law or c["noise"] != noise:
@@ -154,13 +160,13 @@ def _find(rows, group, path, law, noise, alpha=None):
     return None
 
 
-def summarise(rows) -> dict:
+def summarise(rows: Sequence[Row]) -> dict[str, Any]:
     """The numbers ``report.md`` is written from (all in SI units)."""
-    s: dict = {"grid": {}, "exact": {}, "exact-zoh": {}, "zoh": {}, "alpha_sweep": {}}
+    s: dict[str, Any] = {"grid": {}, "exact": {}, "exact-zoh": {}, "zoh": {}, "alpha_sweep": {}}
     for r in rows:
         c = r["config"]
         key = f"{c['path']}/{c['law']}/{c['noise']}"
-        entry = {
+        entry: dict[str, Any] = {
             "status": r["status"],
             "tracking_max_m": _m(r, "tracking_error_max_m"),
             "tracking_rms_m": _m(r, "tracking_error_rms_m"),
@@ -183,12 +189,12 @@ def summarise(rows) -> dict:
     return s
 
 
-def alpha_trends(rows) -> dict:
+def alpha_trends(rows: Sequence[Row]) -> dict[str, dict[str, dict[str, Any]]]:
     """For each reading: does D decrease with |α|, is tracking independent of α, does the torque
     oscillation grow with |α| (Spearman-like monotonicity over the sweep, from the numbers)."""
-    out = {}
+    out: dict[str, dict[str, dict[str, Any]]] = {}
     for law in READINGS:
-        per = {}
+        per: dict[str, dict[str, Any]] = {}
         for noise in ("ideal", "noisy+filter"):
             pts = sorted(
                 (
@@ -240,15 +246,16 @@ def alpha_trends(rows) -> dict:
     return out
 
 
-def write_figures(out: Path, rows) -> list[str]:
+def write_figures(out: Path, rows: Sequence[Row]) -> list[str]:
     """The paper's figures from the logs of the grid runs; returns the file names written."""
     from trocar.report import figures
     from trocar.sim.log import load_log
 
     written: list[str] = []
 
-    def logs_for(path, law):
-        logs, labels = [], []
+    def logs_for(path: str, law: str) -> tuple[list[Any], list[str]]:
+        logs: list[Any] = []
+        labels: list[str] = []
         for noise in NOISE_CONDITIONS:
             r = _find(rows, "grid", path, law, noise)
             if r and r.get("log") and Path(r["log"]).exists() and r.get("metrics"):
@@ -258,7 +265,8 @@ def write_figures(out: Path, rows) -> list[str]:
 
     numbers = {"line": ("07", "08"), "circle": ("09", "10"), "helix": ("11", None)}
     for path, (fig_err, fig_tau) in numbers.items():
-        logs, labels = [], []
+        logs: list[Any] = []
+        labels: list[str] = []
         for law in READINGS:
             lg, lb = logs_for(path, law)
             logs += lg
@@ -295,11 +303,13 @@ def write_figures(out: Path, rows) -> list[str]:
     return written
 
 
-def _mm(v) -> str:
+def _mm(v: float | None) -> str:
     return "—" if v is None or not np.isfinite(v) else f"{v * 1e3:.4g}"
 
 
-def render_report(rows, summary, figures_written) -> str:
+def render_report(
+    rows: Sequence[Row], summary: dict[str, Any], figures_written: Sequence[str]
+) -> str:
     """``report.md``: our numbers beside the paper's, and what matches and what does not."""
     lines = [
         "# trocar reproduce — Michelin, Poignet, Dombre (IROS 2004) on the built-in D2M2",
@@ -384,24 +394,24 @@ def render_report(rows, summary, figures_written) -> str:
     return "\n".join(lines)
 
 
-def _comparison(rows, summary) -> list[str]:
-    def select(group, law, noise):
+def _comparison(rows: Sequence[Row], summary: dict[str, Any]) -> list[str]:
+    def select(group: str, law: str, noise: str) -> list[Row]:
         return [
             r
             for r in rows
             if r["group"] == group and r["config"]["law"] == law and r["config"]["noise"] == noise
         ]
 
-    def worst(group, law, noise, key):
+    def worst(group: str, law: str, noise: str, key: str) -> float:
         vals = [_m(r, key) for r in select(group, law, noise)]
         vals = [v for v in vals if np.isfinite(v)]
         return max(vals) if vals else float("nan")
 
-    def caveat(group, law, noise) -> str:
+    def caveat(group: str, law: str, noise: str) -> str:
         bad = sorted({r["status"] for r in select(group, law, noise) if r["status"] != "ok"})
         return f" (runs {'/'.join(bad)}: numbers up to the stop)" if bad else ""
 
-    def verdict(ok: bool, group, law, noise, yes: str, no: str) -> str:
+    def verdict(ok: bool, group: str, law: str, noise: str, yes: str, no: str) -> str:
         if caveat(group, law, noise):
             return f"{no}{caveat(group, law, noise)}"
         return yes if ok else no
@@ -459,7 +469,7 @@ def _comparison(rows, summary) -> list[str]:
     return out
 
 
-def _sweep_table(rows) -> list[str]:
+def _sweep_table(rows: Sequence[Row]) -> list[str]:
     out = [
         "| reading | sensing | α | tracking max [mm] | D max [mm] | Σ RMS Δτ | status |",
         "|---|---|---|---|---|---|---|",
@@ -486,7 +496,7 @@ def _sweep_table(rows) -> list[str]:
     return out
 
 
-def _alpha_dependence(t) -> str:
+def _alpha_dependence(t: dict[str, Any]) -> str:
     """Independent of α when the spread is below 1 µm (the ZOH floor of an exact run) or below
     5 % of the largest value."""
     if t["tracking_spread_m"] < 1e-6:
@@ -496,8 +506,8 @@ def _alpha_dependence(t) -> str:
     return "depends on α"
 
 
-def _trend_text(trends) -> list[str]:
-    out = []
+def _trend_text(trends: dict[str, dict[str, dict[str, Any]]]) -> list[str]:
+    out: list[str] = []
     for law, per in trends.items():
         short = law.replace("decoupling-", "")
         for noise, t in per.items():
