@@ -30,9 +30,21 @@ from __future__ import annotations
 
 import platform
 import time
-from typing import NamedTuple
+from collections.abc import Callable, Iterable, Sequence
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.paths import Path as TipPath
+    from trocar.scenario import Scenario
+    from trocar.sim.loop import SimResult
+    from trocar.sim.metrics import Metrics
+    from trocar.sim.plant import Plant
+    from trocar.trocar_motion import TrocarMotion
 
 __all__ = [
     "StepTiming",
@@ -55,7 +67,15 @@ class StraightforwardDecoupling:
     of J A⁻¹ Jᵀ (the damping floor of ``DecouplingLaw`` applied through ``eigh``).
     """
 
-    def __init__(self, robot, reading="compensated", kp=3000.0, kd=25.0, alpha=-4600.0, floor=1e-3):
+    def __init__(
+        self,
+        robot: Robot,
+        reading: str = "compensated",
+        kp: float | np.ndarray = 3000.0,
+        kd: float | np.ndarray = 25.0,
+        alpha: float = -4600.0,
+        floor: float = 1e-3,
+    ) -> None:
         import pinocchio as pin
 
         self.pin = pin
@@ -71,7 +91,15 @@ class StraightforwardDecoupling:
         self.floor = floor
         self.lwa = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
-    def torque(self, q, qd, x_d, xd_d, xdd_d, p_tr) -> np.ndarray:
+    def torque(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        x_d: np.ndarray,
+        xd_d: np.ndarray,
+        xdd_d: np.ndarray,
+        p_tr: np.ndarray,
+    ) -> np.ndarray:
         pin, m, d = self.pin, self.model, self.data
         pin.framesForwardKinematics(m, d, q)
         x = d.oMf[self.tip].translation.copy()
@@ -114,7 +142,11 @@ class StepTiming(NamedTuple):
     calls: int
 
 
-def _states(robot, n: int, seed: int):
+BenchState = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""(q, q̇, x_d, ẋ_d, ẍ_d, p_tr) of one timed call."""
+
+
+def _states(robot: Robot, n: int, seed: int) -> list[BenchState]:
     """``n`` states near the reference posture: q, q̇, and a reference (x_d, ẋ_d, ẍ_d, p_tr)."""
     from trocar.scenario import reference_scenario
 
@@ -122,7 +154,7 @@ def _states(robot, n: int, seed: int):
     scenario = reference_scenario(robot)
     q_nom = np.asarray(scenario.q_nom, float)
     p_tr = np.asarray(scenario.p_tr, float)
-    out = []
+    out: list[BenchState] = []
     for _ in range(n):
         q = q_nom + rng.normal(scale=0.05, size=robot.nq)
         qd = rng.normal(scale=0.2, size=robot.nq)
@@ -140,7 +172,7 @@ def _states(robot, n: int, seed: int):
     return out
 
 
-def _time(fn, args_cycle, calls: int) -> np.ndarray:
+def _time(fn: Callable[..., object], args_cycle: Sequence[tuple], calls: int) -> np.ndarray:
     """Per-call times [ns] of ``fn(*args)`` over ``calls`` calls cycling through ``args_cycle``."""
     pc = time.perf_counter_ns
     out = np.empty(calls, dtype=np.int64)
@@ -153,7 +185,12 @@ def _time(fn, args_cycle, calls: int) -> np.ndarray:
     return out
 
 
-def _interleaved(fns: dict, args: dict, calls: int, blocks: int = 10) -> dict:
+def _interleaved(
+    fns: dict[str, Callable[..., object]],
+    args: dict[str, Sequence[tuple]],
+    calls: int,
+    blocks: int = 10,
+) -> dict[str, np.ndarray]:
     """Run each implementation in ``blocks`` alternating blocks; per-call times [ns]."""
     per = max(1, calls // blocks)
     times: dict[str, list] = {k: [] for k in fns}
@@ -165,12 +202,12 @@ def _interleaved(fns: dict, args: dict, calls: int, blocks: int = 10) -> dict:
 
 def bench_control(
     robot_name: str = "d2m2",
-    laws=None,
+    laws: Iterable[str] | None = None,
     calls: int = 20000,
     baseline_calls: int = 2000,
     states: int = 64,
     seed: int = 0,
-) -> dict:
+) -> dict[str, Any]:
     """Time the control step of every law with a fast implementation (or ``laws``).
 
     Returns a JSON-serialisable dict: machine, robot, and per law the rows of ``StepTiming`` for
@@ -179,8 +216,10 @@ def bench_control(
     relative torque difference between fast and baseline over the states.
     """
     import trocar
-    from trocar.control.law import Reference
+    from trocar.control.law import ControlLaw, Reference
     from trocar.control.registry import make_law
+    from trocar.errors import TrocarError
+    from trocar.fast.base import FastLaw
     from trocar.fast.registry import fast_law_names, make_fast_law
 
     robot = trocar.load_robot(robot_name)
@@ -190,31 +229,45 @@ def bench_control(
     results = []
     for name in names:
         fast = make_fast_law(name, robot)
+        if not isinstance(fast, FastLaw):
+            raise TrocarError(f"the fast law {name!r} has no step() to time")
         library = make_law(name, robot)
+        base_fn: Callable[..., np.ndarray]
+        base_args: Sequence[tuple]
         if name.startswith("decoupling-"):
             base = StraightforwardDecoupling(robot, reading=name.split("-", 1)[1])
             base_label = "straightforward (frozen: Pinocchio calls + NumPy + inv)"
 
-            def base_fn(q, qd, xd, xdd, xddd, p, _b=base):
+            def eq15_fn(
+                q: np.ndarray,
+                qd: np.ndarray,
+                xd: np.ndarray,
+                xdd: np.ndarray,
+                xddd: np.ndarray,
+                p: np.ndarray,
+                _b: StraightforwardDecoupling = base,
+            ) -> np.ndarray:
                 return _b.torque(q, qd, xd, xdd, xddd, p)
 
-            base_args = cycle
+            base_fn, base_args = eq15_fn, cycle
         else:
             base_label = "library law (trocar.control, straightforward)"
 
-            def base_fn(q, qd, ref, _l=library):
+            def library_fn(
+                q: np.ndarray, qd: np.ndarray, ref: Reference, _l: ControlLaw = library
+            ) -> np.ndarray:
                 return _l.compute(q, qd, ref).tau
 
-            base_args = refs
+            base_fn, base_args = library_fn, refs
 
         # correctness of the comparison: fast torque vs baseline and vs the library law
         diff_base = diff_lib = 0.0
         for (q, qd, xd, xdd, xddd, p), (_, _, ref) in zip(cycle, refs, strict=True):
             t_fast = fast.compute(q, qd, ref).tau_unsaturated
-            b_args = (q, qd, xd, xdd, xddd, p) if base_args is cycle else (q, qd, ref)
+            b_args: tuple = (q, qd, xd, xdd, xddd, p) if base_args is cycle else (q, qd, ref)
             t_base = np.asarray(base_fn(*b_args))
             t_lib = library.compute(q, qd, ref).tau_unsaturated
-            scale = max(np.linalg.norm(t_lib), 1e-300)
+            scale = max(float(np.linalg.norm(t_lib)), 1e-300)
             diff_base = max(diff_base, float(np.linalg.norm(t_fast - t_base) / scale))
             diff_lib = max(diff_lib, float(np.linalg.norm(t_fast - t_lib) / scale))
 
@@ -225,15 +278,26 @@ def bench_control(
 
         tau = np.zeros(robot.nq)
 
-        def fast_into(q, qd, xd, xdd, xddd, p, _f=fast.compute_into, _t=tau):
+        def fast_into(
+            q: np.ndarray,
+            qd: np.ndarray,
+            xd: np.ndarray,
+            xdd: np.ndarray,
+            xddd: np.ndarray,
+            p: np.ndarray,
+            _f: Callable[..., float] = fast.compute_into,
+            _t: np.ndarray = tau,
+        ) -> float:
             return _f(q, qd, xd, xdd, xddd, p, _t)
 
-        def fast_compute(q, qd, ref, _f=fast.compute):
+        def fast_compute(
+            q: np.ndarray, qd: np.ndarray, ref: Reference, _f: Callable[..., Any] = fast.compute
+        ) -> Any:
             return _f(q, qd, ref)
 
         for fn, a in ((fast_into, cycle), (fast_compute, refs)):
             _time(fn, a, 200)  # warm up
-        t_fast = _interleaved(
+        t_fast_calls = _interleaved(
             {"into": fast_into, "compute": fast_compute}, {"into": cycle, "compute": refs}, calls
         )
         # step() over changing states: each state copied into the buffer outside the timed call
@@ -250,14 +314,14 @@ def bench_control(
         _time(base_fn, base_args, 50)
         t_base = _interleaved({"base": base_fn}, {"base": base_args}, baseline_calls)["base"]
 
-        def row(impl, ts, name=name):
+        def row(impl: str, ts: np.ndarray, name: str = name) -> dict[str, Any]:
             return StepTiming(
                 name, impl, float(np.median(ts)) / 1e3, float(np.percentile(ts, 99)) / 1e3, len(ts)
             )._asdict()
 
         r_step = row("fast step() [zero allocation]", t_cycle)
-        r_into = row("fast compute_into()", t_fast["into"])
-        r_comp = row("fast compute() [ControlOutput]", t_fast["compute"])
+        r_into = row("fast compute_into()", t_fast_calls["into"])
+        r_comp = row("fast compute() [ControlOutput]", t_fast_calls["compute"])
         r_base = row(base_label, t_base)
         results.append(
             {
@@ -297,7 +361,7 @@ def _cpu_count() -> int:
         return os.cpu_count() or 1
 
 
-def format_table(report: dict) -> str:
+def format_table(report: dict[str, Any]) -> str:
     """The report of ``bench_control`` as a text table."""
     lines = [
         f"control step, robot {report['robot']}, {report['machine']['cpus']} CPUs, "
@@ -349,7 +413,7 @@ CLOSED_LOOP_CASES = (
 (``FastChainPlant``, the twin of ``PinocchioPlant``)."""
 
 
-def _helix(robot_name: str = "d2m2"):
+def _helix(robot_name: str = "d2m2") -> tuple[Robot, Scenario, TipPath, TrocarMotion]:
     import trocar
     from trocar.experiment import build_trocar_motion
     from trocar.scenario import reference_scenario
@@ -359,7 +423,7 @@ def _helix(robot_name: str = "d2m2"):
     return robot, scenario, scenario.path("helix"), build_trocar_motion("fixed", scenario.p_tr)
 
 
-def _plant(kind: str, robot, dt: float, integrator: str):
+def _plant(kind: str, robot: Robot, dt: float, integrator: str) -> Plant:
     import warnings
 
     if kind == "mujoco":
@@ -377,7 +441,7 @@ def _plant(kind: str, robot, dt: float, integrator: str):
     return PinocchioPlant(robot, dt=dt, integrator=integrator)
 
 
-def _metric_diffs(m, f) -> dict:
+def _metric_diffs(m: Metrics, f: Metrics) -> dict[str, float]:
     """Relative difference of each compared metric of ``m`` against the reference ``f``."""
     out = {k: abs(getattr(m, k) - getattr(f, k)) / abs(getattr(f, k)) for k in METRIC_KEYS}
     peak = np.abs(np.subtract(m.peak_torque, f.peak_torque)) / np.abs(f.peak_torque)
@@ -390,8 +454,8 @@ def bench_closed_loop(
     duration: float | None = None,
     repeats: int = 3,
     baseline_duration: float = 2.0,
-    cases=CLOSED_LOOP_CASES,
-) -> dict:
+    cases: Iterable[tuple[str, str, float]] = CLOSED_LOOP_CASES,
+) -> dict[str, Any]:
     """Real-time factor of the reference helix (D2M2, 1 kHz control, ideal sensor, torque limits)
     through ``trocar.fast.loop.simulate_fast``, per plant and plant step, each checked against the
     same run at a ten times finer step (``TOLERANCE``); and, for reference, the per-tick Python
@@ -404,6 +468,7 @@ def bench_closed_loop(
     is not shared).
     """
     from trocar.control.registry import make_law
+    from trocar.errors import TrocarError
     from trocar.fast.loop import simulate_fast
     from trocar.fast.registry import make_fast_law
     from trocar.sim.loop import simulate
@@ -411,24 +476,32 @@ def bench_closed_loop(
     robot, scenario, path, motion = _helix()
     fast_law = make_fast_law(law_name, robot, tau_limit=robot.tau_max)
 
-    def steps(seconds):
+    def steps(seconds: float | None) -> int | None:
         return None if seconds is None else int(round(seconds / 1e-3)) + 1
 
-    def fast_run(kind, integ, dt, n=1):
+    def fast_run(
+        kind: str, integ: str, dt: float, n: int = 1
+    ) -> tuple[SimResult, Metrics, float, float]:
+        """The last of ``n`` runs on a fresh plant, its metrics, the median RTF and CPU RTF."""
         plant = _plant(kind, robot, dt, integ)
-        rtf, cpu, res = [], [], None
+        rtf, cpu = [], []
         for _ in range(n):
             res = simulate_fast(fast_law, plant, path, motion, q_guess=scenario.q_nom,
                                 max_steps=steps(duration))  # fmt: skip
             rtf.append(res.real_time_factor)
             cpu.append(res.simulated_time_s / res.log.metadata["loop_cpu_time_s"])
-        return res, float(np.median(rtf)), float(np.median(cpu))
+        if not rtf or res.metrics is None:
+            raise TrocarError(
+                f"closed-loop bench {kind} {integ} {dt:g} s: no metrics (repeats must be >= 1 and "
+                "the run must reach the path)"
+            )
+        return res, res.metrics, float(np.median(rtf)), float(np.median(cpu))
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for kind, integ, dt in cases:
-        res, rtf, cpu = fast_run(kind, integ, dt, repeats)
-        fine, rtf_fine, _ = fast_run(kind, integ, dt / 10)
-        diffs = _metric_diffs(res.metrics, fine.metrics)
+        res, metrics, rtf, cpu = fast_run(kind, integ, dt, repeats)
+        fine, fine_metrics, rtf_fine, _ = fast_run(kind, integ, dt / 10)
+        diffs = _metric_diffs(metrics, fine_metrics)
         rows.append(
             {
                 "plant": kind,
@@ -439,8 +512,8 @@ def bench_closed_loop(
                 "real_time_factor_cpu": cpu,
                 "real_time_factor_fine_step": rtf_fine,
                 "us_per_tick": 1e6 * 1e-3 / rtf,
-                "metrics": res.metrics.as_dict(),
-                "metrics_fine_step": fine.metrics.as_dict(),
+                "metrics": metrics.as_dict(),
+                "metrics_fine_step": fine_metrics.as_dict(),
                 "rel_metric_diff_vs_fine_step": diffs,
                 "max_rel_metric_diff_vs_fine_step": max(diffs.values()),
                 "within_tolerance": max(diffs.values()) <= TOLERANCE,
@@ -484,7 +557,7 @@ def bench_closed_loop(
     }
 
 
-def format_closed_loop(report: dict) -> str:
+def format_closed_loop(report: dict[str, Any]) -> str:
     lines = [
         f"closed loop: {report['benchmark']}, law {report['law']}, {report['loop']}",
         f"{'plant':<11}{'integr.':>13}{'dt':>8}{'sim s':>7}{'RTF':>8}{'RTF cpu':>9}"
@@ -522,7 +595,7 @@ def format_closed_loop(report: dict) -> str:
 _WORKER_ROBOTS: dict = {}
 
 
-def _sweep_run(config_dict: dict) -> float:
+def _sweep_run(config_dict: dict[str, Any]) -> float:
     """One run of ``config_dict`` (a ``RunConfig``) in this process; its tracking error max [m]."""
     from trocar.experiment import RunConfig, run_experiment
 
@@ -530,7 +603,7 @@ def _sweep_run(config_dict: dict) -> float:
     return float(result.metrics.tracking_error_max_m)
 
 
-def _runs_per_minute(configs, workers: int) -> tuple[float, float]:
+def _runs_per_minute(configs: Sequence[dict[str, Any]], workers: int) -> tuple[float, float]:
     """(runs per minute, wall [s]) of ``configs``; ``workers`` > 1: a process pool (its start and
     the workers' first kernel load included)."""
     t0 = time.perf_counter()
@@ -549,7 +622,7 @@ def _runs_per_minute(configs, workers: int) -> tuple[float, float]:
 
 
 def bench_sweep(runs: int = 24, workers: int | None = None, baseline_runs: int = 2,
-                duration: float | None = None) -> dict:  # fmt: skip
+                duration: float | None = None) -> dict[str, Any]:  # fmt: skip
     """Runs per minute of the reference line (D2M2, eq. (15) compensated, ideal sensor, the
     published model at 0.1 ms RK4, 1 kHz, 2.391 s simulated) through ``run_experiment``: with
     ``RunConfig(fast=True)`` (``simulate_fast`` on ``FastChainPlant``) in one process and on a
@@ -596,7 +669,7 @@ def bench_sweep(runs: int = 24, workers: int | None = None, baseline_runs: int =
     }
 
 
-def format_sweep(report: dict) -> str:
+def format_sweep(report: dict[str, Any]) -> str:
     lines = [f"{report['benchmark']}, {report['workers']} workers"]
     for r in report["rows"]:
         lines.append(

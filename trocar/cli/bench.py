@@ -4,8 +4,10 @@ each step checked against a ten times finer one); with ``--sweep`` runs per minu
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "bench",
         help="time the control step: fast laws vs straightforward baselines (same run)",
@@ -62,7 +64,7 @@ def register(sub) -> None:
     p.set_defaults(func=_bench)
 
 
-def _bench(args) -> int:
+def _bench(args: argparse.Namespace) -> int:
     import json
 
     from trocar import bench

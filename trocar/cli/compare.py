@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare the control laws side by side (table + figure)")
     p.add_argument("--out", default="compare", help="output folder (default: ./compare)")
     p.add_argument("--robot", default="d2m2", help="robot: built-in name or file (d2m2)")
@@ -72,7 +74,7 @@ def register(sub) -> None:
     p.set_defaults(func=_compare)
 
 
-def _campaign(args) -> int:
+def _campaign(args: argparse.Namespace) -> int:
     from trocar.errors import ConfigurationError
     from trocar.report.campaign import CAMPAIGN_LAWS, PLACEMENTS, campaign, render_campaign
 
@@ -111,7 +113,7 @@ def _campaign(args) -> int:
     return 0
 
 
-def _compare(args) -> int:
+def _compare(args: argparse.Namespace) -> int:
     from trocar.report.compare import DEFAULT_LAWS, compare, render_markdown
 
     if args.seeds is not None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "identify",
         help="identify the base parameters, friction and a physically consistent model of a "
@@ -46,7 +46,7 @@ def register(sub) -> None:
     p.set_defaults(func=_identify)
 
 
-def _identify(args) -> int:
+def _identify(args: argparse.Namespace) -> int:
     import json
     from pathlib import Path
 

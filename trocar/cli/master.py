@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "master",
         help="stream a path (line, circle, helix, CSV) or a recorded master log to `trocar serve`",
@@ -62,7 +62,7 @@ def register(sub) -> None:
     p.set_defaults(func=_master)
 
 
-def _master(args) -> int:
+def _master(args: argparse.Namespace) -> int:
     if args.cpu is not None:
         from trocar.teleop.rate import pin_to_cpu
 
@@ -77,6 +77,7 @@ def _master(args) -> int:
 
     check_port(args.port)
     key = load_key(key_file=args.key_file)
+    source: object  # sample(t) -> position (and velocity): a recording, a path, a ping-pong
     if args.source.lower().endswith(".npz"):
         source = RecordedMaster(args.source)
     else:

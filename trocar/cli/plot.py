@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "plot",
         help="draw one run: tracking error, D, torques, 3-D path (PNG, SVG or PDF)",
@@ -22,7 +24,7 @@ def register(sub) -> None:
     p.set_defaults(func=_plot)
 
 
-def _plot(args) -> int:
+def _plot(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "replay",
         help="write a self-contained HTML 3-D replay of a run log",
@@ -26,7 +28,7 @@ def register(sub) -> None:
     p.set_defaults(func=_replay)
 
 
-def _replay(args) -> int:
+def _replay(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from trocar.report import robot_for_log

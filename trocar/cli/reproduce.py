@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "reproduce", help="run the paper's experiments on D2M2 and write figures and report.md"
     )
@@ -21,7 +23,7 @@ def register(sub) -> None:
     p.set_defaults(func=_reproduce)
 
 
-def _reproduce(args) -> int:
+def _reproduce(args: argparse.Namespace) -> int:
     from trocar.report.reproduce import reproduce
 
     result = reproduce(

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import argparse
 
-def register(sub) -> None:
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("robot", help="inspect and export robot models")
     rsub = p.add_subparsers(dest="robot_command", metavar="ACTION", required=True)
     show = rsub.add_parser("show", help="print the DH table, parameters and consistency report")
@@ -27,14 +29,14 @@ def register(sub) -> None:
     exp.set_defaults(func=_export)
 
 
-def _show(args) -> int:
+def _show(args: argparse.Namespace) -> int:
     from trocar.robot.report import robot_report
 
     print(robot_report(args.robot, samples=args.samples))
     return 0
 
 
-def _export(args) -> int:
+def _export(args: argparse.Namespace) -> int:
     from trocar.robot.export import export_robot
 
     if not args.mjcf and not args.urdf:

@@ -10,7 +10,7 @@ CHECK_TOLERANCE = 1e-8
 that ``--check`` accepts; the generated code reaches ~1e-13."""
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "symbolic",
         help="generate the symbolic models of a robot (dynamics, base parameters, regressor) as "
@@ -39,7 +39,7 @@ def register(sub) -> None:
     p.set_defaults(func=_symbolic)
 
 
-def _symbolic(args) -> int:
+def _symbolic(args: argparse.Namespace) -> int:
     import json
 
     from trocar import load_robot
@@ -80,7 +80,7 @@ def _symbolic(args) -> int:
         )
     failed = False
     for kind, errors in checks.items():
-        name = max(errors, key=errors.get)
+        name = max(errors, key=lambda k: errors[k])
         states = args.check if kind == "numpy" else max(args.check, 1)
         print(
             f"check against Pinocchio ({kind}, {states} states): worst error {errors[name]:.1e} "

@@ -13,10 +13,17 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from trocar.errors import SimulationDiverged
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.identification.excitation import FourierExcitation
+    from trocar.sim.plant import Plant
+    from trocar.sim.sensors import JointSensor
 
 __all__ = ["Recording", "record_excitation"]
 
@@ -36,7 +43,7 @@ class Recording:
     """RMS of (reference − true position) per joint [m, rad]: how well the excitation was run."""
 
 
-def _plant(robot, kind: str, dt: float):
+def _plant(robot: Robot, kind: str, dt: float) -> Plant:
     if kind == "pinocchio":
         from trocar.fast.plant import FastChainPlant
 
@@ -53,9 +60,9 @@ def _plant(robot, kind: str, dt: float):
 
 
 def record_excitation(
-    excitation,
-    plant_robot,
-    model_robot,
+    excitation: FourierExcitation,
+    plant_robot: Robot,
+    model_robot: Robot,
     *,
     duration_s: float | None = None,
     plant: str = "pinocchio",
@@ -76,7 +83,9 @@ def record_excitation(
     duration_s = excitation.period_s if duration_s is None else float(duration_s)
     steps = int(round(duration_s / control_dt))
     sim = _plant(plant_robot, plant, plant_dt)
-    sensor = Sensor(model_robot, seed=seed, filter_cutoff_hz=50.0) if noise else IdealSensor()
+    sensor: JointSensor = (
+        Sensor(model_robot, seed=seed, filter_cutoff_hz=50.0) if noise else IdealSensor()
+    )
     t = np.arange(steps) * control_dt
     q_ref, qd_ref, qdd_ref = excitation.sample(t)
     sim.reset(q_ref[0], qd_ref[0])

@@ -19,7 +19,10 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
@@ -27,7 +30,12 @@ import scipy.optimize
 import sympy as sp
 
 from trocar.errors import ConfigurationError
+from trocar.robot.description import RobotDescription
 from trocar.symbolic.chain import STANDARD
+
+if TYPE_CHECKING:
+    from trocar.identification.collect import Recording
+    from trocar.symbolic.generate import SymbolicModel
 
 __all__ = [
     "BaseEstimate",
@@ -56,7 +64,7 @@ class Prepared:
     tau: np.ndarray
 
 
-def prepare(recording, period_s: float, bins: int = 40, decimate: int = 10) -> Prepared:
+def prepare(recording: Recording, period_s: float, bins: int = 40, decimate: int = 10) -> Prepared:
     """Fourier-filter and differentiate a recording of whole periods of ``period_s`` [s].
 
     ``bins``: harmonics of 1/period kept (40 at 10 s: up to 4 Hz). ``decimate``: keep every
@@ -82,7 +90,7 @@ def prepare(recording, period_s: float, bins: int = 40, decimate: int = 10) -> P
     # at mid-period, a half-sample shift of the positions' series
     half = np.exp(w * dt / 2)[:, None]
 
-    def series(x, order, shift):
+    def series(x: np.ndarray, order: int, shift: np.ndarray | float) -> np.ndarray:
         X = np.fft.rfft(x, axis=0)
         X[~keep] = 0.0
         return np.fft.irfft(X * (w[:, None] ** order) * shift, n=n, axis=0)
@@ -95,7 +103,7 @@ def prepare(recording, period_s: float, bins: int = 40, decimate: int = 10) -> P
     return Prepared(q[sl], qd[sl], qdd[sl], tau[sl])
 
 
-def stack(module, prepared: Prepared) -> np.ndarray:
+def stack(module: ModuleType, prepared: Prepared) -> np.ndarray:
     """The base regressor of the generated ``module`` stacked over the samples (N·nq, nb)."""
     from trocar.identification.excitation import _stack
 
@@ -127,7 +135,9 @@ class BaseEstimate:
         return np.linalg.cholesky(info + 1e-12 * np.trace(info) / len(info) * np.eye(len(info))).T
 
 
-def fit_base(W: np.ndarray, tau: np.ndarray, nq: int, names=None) -> BaseEstimate:
+def fit_base(
+    W: np.ndarray, tau: np.ndarray, nq: int, names: Sequence[str] | None = None
+) -> BaseEstimate:
     """Two-step weighted least squares of ``tau`` (N, nq) on ``W`` (N·nq, nb). A recording that
     does not excite every base parameter is a ``ConfigurationError`` naming them (``names``)."""
     if not (np.all(np.isfinite(W)) and np.all(np.isfinite(tau))):
@@ -157,7 +167,7 @@ def fit_base(W: np.ndarray, tau: np.ndarray, nq: int, names=None) -> BaseEstimat
     return BaseEstimate(beta, cov, sigma, float(s[0] / s[-1]) if s[-1] > 0 else float("inf"))
 
 
-def base_map(model) -> np.ndarray:
+def base_map(model: SymbolicModel) -> np.ndarray:
     """K (nb, 13 nq): β = K π for the standard parameters π in ``STANDARD`` order per link."""
     chain = model.chain
     geometry = {s: v for s, v in chain.values.items() if not _is_parameter(str(s))}
@@ -175,7 +185,7 @@ def _is_parameter(name: str) -> bool:
     return head in STANDARD and head != name
 
 
-def standard_vector(description) -> np.ndarray:
+def standard_vector(description: RobotDescription) -> np.ndarray:
     """π (13 nq,) of a robot description, in ``STANDARD`` order per link."""
     return np.array([getattr(j.inertia, k) for j in description.joints for k in STANDARD])
 
@@ -185,10 +195,10 @@ def _log_cholesky_start(pi10: np.ndarray) -> np.ndarray:
     least squares from a unit body (Pinocchio gives no inverse map)."""
     target = np.array([pi10[_INERTIAL.index(k)] for k in _PIN_ORDER])
 
-    def res(theta):
+    def res(theta: np.ndarray) -> np.ndarray:
         return pin.LogCholeskyParameters(theta).toDynamicParameters() - target
 
-    def jac(theta):
+    def jac(theta: np.ndarray) -> np.ndarray:
         return pin.LogCholeskyParameters(theta).calculateJacobian()
 
     theta0 = np.zeros(10)
@@ -203,7 +213,7 @@ def consistent_fit(
     prior: np.ndarray,
     nq: int,
     prior_weight: float = 1e-2,
-) -> tuple[np.ndarray, dict]:
+) -> tuple[np.ndarray, dict[str, Any]]:
     """Physically consistent standard parameters π (13 nq,) whose base parameters match the
     estimate; ``prior`` (13 nq,): a consistent model the fit is pulled towards.
 
@@ -220,7 +230,7 @@ def consistent_fit(
     scale = np.maximum(np.abs(prior), 1e-3 * max(np.abs(prior).max(), 1e-12))
     w_prior = np.sqrt(prior_weight)
 
-    def pi_of(x):
+    def pi_of(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         pi = np.empty(13 * nq)
         J = np.zeros((13 * nq, len(x)))
         for j in range(nq):
@@ -237,14 +247,14 @@ def consistent_fit(
                 J[13 * j + 10 + k, n_inertial + 3 * j + k] = 2.0 * v
         return pi, J
 
-    def residual(x):
+    def residual(x: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):
             pi, _ = pi_of(x)
             r = np.concatenate([L @ (K @ pi - estimate.beta), w_prior * (pi - prior) / scale])
         # a trial step far out (exp of a large log-Cholesky parameter) is a bad step, not a NaN
         return np.where(np.isfinite(r), r, 1e100)
 
-    def jacobian(x):
+    def jacobian(x: np.ndarray) -> np.ndarray:
         with np.errstate(over="ignore", invalid="ignore"):
             _, J = pi_of(x)
             out = np.vstack([L @ K @ J, w_prior * J / scale[:, None]])

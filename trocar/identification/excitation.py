@@ -16,15 +16,24 @@ is run before the instrument is inserted.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from types import ModuleType
+from typing import Any
 
 import numpy as np
 import scipy.optimize
 from numba import njit
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 __all__ = ["FourierExcitation", "optimise_excitation", "regressor_condition"]
+
+Regressor = ModuleType | Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]
+"""The base regressor: a generated model module (``trocar.symbolic``: its ``regressor_into`` or
+``regressor``) or a function ``(q, qd, qdd) -> W (nq, nb)``."""
 
 
 @dataclass(frozen=True)
@@ -40,7 +49,7 @@ class FourierExcitation:
     def harmonics(self) -> int:
         return self.a.shape[1]
 
-    def sample(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def sample(self, t: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, qd, qdd)`` at the times ``t`` [s], each (len(t), nq)."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         wf = 2 * np.pi / self.period_s
@@ -52,7 +61,7 @@ class FourierExcitation:
         qdd = (-s * (l * wf)) @ self.a.T + (c * (l * wf)) @ self.b.T
         return q, qd, qdd
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return {
             "q0": self.q0.tolist(),
             "a": self.a.tolist(),
@@ -74,7 +83,13 @@ def _complete(free: np.ndarray, nq: int, H: int) -> tuple[np.ndarray, np.ndarray
     return q0, a, b
 
 
-def regressor_condition(regressor, q, qd, qdd, scale=None) -> float:
+def regressor_condition(
+    regressor: Regressor,
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    scale: np.ndarray | None = None,
+) -> float:
     """Condition number of the base regressor stacked over the samples (rows q[i], qd[i], qdd[i]).
 
     ``scale``: divide each column by it (the parameters' magnitudes), None for the plain W."""
@@ -86,17 +101,26 @@ def regressor_condition(regressor, q, qd, qdd, scale=None) -> float:
 
 
 @njit  # not cached: it is specialised per generated module (one per robot and cache folder)
-def _stack_into(regressor_into, q, qd, qdd, W, block):
+def _stack_into(
+    regressor_into: Callable[..., None],
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    W: np.ndarray,
+    block: np.ndarray,
+) -> None:
     n = q.shape[1]
     for i in range(q.shape[0]):
         regressor_into(q[i], qd[i], qdd[i], block)
         W[i * n : (i + 1) * n, :] = block
 
 
-def _stack(regressor, q, qd, qdd) -> np.ndarray:
+def _stack(regressor: Regressor, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
     """W stacked over the samples; ``regressor`` is a generated module (its compiled
     ``regressor_into`` fills W in one compiled loop) or a function ``(q, qd, qdd) -> (nq, nb)``."""
-    if hasattr(regressor, "regressor_into") and hasattr(regressor.regressor_into, "py_func"):
+    if isinstance(regressor, ModuleType) and hasattr(
+        getattr(regressor, "regressor_into", None), "py_func"
+    ):
         nb = len(regressor.BASE_PARAMETER_NAMES)
         n = q.shape[1]
         W = np.empty((len(q) * n, nb))
@@ -109,20 +133,19 @@ def _stack(regressor, q, qd, qdd) -> np.ndarray:
             np.empty((n, nb)),
         )
         return W
-    if hasattr(regressor, "regressor"):
-        regressor = regressor.regressor
+    fn = regressor.regressor if isinstance(regressor, ModuleType) else regressor
     n = q.shape[1]
-    first = regressor(q[0], qd[0], qdd[0])
+    first = fn(q[0], qd[0], qdd[0])
     W = np.empty((len(q) * n, first.shape[1]))
     W[:n] = first
     for i in range(1, len(q)):
-        W[i * n : (i + 1) * n] = regressor(q[i], qd[i], qdd[i])
+        W[i * n : (i + 1) * n] = fn(q[i], qd[i], qdd[i])
     return W
 
 
 def optimise_excitation(
-    robot,
-    regressor,
+    robot: Robot,
+    regressor: Regressor,
     *,
     period_s: float = 10.0,
     harmonics: int = 5,
@@ -153,20 +176,20 @@ def optimise_excitation(
     wf = 2 * np.pi / period_s
     rng = np.random.default_rng(seed)
 
-    def build(x):
+    def build(x: np.ndarray) -> FourierExcitation:
         q0, a, b = _complete(x, nq, harmonics)
         return FourierExcitation(q0, a, b, period_s)
 
-    def cost(x):
+    def cost(x: np.ndarray) -> float:
         exc = build(x)
         q, qd, qdd = exc.sample(t)
         over = np.maximum(q - hi, 0) + np.maximum(lo - q, 0)
         vover = np.maximum(np.abs(qd) - vmax, 0)
         penalty = 1e3 * (np.sum((over / (hi - lo)) ** 2) + np.sum((vover / vmax) ** 2))
         cond = regressor_condition(regressor, q, qd, qdd)
-        return np.log(cond) + penalty if np.isfinite(cond) else 1e6 + penalty
+        return float(np.log(cond) + penalty) if np.isfinite(cond) else 1e6 + penalty
 
-    best = None
+    best: tuple[FourierExcitation, float] | None = None
     for _ in range(starts):
         q0 = rng.uniform(lo + 0.25 * (hi - lo), hi - 0.25 * (hi - lo))
         amp = 0.3 * np.minimum(vmax, (hi - lo) * wf) / harmonics
@@ -178,10 +201,14 @@ def optimise_excitation(
         cond = regressor_condition(regressor, q, qd, qdd)
         if best is None or cond < best[1]:
             best = (exc, cond)
+    if best is None:
+        raise ConfigurationError(f"starts: need at least 1 (got {starts})")
     return best
 
 
-def _feasible(exc: FourierExcitation, lo, hi, vmax, t) -> FourierExcitation:
+def _feasible(
+    exc: FourierExcitation, lo: np.ndarray, hi: np.ndarray, vmax: np.ndarray, t: np.ndarray
+) -> FourierExcitation:
     """``exc`` with q0 clipped inside [lo, hi] and its oscillation scaled down until positions
     and velocities hold on ``t``."""
     q0 = np.clip(exc.q0, lo, hi)

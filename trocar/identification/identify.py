@@ -12,15 +12,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from types import ModuleType
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
 from trocar.identification import estimate as est
 from trocar.identification.collect import record_excitation
-from trocar.identification.excitation import optimise_excitation
+from trocar.identification.excitation import FourierExcitation, optimise_excitation
 from trocar.identification.robot_file import identified_robot_text
-from trocar.robot.robot import consistent_robot, perturbed_description
+from trocar.robot.robot import Robot, consistent_robot, perturbed_description
+
+if TYPE_CHECKING:
+    from trocar.symbolic.generate import SymbolicModel
 
 __all__ = ["WELL_IDENTIFIED", "IdentificationResult", "identify", "perturbed_description"]
 
@@ -88,10 +93,10 @@ class IdentificationResult:
         }
 
 
-_BUILT: dict = {}
+_BUILT: dict[str, SymbolicModel] = {}
 
 
-def _symbolic_model(robot, generated=None):
+def _symbolic_model(robot: Robot, generated: SymbolicModel | None = None) -> SymbolicModel:
     """The ``SymbolicModel`` of ``robot``, built once per process (a campaign identifies many
     plants of one nominal model; building takes seconds)."""
     from trocar.symbolic import build
@@ -102,7 +107,7 @@ def _symbolic_model(robot, generated=None):
     return _BUILT[key]
 
 
-def _check_same_geometry(model, plant) -> None:
+def _check_same_geometry(model: Robot, plant: Robot) -> None:
     if model.nq != plant.nq:
         raise ConfigurationError(
             f"the plant robot {plant.name!r} has {plant.nq} joints, the nominal {model.name!r} "
@@ -119,19 +124,21 @@ def _check_same_geometry(model, plant) -> None:
             )
 
 
-def _prior(model):
+def _prior(model: Robot) -> Robot:
     """The nominal parameters, made physically consistent if they are not (the fit's start)."""
     return consistent_robot(model)
 
 
-def _validation(module, prepared, betas: dict) -> dict:
+def _validation(
+    module: ModuleType, prepared: est.Prepared, betas: dict[str, np.ndarray]
+) -> dict[str, dict[str, Any]]:
     W = est.stack(module, prepared)
     y = prepared.tau.reshape(-1)
     # a joint that needs no torque at all (none here) would divide by 0: its error is then
     # relative to the largest joint's RMS torque
     rms_tau = np.sqrt(np.mean(prepared.tau**2, axis=0))
     rms_tau = np.maximum(rms_tau, 1e-12 * max(rms_tau.max(), 1e-300))
-    out = {}
+    out: dict[str, dict[str, Any]] = {}
     for label, beta in betas.items():
         e = (y - W @ beta).reshape(-1, prepared.tau.shape[1])
         per_joint = np.sqrt(np.mean(e**2, axis=0)) / rms_tau
@@ -145,8 +152,8 @@ def _validation(module, prepared, betas: dict) -> dict:
 
 
 def identify(
-    model,
-    plant_robot,
+    model: Robot,
+    plant_robot: Robot,
     *,
     plant: str = "pinocchio",
     noise: bool = True,
@@ -154,7 +161,7 @@ def identify(
     period_s: float = 10.0,
     periods: int = 1,
     harmonics: int = 5,
-    excitation=None,
+    excitation: FourierExcitation | None = None,
     name: str | None = None,
 ) -> IdentificationResult:
     """Identify ``plant_robot`` (a ``Robot``: the truth) starting from ``model`` (the nominal
@@ -165,7 +172,7 @@ def identify(
     from trocar.symbolic.cache import compiled_model
 
     _check_same_geometry(model, plant_robot)
-    timings = {}
+    timings: dict[str, float] = {}
     t0 = time.perf_counter()
     module, symbolic = compiled_model(model)
     symbolic = _symbolic_model(model, symbolic)

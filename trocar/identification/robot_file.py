@@ -11,15 +11,21 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
+from trocar.robot.urdf_robot import UrdfRobotDescription
 from trocar.symbolic.chain import STANDARD
 
 __all__ = ["dumps_toml", "identified_robot_text"]
 
 
-def _value(v) -> str:
+def _value(v: object) -> str:
     if isinstance(v, bool):
         return "true" if v else "false"
     if isinstance(v, int):
@@ -65,11 +71,11 @@ def _table(data: dict, path: list[str], lines: list[str]) -> None:
                 lines.append("")
 
 
-def _is_table(v) -> bool:
+def _is_table(v: object) -> bool:
     return isinstance(v, dict)
 
 
-def _is_table_list(v) -> bool:
+def _is_table_list(v: object) -> bool:
     return isinstance(v, list) and bool(v) and all(isinstance(x, dict) for x in v)
 
 
@@ -77,26 +83,27 @@ def _key(k: str) -> str:
     return k if k.replace("_", "").replace("-", "").isalnum() else _value(k)
 
 
-def identified_robot_text(nominal, pi, name: str, notes: list[str]) -> str:
+def identified_robot_text(nominal: Robot, pi: np.ndarray, name: str, notes: Sequence[str]) -> str:
     """Robot-file text of ``nominal`` (a ``Robot``) with the standard parameters ``pi`` (13 per
     link, ``STANDARD`` order)."""
     d = nominal.description
     params = [dict(zip(STANDARD, (float(x) for x in pi[13 * j : 13 * j + 13]), strict=True))
               for j in range(d.nq)]  # fmt: skip
-    if hasattr(d, "urdf") and d.urdf:
+    if isinstance(d, UrdfRobotDescription) and d.urdf:
         return _urdf_text(d, params, name, notes)
+    joints: list[dict[str, Any]] = []
     data = {
         "robot": {
             "name": name,
             "gravity": list(d.gravity),
             "notes": list(notes) + [f"nominal: {n}" for n in d.notes],
         },
-        "joints": [],
+        "joints": joints,
         "tool": {"name": d.tool.name, "alpha": d.tool.alpha, "d": d.tool.d,
                  "theta": d.tool.theta, "r": d.tool.r},
     }  # fmt: skip
     for joint, p in zip(d.joints, params, strict=True):
-        data["joints"].append(
+        joints.append(
             {
                 "name": joint.name,
                 "type": joint.type,
@@ -116,7 +123,9 @@ def identified_robot_text(nominal, pi, name: str, notes: list[str]) -> str:
     return dumps_toml(data)
 
 
-def _urdf_text(d, params, name: str, notes: list[str]) -> str:
+def _urdf_text(
+    d: UrdfRobotDescription, params: list[dict[str, float]], name: str, notes: Sequence[str]
+) -> str:
     source = Path(d.source)
     if not source.is_file():
         raise ConfigurationError(

@@ -24,6 +24,7 @@ checked against the numerical rank of the full standard regressor.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -31,6 +32,7 @@ import pinocchio as pin
 import scipy.linalg
 import sympy as sp
 
+from trocar.robot.protocol import Robot
 from trocar.symbolic.chain import INERTIAL, STANDARD, SymbolicChain
 from trocar.symbolic.models import transfer_inertia
 
@@ -91,7 +93,7 @@ class BaseParameterSet:
         return tuple(p.column for p in self.parameters)
 
 
-def standard_regressor(robot, q, qd, qdd) -> np.ndarray:
+def standard_regressor(robot: Robot, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
     """(nq, 13 nq) regressor of the standard parameters in ``STANDARD`` order per link, from
     Pinocchio's ``computeJointTorqueRegressor`` plus the rotor and friction columns."""
     n = robot.nq
@@ -107,7 +109,9 @@ def standard_regressor(robot, q, qd, qdd) -> np.ndarray:
     return W
 
 
-def _states(robot, count: int, seed: int):
+def _states(
+    robot: Robot, count: int, seed: int
+) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray]]:
     rng = np.random.default_rng(seed)
     lo, hi = robot.q_min, robot.q_max
     lo = np.where(np.isfinite(lo), lo, -np.pi)
@@ -129,7 +133,7 @@ def _regroup(chain: SymbolicChain) -> tuple[dict, list]:
         if joint.prismatic:
             J = [[g[j, a], g[j, b], g[j, c]] for a, b, c in _J_ROWS]
             MS, M = [zero] * 3, zero
-            moved = ("XX", "XY", "XZ", "YY", "YZ", "ZZ")
+            moved: tuple[str, ...] = ("XX", "XY", "XZ", "YY", "YZ", "ZZ")
         else:
             yy = g[j, "YY"]
             J = [[yy, zero, zero], [zero, yy, zero], [zero, zero, zero]]
@@ -160,7 +164,9 @@ def _nice(x: float) -> sp.Expr:
     return sp.Float(x, 17)
 
 
-def base_parameters(robot, chain: SymbolicChain, states: int = 60, seed: int = 0):
+def base_parameters(
+    robot: Robot, chain: SymbolicChain, states: int = 60, seed: int = 0
+) -> BaseParameterSet:
     """The ``BaseParameterSet`` of ``robot`` (its symbolic ``chain``)."""
     grouped, by_rules = _regroup(chain)
     n = chain.n

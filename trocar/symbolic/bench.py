@@ -12,6 +12,8 @@ from __future__ import annotations
 import statistics
 import tempfile
 import time
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -20,7 +22,7 @@ __all__ = ["bench_symbolic", "format_symbolic"]
 
 
 @njit
-def _loop_q(fn, q, out, calls):
+def _loop_q(fn: Callable[..., None], q: np.ndarray, out: np.ndarray, calls: int) -> None:
     n = q.shape[0]
     for i in range(calls):
         q[i % n] += 1e-12
@@ -28,7 +30,9 @@ def _loop_q(fn, q, out, calls):
 
 
 @njit
-def _loop_qqd(fn, q, qd, out, calls):
+def _loop_qqd(
+    fn: Callable[..., None], q: np.ndarray, qd: np.ndarray, out: np.ndarray, calls: int
+) -> None:
     n = q.shape[0]
     for i in range(calls):
         q[i % n] += 1e-12
@@ -36,7 +40,14 @@ def _loop_qqd(fn, q, qd, out, calls):
 
 
 @njit
-def _loop_qqdqdd(fn, q, qd, qdd, out, calls):
+def _loop_qqdqdd(
+    fn: Callable[..., None],
+    q: np.ndarray,
+    qd: np.ndarray,
+    qdd: np.ndarray,
+    out: np.ndarray,
+    calls: int,
+) -> None:
     n = q.shape[0]
     for i in range(calls):
         q[i % n] += 1e-12
@@ -44,7 +55,17 @@ def _loop_qqdqdd(fn, q, qd, qdd, out, calls):
 
 
 @njit
-def _loop_abg(fa, fb, fg, q, qd, A, b, g, calls):
+def _loop_abg(
+    fa: Callable[..., None],
+    fb: Callable[..., None],
+    fg: Callable[..., None],
+    q: np.ndarray,
+    qd: np.ndarray,
+    A: np.ndarray,
+    b: np.ndarray,
+    g: np.ndarray,
+    calls: int,
+) -> None:
     n = q.shape[0]
     for i in range(calls):
         q[i % n] += 1e-12
@@ -54,14 +75,16 @@ def _loop_abg(fa, fb, fg, q, qd, A, b, g, calls):
 
 
 @njit
-def _loop_chain(fn, P, q, qd, ws, calls):
+def _loop_chain(
+    fn: Callable[..., None], P: Any, q: np.ndarray, qd: np.ndarray, ws: Any, calls: int
+) -> None:
     n = q.shape[0]
     for i in range(calls):
         q[i % n] += 1e-12
         fn(P, q, qd, ws)
 
 
-def _median_ns(run, calls: int, repeats: int) -> float:
+def _median_ns(run: Callable[[int], object], calls: int, repeats: int) -> float:
     run(10)  # compile
     samples = []
     for _ in range(repeats):
@@ -71,7 +94,9 @@ def _median_ns(run, calls: int, repeats: int) -> float:
     return statistics.median(samples)
 
 
-def bench_symbolic(robot_name: str = "d2m2", calls: int = 200_000, repeats: int = 7) -> dict:
+def bench_symbolic(
+    robot_name: str = "d2m2", calls: int = 200_000, repeats: int = 7
+) -> dict[str, Any]:
     """Generation time and per-call medians [ns]: generated numba model vs the fast kernels."""
     from trocar import load_robot
     from trocar.fast import kernels
@@ -138,7 +163,7 @@ def bench_symbolic(robot_name: str = "d2m2", calls: int = 200_000, repeats: int 
     }
 
 
-def format_symbolic(report: dict) -> str:
+def format_symbolic(report: dict[str, Any]) -> str:
     ops = report["operations"]["inverse_dynamics"]
     lines = [
         f"symbolic model of {report['robot']} ({report['nq']} joints): generated in "

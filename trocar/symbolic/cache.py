@@ -14,10 +14,17 @@ import os
 import shutil
 import tempfile
 from pathlib import Path
+from types import ModuleType
+from typing import TYPE_CHECKING
+
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.symbolic.generate import SymbolicModel
 
 __all__ = ["cache_folder", "compiled_model"]
 
-_LOADED: dict[str, tuple] = {}
+_LOADED: dict[str, tuple[ModuleType, SymbolicModel | None]] = {}
 
 
 def _generator_digest() -> str:
@@ -33,7 +40,7 @@ def _generator_digest() -> str:
     return h.hexdigest()
 
 
-def cache_folder(robot) -> Path:
+def cache_folder(robot: Robot) -> Path:
     """The folder of ``robot``'s generated model."""
     root = os.environ.get("TROCAR_CACHE")
     base = Path(root) if root else Path.home() / ".cache" / "trocar"
@@ -42,7 +49,7 @@ def cache_folder(robot) -> Path:
     return base / "symbolic" / f"{robot.name}-{digest}"
 
 
-def compiled_model(robot, numba: bool = True):
+def compiled_model(robot: Robot, numba: bool = True) -> tuple[ModuleType, SymbolicModel | None]:
     """``(module, SymbolicModel or None)``: the generated module of ``robot`` (numba by default,
     else the NumPy one), generated on first use. The ``SymbolicModel`` is returned when this call
     generated it (else None: the module's ``base_parameters()`` and ``BASE_PARAMETER_NAMES`` say

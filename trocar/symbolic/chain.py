@@ -24,6 +24,7 @@ import numpy as np
 import sympy as sp
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 __all__ = ["INERTIAL", "STANDARD", "SymbolicChain", "SymbolicJoint", "symbolic_chain"]
 
@@ -117,7 +118,9 @@ class SymbolicChain:
         return names
 
 
-def _dh_placement(chain_consts: dict, geometry: dict, j: int, alpha, d, theta, r):
+def _dh_placement(
+    chain_consts: dict, geometry: dict, j: int, alpha: float, d: float, theta: float, r: float
+) -> tuple[tuple[tuple[sp.Expr, ...], ...], tuple[sp.Expr, ...]]:
     """RotX(alpha)·TransX(d)·RotZ(theta)·TransZ(r) with named lengths and exact angles."""
     ca, sa = _cos_sin(alpha)
     ct, st = _cos_sin(theta)
@@ -143,7 +146,7 @@ def _matrix_placement(T: np.ndarray):
     return R, p
 
 
-def symbolic_chain(robot) -> SymbolicChain:
+def symbolic_chain(robot: Robot) -> SymbolicChain:
     """The ``SymbolicChain`` of a ``trocar.Robot`` (DH or URDF robot file)."""
     description = robot.description
     consts: dict[sp.Symbol, float] = {}

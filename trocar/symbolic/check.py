@@ -15,6 +15,7 @@ import importlib.util
 import shutil
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
 
@@ -22,6 +23,7 @@ import numpy as np
 import pinocchio as pin
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 __all__ = ["CModel", "compare_with_pinocchio", "compile_c", "load_module"]
 
@@ -85,7 +87,7 @@ class CModel:
             "regressor": ((nq, nb), 3),
         }
 
-    def _call(self, name: str, *arrays) -> np.ndarray:
+    def _call(self, name: str, *arrays: np.ndarray) -> np.ndarray:
         shape, _ = self._shapes[name]
         out = np.zeros(shape)
         args = [np.ascontiguousarray(a, dtype=float) for a in arrays]
@@ -95,12 +97,12 @@ class CModel:
         fn(*[a.ctypes.data_as(ptr) for a in args], out.ctypes.data_as(ptr))
         return out
 
-    def __getattr__(self, name: str):
+    def __getattr__(self, name: str) -> Callable[..., np.ndarray]:
         if name.startswith("_") or name not in self._shapes:
             raise AttributeError(name)
         return lambda *arrays: self._call(name, *arrays)
 
-    def base_parameters(self):
+    def base_parameters(self) -> tuple[tuple[str, ...], np.ndarray]:
         values = np.zeros(self._nb)
         fn = self._lib[f"{self._prefix}_base_parameters"]
         fn.restype = None
@@ -108,10 +110,10 @@ class CModel:
         names = (ctypes.c_char_p * self._nb).in_dll(
             self._lib, f"{self._prefix}_base_parameter_names"
         )
-        return tuple(n.decode() for n in names), values
+        return tuple((n or b"").decode() for n in names), values
 
 
-def _frames(robot, data, q) -> np.ndarray:
+def _frames(robot: Robot, data: pin.Data, q: np.ndarray) -> np.ndarray:
     """Joint frames 1..n and the tip frame in the base frame, from Pinocchio (n+1, 4, 4)."""
     pin.framesForwardKinematics(robot.model, data, q)
     frames = [data.oMi[j].homogeneous for j in range(1, robot.nq + 1)]
@@ -119,7 +121,9 @@ def _frames(robot, data, q) -> np.ndarray:
     return np.array(frames)
 
 
-def compare_with_pinocchio(model, robot, states: int = 100, seed: int = 0) -> dict[str, float]:
+def compare_with_pinocchio(
+    model: ModuleType | CModel, robot: Robot, states: int = 100, seed: int = 0
+) -> dict[str, float]:
     """Largest error of each generated function against ``robot`` over random states.
 
     States: q uniform within the joint limits, q̇ and q̈ standard normal (q̇ ≠ 0, so Coulomb

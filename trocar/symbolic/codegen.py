@@ -10,7 +10,7 @@ compiles with ``-Wall -Werror``.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
@@ -22,40 +22,40 @@ __all__ = ["c_header", "c_source", "python_module"]
 
 
 class _Py(PythonCodePrinter):
-    def _print_Pow(self, expr, rational=False):
+    def _print_Pow(self, expr: sp.Pow, rational: bool = False) -> str:
         if expr.exp == 2:
             base = self._print(expr.base)
             return f"{base}*{base}" if expr.base.is_Atom else f"({base})*({base})"
         return super()._print_Pow(expr, rational=rational)
 
-    def _print_Float(self, expr):
+    def _print_Float(self, expr: sp.Float) -> str:
         return repr(float(expr))
 
-    def _print_Rational(self, expr):
+    def _print_Rational(self, expr: sp.Rational) -> str:
         return repr(float(expr))
 
-    def _print_sign(self, expr):
+    def _print_sign(self, expr: sp.Expr) -> str:
         x = self._print(expr.args[0])
         return f"(1.0 if {x} > 0.0 else (-1.0 if {x} < 0.0 else 0.0))"
 
 
 class _C(C99CodePrinter):
-    def _print_Pow(self, expr):
+    def _print_Pow(self, expr: sp.Pow) -> str:
         if expr.exp == 2:
             base = self._print(expr.base)
             return f"{base}*{base}" if expr.base.is_Atom else f"({base})*({base})"
         return super()._print_Pow(expr)
 
-    def _print_Float(self, expr):
+    def _print_Float(self, expr: sp.Float) -> str:
         return repr(float(expr))
 
-    def _print_Rational(self, expr):
+    def _print_Rational(self, expr: sp.Rational) -> str:
         return repr(float(expr))
 
-    def _print_Integer(self, expr):
+    def _print_Integer(self, expr: sp.Integer) -> str:
         return f"{int(expr)}.0" if abs(int(expr)) < 2**52 else super()._print_Integer(expr)
 
-    def _print_sign(self, expr):
+    def _print_sign(self, expr: sp.Expr) -> str:
         x = self._print(expr.args[0])
         return f"(({x} > 0.0) - ({x} < 0.0))"
 
@@ -103,7 +103,7 @@ def python_module(
     nq: int,
     header: str,
     base_names: Sequence[str],
-    base_values: Sequence[float],
+    base_values: Iterable[float],
     numba: bool = False,
 ) -> str:
     """A Python module with every function (``numba``: each compiled with ``njit``)."""
@@ -180,7 +180,7 @@ def c_source(
     header_name: str,
     header: str,
     base_names: Sequence[str],
-    base_values: Sequence[float],
+    base_values: Iterable[float],
 ) -> str:
     lines = [f"/* {header} */", "#include <math.h>", f'#include "{header_name}"', ""]
     for fn in functions:

@@ -20,6 +20,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from trocar.robot.protocol import Robot
 from trocar.symbolic.base_parameters import BaseParameterSet, base_parameters
 from trocar.symbolic.chain import SymbolicChain, symbolic_chain
 from trocar.symbolic.codegen import c_header, c_source, python_module
@@ -71,7 +72,7 @@ class SymbolicModel:
         }
 
 
-def _constant_order(item):
+def _constant_order(item: tuple[object, float]) -> tuple[int, int, str]:
     sym, _ = item
     name = str(sym)
     head = name.rstrip("0123456789")
@@ -79,7 +80,7 @@ def _constant_order(item):
     return (0 if head in ("D", "RL", "GX", "GY", "GZ") else 1, int(digits or 0), head)
 
 
-def build(robot) -> SymbolicModel:
+def build(robot: Robot) -> SymbolicModel:
     """The ``SymbolicModel`` of a ``trocar.Robot``."""
     t0 = time.perf_counter()
     chain = symbolic_chain(robot)
@@ -110,7 +111,7 @@ def build(robot) -> SymbolicModel:
     return SymbolicModel(robot.name, chain, tuple(functions), base, seconds)
 
 
-def generate(robot, out_dir: str | Path) -> tuple[SymbolicModel, dict[str, Path]]:
+def generate(robot: Robot, out_dir: str | Path) -> tuple[SymbolicModel, dict[str, Path]]:
     """Build and write every model of ``robot`` under ``out_dir`` (created); returns the model
     and the written files by kind (``numpy``, ``numba``, ``c_header``, ``c_source``,
     ``markdown``, ``latex``, ``json``)."""

@@ -36,26 +36,37 @@ __all__ = ["Models", "cross", "transfer_inertia"]
 
 ZERO = sp.Integer(0)
 
+Vec = Sequence[sp.Expr]
+"""A 3-vector of expressions."""
+Mat3 = Sequence[Sequence[sp.Expr]]
+"""A 3×3 matrix of expressions, by rows."""
+Placement = tuple[Mat3, Vec]
+"""``(R_j, P_j)``: the rotation and origin of frame j in frame j−1."""
+Wrench = tuple[Vec, Vec]
+"""``(F, N)``: force and moment about a frame's origin."""
 
-def cross(a: Sequence, b: Sequence) -> list[sp.Expr]:
+
+def cross(a: Vec, b: Vec) -> list[sp.Expr]:
     return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 
 
-def _matvec(R, v) -> list[sp.Expr]:
+def _matvec(R: Mat3, v: Vec) -> list[sp.Expr]:
     return [R[i][0] * v[0] + R[i][1] * v[1] + R[i][2] * v[2] for i in range(3)]
 
 
-def _matTvec(R, v) -> list[sp.Expr]:
+def _matTvec(R: Mat3, v: Vec) -> list[sp.Expr]:
     return [R[0][i] * v[0] + R[1][i] * v[1] + R[2][i] * v[2] for i in range(3)]
 
 
-def _sym3(J) -> list[list[sp.Expr]]:
+def _sym3(J: Vec) -> list[list[sp.Expr]]:
     """Symmetric 3×3 from (XX, XY, XZ, YY, YZ, ZZ)."""
     xx, xy, xz, yy, yz, zz = J
     return [[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]]
 
 
-def transfer_inertia(J, MS, M, R, p):
+def transfer_inertia(
+    J: Vec | Mat3, MS: Vec, M: sp.Expr, R: Mat3, p: Vec
+) -> tuple[list[list[sp.Expr]], list[sp.Expr], sp.Expr]:
     """Standard parameters of a body given in frame k, expressed in frame k−1 where frame k sits
     at rotation ``R`` and origin ``p``: ``(J', MS', M)`` with J about the new origin.
 
@@ -216,11 +227,18 @@ class Models:
         )
 
     # -- Newton–Euler ------------------------------------------------------------------------
-    def _forward(self, prog: Program, frames, qd=True, qdd=True, gravity=True):
+    def _forward(
+        self,
+        prog: Program,
+        frames: Sequence[Placement],
+        qd: bool = True,
+        qdd: bool = True,
+        gravity: bool = True,
+    ) -> tuple[list[Vec], list[Vec], list[Vec]]:
         """``ω``, ``ω̇``, ``V̇`` of links 0..n in their own frames (lists indexed by j)."""
-        w = [[ZERO] * 3]
-        wd = [[ZERO] * 3]
-        vd = [[-g for g in self.chain.gravity] if gravity else [ZERO] * 3]
+        w: list[Vec] = [[ZERO] * 3]
+        wd: list[Vec] = [[ZERO] * 3]
+        vd: list[Vec] = [[-g for g in self.chain.gravity] if gravity else [ZERO] * 3]
         for j in range(1, self.n + 1):
             R, p = frames[j]
             sigma = self.chain.joints[j - 1].sigma
@@ -253,7 +271,7 @@ class Models:
             vd.append(vdj)
         return w, wd, vd
 
-    def _link_wrench(self, prog: Program, j: int, w, wd, vd):
+    def _link_wrench(self, prog: Program, j: int, w: Vec, wd: Vec, vd: Vec) -> Wrench:
         """``(F_j, N_j)`` with the robot file's parameters (zeros not written)."""
         c = self.chain
         MS = [c.nominal(k, j) for k in ("MX", "MY", "MZ")]
@@ -265,16 +283,24 @@ class Models:
         N = [a + b + m for a, b, m in zip(_matvec(J, wd), cross(w, Jw), cross(MS, vd), strict=True)]
         return F, prog.vector(f"N{j}", N)
 
-    def _backward(self, prog: Program, frames, wrenches, tag: str = "") -> list[sp.Expr]:
-        """Joint forces Γ_1..Γ_n (without rotor inertia and friction) from link wrenches."""
+    def _backward(
+        self,
+        prog: Program,
+        frames: Sequence[Placement],
+        wrenches: Sequence[Wrench],
+        tag: str = "",
+    ) -> list[sp.Expr]:
+        """Joint forces Γ_1..Γ_n (without rotor inertia and friction) from the wrenches of links
+        1..n (``wrenches[j - 1]``)."""
         n = self.n
         tau = [ZERO] * (n + 1)
-        f_next = n_next = None
+        outboard: Wrench | None = None
         for j in range(n, 0, -1):
-            F, N = wrenches[j]
-            if f_next is None:
+            F, N = wrenches[j - 1]
+            if outboard is None:
                 f, m = F, N
             else:
+                f_next, n_next = outboard
                 R, p = frames[j + 1]
                 rf = prog.vector(f"FD{tag}{j + 1}", _matvec(R, f_next))
                 f = [F[i] + rf[i] for i in range(3)]
@@ -282,24 +308,24 @@ class Models:
             f = prog.vector(f"E{tag}{j}", f)
             m = prog.vector(f"NT{tag}{j}", m)
             tau[j] = f[2] if self.chain.joints[j - 1].prismatic else m[2]
-            f_next, n_next = f, m
+            outboard = (f, m)
         return tau[1:]
 
-    def _rotor_and_friction(self, j: int, qdd=True, friction=True) -> sp.Expr:
+    def _rotor_and_friction(self, j: int, qdd: bool = True, friction: bool = True) -> sp.Expr:
         c = self.chain
         out = c.nominal("IA", j) * c.qdd(j) if qdd else ZERO
         if friction:
             out = out + c.nominal("FV", j) * c.qd(j) + c.nominal("FS", j) * sp.sign(c.qd(j))
         return out
 
-    def _newton_euler(self, prog: Program, qd=True, qdd=True, gravity=True) -> list[sp.Expr]:
+    def _newton_euler(
+        self, prog: Program, qd: bool = True, qdd: bool = True, gravity: bool = True
+    ) -> list[sp.Expr]:
         """Γ (rotor inertia and friction left out) by the customised Newton–Euler algorithm;
         ``qd`` / ``qdd`` / ``gravity`` False: those terms are exact zeros."""
         frames = self._frames(prog)
         w, wd, vd = self._forward(prog, frames, qd=qd, qdd=qdd, gravity=gravity)
-        wrenches = [None] + [
-            self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)
-        ]
+        wrenches = [self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)]
         return self._backward(prog, frames, wrenches)
 
     def inverse_dynamics(self) -> Function:
@@ -430,7 +456,7 @@ class Models:
         )
 
 
-def _unit_wrench(key: str, w, wd, vd):
+def _unit_wrench(key: str, w: Vec, wd: Vec, vd: Vec) -> Wrench:
     """``(F, N)`` of a link whose only non-zero standard parameter is ``key`` = 1."""
     zero = [ZERO] * 3
     if key == "M":

@@ -134,7 +134,7 @@ class Program:
         self._names: set[str] = set(reserved)
         self._cache: dict[sp.Expr, sp.Expr] = {}
 
-    def let(self, name: str, expr) -> sp.Expr:
+    def let(self, name: str, expr: object) -> sp.Expr:
         """``expr`` itself if atomic, else a new variable ``name`` (made unique) holding it.
 
         The same expression asked for twice gets the same variable (the cheap common

@@ -2,9 +2,14 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import sympy as sp
 
 from trocar.robot.report import _angle  # the robot report's: multiples of pi as 'pi/2'
+
+if TYPE_CHECKING:
+    from trocar.symbolic.generate import SymbolicModel
 
 __all__ = ["latex_report", "markdown_report", "operations_table"]
 
@@ -20,7 +25,7 @@ def _offset(variable: str, constant: str) -> str:
     return f"{variable} + {constant}"
 
 
-def operations_table(model) -> list[str]:
+def operations_table(model: SymbolicModel) -> list[str]:
     lines = ["| function | multiplications | additions | sin/cos/sign |", "|---|---:|---:|---:|"]
     for fn in model.functions:
         ops = fn.operations
@@ -28,7 +33,7 @@ def operations_table(model) -> list[str]:
     return lines
 
 
-def markdown_report(model) -> str:
+def markdown_report(model: SymbolicModel) -> str:
     chain, base = model.chain, model.base
     n = chain.n
     lines = [f"# Symbolic model of `{model.robot_name}` ({n} joints)", ""]
@@ -90,7 +95,7 @@ def markdown_report(model) -> str:
     return "\n".join(lines)
 
 
-def latex_report(model) -> str:
+def latex_report(model: SymbolicModel) -> str:
     base = model.base
     lines = [
         r"\documentclass{article}",
