@@ -8,6 +8,7 @@ other functions alike).
     python tools/annotation_coverage.py                 # every part of trocar/
     python tools/annotation_coverage.py trocar/control  # only these files or folders
     python tools/annotation_coverage.py --min 90         # exit 1 below 90 % overall
+    python tools/annotation_coverage.py --exclude 'trocar/fast/'  # leave out matching files
     python tools/annotation_coverage.py --missing        # also list the unannotated parameters
 """
 
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import re
 import sys
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -97,12 +99,16 @@ def part_of(path: Path) -> str:
     return f"trocar/{rel.parts[0]}" if len(rel.parts) > 1 else f"trocar/{rel}"
 
 
-def coverage(targets: list[Path]) -> dict[str, Count]:
-    """The count per part of trocar/ over the Python files under ``targets``."""
+def coverage(targets: list[Path], exclude: str | None = None) -> dict[str, Count]:
+    """The count per part of trocar/ over the Python files under ``targets``, less those whose
+    path relative to the repository matches the regular expression ``exclude``."""
     files: set[Path] = set()
     for target in targets:
         target = target.resolve()
         files.update(target.rglob("*.py") if target.is_dir() else [target])
+    if exclude:
+        pattern = re.compile(exclude)
+        files = {f for f in files if not pattern.search(f.relative_to(ROOT).as_posix())}
     parts: dict[str, Count] = {}
     for path in sorted(files):
         parts.setdefault(part_of(path), Count()).add(count_file(path))
@@ -114,11 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("paths", nargs="*", type=Path, default=[PACKAGE])
     parser.add_argument("--min", type=float, default=None, help="fail below this overall [%%]")
     parser.add_argument("--missing", action="store_true", help="list unannotated parameters")
+    parser.add_argument("--exclude", default=None, help="leave out files matching this regex")
     args = parser.parse_args(argv)
     for p in args.paths:
         if not p.resolve().is_relative_to(PACKAGE):
             parser.error(f"{p}: not inside {PACKAGE}")
-    parts = coverage(args.paths)
+    parts = coverage(args.paths, args.exclude)
     total = Count()
     print(f"{'part':<34} {'params':>7} {'annotated':>10} {'%':>6} {'returns %':>10}")
     for name, c in parts.items():

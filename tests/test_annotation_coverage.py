@@ -1,0 +1,48 @@
+"""tools/annotation_coverage.py counts what it says: every parameter but a method's self/cls."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+TOOL = Path(__file__).resolve().parents[1] / "tools" / "annotation_coverage.py"
+_spec = importlib.util.spec_from_file_location("annotation_coverage", TOOL)
+assert _spec is not None and _spec.loader is not None
+coverage_tool = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = coverage_tool  # dataclasses look their module up
+_spec.loader.exec_module(coverage_tool)
+
+SOURCE = """
+def free(a: int, b, *args: int, c: str = "", **kw) -> None:
+    def inner(x): ...
+
+class C:
+    def method(self, y: float, z): ...
+    @classmethod
+    def build(cls, w) -> "C": ...
+    @staticmethod
+    def plain(self, v: int): ...
+
+lam = lambda t: t
+"""
+
+
+def test_counts_parameters_but_self_and_cls(tmp_path: Path) -> None:
+    path = tmp_path / "sample.py"
+    path.write_text(SOURCE)
+    count = coverage_tool.count_file(path)
+    # free: a b args c kw (5), inner: x, method: y z, build: w, plain: self v (static) -> 11
+    assert count.params == 11
+    assert count.annotated == 5  # a, args, c, y, v
+    missing = sorted(m.split(" ", 1)[1] for m in count.missing)
+    assert missing == ["build(w)", "free(b)", "free(kw)", "inner(x)", "method(z)", "plain(self)"]
+    assert (count.returns, count.returns_annotated) == (5, 2)
+
+
+def test_min_fails_below_the_threshold(capsys: object) -> None:
+    target = str(TOOL.parents[1] / "trocar" / "errors.py")
+    assert coverage_tool.main([target, "--min", "90"]) == 0
+    assert coverage_tool.main([target, "--min", "100.5"]) == 1
+    parts = coverage_tool.coverage([Path(target)], exclude="errors")
+    assert parts == {}
