@@ -8,7 +8,7 @@ from collections import defaultdict
 from pathlib import Path
 
 LAYERS = [
-    ["errors", "validate"],
+    ["errors", "validate", "run_schema"],
     ["robot"],
     ["instrument"],
     ["trocar_motion"],
@@ -19,7 +19,7 @@ LAYERS = [
     ["fast"],
     ["symbolic"],
     ["identification"],
-    ["experiment"],
+    ["experiment", "run_config"],
     ["report", "sweep", "teleop", "bench"],
     ["cli", "__main__"],
 ]

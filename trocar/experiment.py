@@ -1,219 +1,27 @@
 """One simulated experiment from a flat, serialisable configuration.
 
-``RunConfig`` names everything a run depends on (robot, path, law and gains, plant, noise, model
-mismatch, trocar motion, seed); ``run_experiment`` builds the objects and calls
-``trocar.sim.simulate``. ``trocar run``, ``trocar reproduce``, ``trocar compare`` and sweeps all go
+``RunConfig`` (declared in ``trocar.run_config``, re-exported here) names everything a run depends
+on (robot, path, law and gains, plant, noise, model mismatch, trocar motion, seed);
+``run_experiment`` builds the objects and calls ``trocar.sim.simulate``. ``trocar run``, ``trocar reproduce``, ``trocar compare`` and sweeps all go
 through it, so a row of any table can be re-run from its configuration alone.
 """
 
 from __future__ import annotations
 
 import warnings
-from dataclasses import asdict, dataclass, field, replace
-from pathlib import Path
+from dataclasses import replace
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
-
-NOISE_CONDITIONS = ("ideal", "noisy", "noisy+filter")
-"""ideal: true state; noisy: the reference encoders, finite-difference velocity; noisy+filter: the same
-with a low-pass filter on the velocity (``filter_cutoff_hz``)."""
-PLANTS = ("pinocchio", "mujoco")
-TROCAR_MOTIONS = ("fixed", "breathing", "step")
-DEFAULT_FILTER_HZ = 50.0
-"""Default cut-off of the velocity filter [Hz] for the 'noisy+filter' condition."""
-
-
-@dataclass(frozen=True)
-class RunConfig:
-    """Everything one run depends on. Units SI; see ``run_experiment``."""
-
-    robot: str = "d2m2"
-    """Built-in robot name or robot file path: the PLANT's robot (the truth)."""
-    path: str = "line"
-    """'line', 'circle', 'helix' (reference scenario) or a CSV waypoint file."""
-    law: str = "decoupling-compensated"
-    """A name of ``trocar.control.registry.law_names()``."""
-    law_options: dict = field(default_factory=dict)
-    """Gains and options of the law (kp, kd, alpha, friction_compensation, ...)."""
-    plant: str = "pinocchio"
-    """'pinocchio' (published parameters, ABA + RK4) or 'mujoco' (repaired parameters)."""
-    plant_dt: float = 1e-4
-    """Plant integration step [s]; must divide ``control_dt``."""
-    control_dt: float = 1e-3
-    """Control period [s] (1 kHz)."""
-    noise: str = "ideal"
-    """One of NOISE_CONDITIONS."""
-    filter_cutoff_hz: float = DEFAULT_FILTER_HZ
-    """Velocity filter cut-off [Hz], used by the 'noisy+filter' condition."""
-    seed: int = 0
-    """Seed of the measurement noise."""
-    mass_scale: float | tuple[float, ...] = 1.0
-    """Plant link masses (and first moments) = controller's × this (model mismatch) [-]: one
-    factor for all links, or a tuple of one factor per link."""
-    inertia_scale: float | tuple[float, ...] = 1.0
-    """Plant link inertias = controller's × this (model mismatch) [-]: scalar or one per link."""
-    noise_sigma_scale: float = 1.0
-    """Position-noise standard deviation of the noisy conditions = the reference one (1e-4 rad revolute,
-    1e-5 m prismatic) × this [-] (0: quantization only)."""
-    controller_robot: str | None = None
-    """The controller's robot file when it differs from the plant's (None: the same)."""
-    model_error_seed: int | None = None
-    """Draw a random per-link model error of the PLANT from this seed (None: none): each link's
-    mass, first moments and inertia about the centre of mass ±20 %, friction ±50 %, independently
-    (``trocar.robot.robot.perturbed_description``: around the nearest consistent
-    repair when the robot file is inconsistent, as the published D2M2). The controller keeps its
-    model; ``mass_scale`` / ``inertia_scale`` apply on top."""
-    trocar: tuple[float, float, float] | None = None
-    """Trocar point [m] overriding the scenario's (the paths, placed relative to the trocar,
-    move with it)."""
-    trocar_depth: float = 0.0
-    """Extra insertion depth [m]: the trocar is raised by this along +z of the base frame while
-    the paths stay where they are in the base frame (< 0: shallower)."""
-    trocar_motion: str = "fixed"
-    """'fixed', 'breathing' (5 mm, 0.25 Hz, vertical) or 'step' (5 mm sideways at t = 1 s,
-    100 ms ramp)."""
-    tau_limit: bool = True
-    """Saturate torques at the robot file's limits (saturations are counted)."""
-    guard_d_limit: float | None = None
-    """Trocar guard limit [m] (None: no guard)."""
-    observer: float | tuple[float, ...] | str | None = None
-    """Run the law on a model-based Kalman observer's estimates (``trocar.control.observer``);
-    the value is its disturbance rate σ_d [joint unit/s²/√s], scalar or per joint, or ``"auto"``
-    for the observer's default (the same tracking index on every joint); None: no observer."""
-    zoh_compensation: bool = False
-    """Evaluate the law at mid-period (``trocar.control.zoh``): cancels the first-order error of
-    the zero-order hold."""
-    observer_compensation: bool = False
-    """With the observer, also cancel the estimated model error (−A d̂, a disturbance observer)."""
-    observer_tracking_index: float | None = None
-    """With ``observer = "auto"``: the observer's tracking index λ = σ_d T²/σ_m (None: the
-    default, ``trocar.control.observer.DEFAULT_TRACKING_INDEX``) [-]."""
-    observer_cutoff_hz: float = 2.0
-    """With ``observer_compensation``: cut-off of the low-pass on the estimated model error before
-    it is cancelled [Hz]."""
-    settle_s: float = 0.0
-    """Engage the controller this long [s] before the path starts: the tip reference is held at
-    the path's start for ``settle_s``, then the path runs as usual. A moving trocar's motion is
-    shifted by ``settle_s`` too (a step comes ``settle_s`` later; a breathing trocar keeps
-    breathing during the settle phase, phase-shifted so the path sees the same breathing as
-    without it). The log keeps the settle phase (its time axis starts at the engagement); the
-    metrics cover the path only (``t ≥ settle_s``). A whole number of control periods. 0: as in the
-    reference scenario, the controller is engaged at the path's start (its engagement transient
-    counts)."""
-    duration: float | None = None
-    """Cap on the path's simulated time [s], after the settle phase (None: the whole path and its
-    hold)."""
-    check_reachable: bool = True
-    """Before the run, check that the whole path is reachable within the joint limits with the
-    instrument through the trocar (``UnreachablePathError`` otherwise)."""
-    fast: bool = False
-    """Run through ``trocar.fast.loop.simulate_fast``: the compiled law and the whole loop in one
-    compiled call; the 'pinocchio' plant is then ``trocar.fast.plant.FastChainPlant`` (the same
-    model and RK4, compiled). The same results to round-off; needs a law with a fast
-    implementation (else ``ConfigurationError``); its observer, disturbance and zero-order-hold
-    compensation and the trocar guard run compiled too. ``compiled_config`` says whether a
-    configuration has a compiled loop."""
-
-    def __post_init__(self) -> None:
-        if self.noise not in NOISE_CONDITIONS:
-            raise ConfigurationError(f"noise must be one of {NOISE_CONDITIONS}, got {self.noise!r}")
-        if self.plant not in PLANTS:
-            raise ConfigurationError(f"plant must be one of {PLANTS}, got {self.plant!r}")
-        if self.trocar_motion not in TROCAR_MOTIONS:
-            raise ConfigurationError(
-                f"trocar_motion must be one of {TROCAR_MOTIONS}, got {self.trocar_motion!r}"
-            )
-        if self.duration is not None and not (np.isfinite(self.duration) and self.duration > 0):
-            raise ConfigurationError(
-                "duration must be a finite time > 0 [s] (or None for the whole path), "
-                f"got {self.duration!r}"
-            )
-        if self.observer_tracking_index is not None and not (
-            np.isfinite(self.observer_tracking_index) and self.observer_tracking_index > 0
-        ):
-            raise ConfigurationError(
-                "observer_tracking_index must be finite and > 0 (or None for the default), "
-                f"got {self.observer_tracking_index!r}"
-            )
-        for name in ("plant_dt", "control_dt", "filter_cutoff_hz", "observer_cutoff_hz"):
-            v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
-                raise ConfigurationError(f"{name} must be finite and > 0, got {v!r}")
-        for name in ("mass_scale", "inertia_scale"):
-            v = getattr(self, name)
-            if isinstance(v, list | tuple | np.ndarray):
-                v = tuple(float(x) for x in v)
-                object.__setattr__(self, name, v)  # hashable, JSON-able as a list
-            arr = np.asarray(v, dtype=float)
-            if arr.ndim > 1 or arr.size == 0 or not np.all(np.isfinite(arr)) or np.any(arr <= 0):
-                raise ConfigurationError(
-                    f"{name} must be finite and > 0 (a scalar or one factor per link), got {v!r}"
-                )
-        if self.model_error_seed is not None and (
-            isinstance(self.model_error_seed, bool)
-            or not isinstance(self.model_error_seed, int | np.integer)
-            or self.model_error_seed < 0
-        ):
-            raise ConfigurationError(
-                f"model_error_seed must be an integer >= 0 (or None), got {self.model_error_seed!r}"
-            )
-        if not (np.isfinite(self.settle_s) and self.settle_s >= 0):
-            raise ConfigurationError(
-                f"settle_s must be finite and >= 0 [s] (0: no settle phase), got {self.settle_s!r}"
-            )
-        good_dt = np.isfinite(self.control_dt) and self.control_dt > 0
-        ticks = self.settle_s / self.control_dt if good_dt else 0.0
-        if abs(ticks - round(ticks)) > 1e-9 * max(1.0, ticks):
-            raise ConfigurationError(
-                f"settle_s must be a whole number of control periods ({self.control_dt} s), "
-                f"got {self.settle_s!r}"
-            )
-        if self.observer_tracking_index is not None and self.observer != "auto":
-            raise ConfigurationError(
-                "observer_tracking_index needs observer = 'auto' (a number for observer is its "
-                "σ_d already; None runs no observer)"
-            )
-        if self.observer_cutoff_hz != 2.0 and not self.observer_compensation:
-            raise ConfigurationError(
-                "observer_cutoff_hz is the low-pass of the disturbance compensation: it needs "
-                "observer_compensation = true"
-            )
-        for name in ("noise_sigma_scale", "trocar_depth"):
-            v = getattr(self, name)
-            if not np.isfinite(v) or (name == "noise_sigma_scale" and v < 0):
-                raise ConfigurationError(f"{name} must be finite (and >= 0 for σ), got {v!r}")
-
-    def as_dict(self) -> dict:
-        return asdict(self)
-
-    def with_options(self, **options) -> RunConfig:
-        """A copy with law options merged in."""
-        return replace(self, law_options={**self.law_options, **options})
-
-    @property
-    def label(self) -> str:
-        """A short file-name-safe label: path, law, noise, mismatch."""
-        parts = [Path(self.path).stem, self.law, self.noise.replace("+", "-")]
-        if self.mass_scale != 1.0 or self.inertia_scale != 1.0:
-
-            def fmt(v):
-                return "x".join(f"{x:g}" for x in v) if isinstance(v, tuple) else f"{v:g}"
-
-            parts.append(f"m{fmt(self.mass_scale)}-i{fmt(self.inertia_scale)}")
-        if self.trocar_motion != "fixed":
-            parts.append(self.trocar_motion)
-        if self.plant != "pinocchio":
-            parts.append(self.plant)
-        if self.observer is not None:
-            parts.append("dob" if self.observer_compensation else "observer")
-        if self.zoh_compensation:
-            parts.append("zoh")
-        if self.settle_s:
-            parts.append(f"settle{self.settle_s:g}")
-        return "_".join(parts)
-
+from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment is their public path
+    DEFAULT_FILTER_HZ,
+    DEFAULT_OBSERVER_CUTOFF_HZ,
+    NOISE_CONDITIONS,
+    PLANTS,
+    TROCAR_MOTIONS,
+    RunConfig,
+)
 
 RECOMMENDED = {
     "law": "hierarchical",
@@ -221,7 +29,7 @@ RECOMMENDED = {
         "observer": "auto",
         "observer_compensation": True,
         "observer_tracking_index": 3.0,
-        "observer_cutoff_hz": 2.0,
+        "observer_cutoff_hz": DEFAULT_OBSERVER_CUTOFF_HZ,
         "settle_s": 1.0,
     },
     "options": {

@@ -2,95 +2,18 @@
 
 from __future__ import annotations
 
-import argparse
+from trocar.cli.options import HelpFormatter, add_run_options, config_from_args
 
-
-def add_run_options(p) -> None:
-    """Options shared by ``run`` and the commands that run experiments."""
-    p.add_argument("--robot", default="d2m2", help="plant robot: built-in name or file (d2m2)")
-    p.add_argument("--controller-robot", help="controller's robot file, if it differs")
-    p.add_argument(
-        "--law",
-        default="decoupling-compensated",
-        help="control law, optionally +observer or +dob (see --list-laws)",
-    )
-    p.add_argument("--kp", type=float, help="tip stiffness K_p [1/s²] (paper: 3000)")
-    p.add_argument("--kd", type=float, help="tip damping K_d [1/s] (paper: 25)")
-    p.add_argument("--alpha", type=float, help="posture gain α (< 0; paper: -4600)")
-    p.add_argument(
-        "--friction-compensation", action="store_true", help="add FV q̇ + FS sign(q̇) to the torque"
-    )
-    p.add_argument(
-        "--noise",
-        action="store_true",
-        help="encoder quantization and noise (the reference scenario)",
-    )
-    p.add_argument(
-        "--filter", type=float, metavar="HZ", help="low-pass the velocity at HZ (implies --noise)"
-    )
-    p.add_argument("--seed", type=int, default=0, help="noise seed (0)")
-    p.add_argument("--plant", choices=("pinocchio", "mujoco"), default="pinocchio")
-    p.add_argument("--plant-dt", type=float, default=1e-4, help="plant step [s] (1e-4)")
-    p.add_argument(
-        "--mass-scale",
-        type=float,
-        default=1.0,
-        help="plant link masses and first moments ÷ the controller's (centres of mass kept; the "
-        "inertias about the link origins follow --inertia-scale: give both for a uniformly "
-        "heavier body)",
-    )
-    p.add_argument(
-        "--inertia-scale",
-        type=float,
-        default=1.0,
-        help="plant link inertias about their origins ÷ the controller's",
-    )
-    p.add_argument("--trocar", type=float, nargs=3, metavar=("X", "Y", "Z"), help="trocar [m]")
-    p.add_argument("--trocar-motion", choices=("fixed", "breathing", "step"), default="fixed")
-    p.add_argument("--no-tau-limit", action="store_true", help="do not saturate torques")
-    p.add_argument("--guard", type=float, metavar="MM", help="safe hold when D exceeds MM mm")
-    p.add_argument(
-        "--duration", type=float, help="stop after this much path time [s] (after any --settle)"
-    )
-    p.add_argument(
-        "--settle",
-        type=float,
-        default=None,
-        metavar="S",
-        help="engage the controller S seconds before the path starts; metrics over the path "
-        "(default 0, or the law variant's: 1 s for recommended)",
-    )
-    p.add_argument(
-        "--zoh-compensation",
-        action="store_true",
-        help="evaluate the law at mid-period (cancels the first-order zero-order-hold error)",
-    )
-    p.add_argument(
-        "--observer",
-        type=_observer_value,
-        nargs="?",
-        const="auto",
-        metavar="SIGMA_D",
-        help="run the law on a model-based Kalman observer (disturbance rate [1/s²/√s]; "
-        "default: the observer's tracking-index rule)",
-    )
-
-
-def _observer_value(text: str):
-    if text == "auto":
-        return text
-    try:
-        return float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"--observer takes a number or 'auto', got {text!r}"
-        ) from None
+__all__ = ["add_run_options", "config_from_args", "register"]
 
 
 def register(sub) -> None:
-    p = sub.add_parser("run", help="simulate one path in closed loop and print its metrics")
-    p.add_argument("path", nargs="?", help="line, circle, helix, or a CSV waypoint file")
-    add_run_options(p)
+    p = sub.add_parser(
+        "run",
+        help="simulate one path in closed loop and print its metrics",
+        formatter_class=HelpFormatter,
+    )
+    add_run_options(p)  # every RunConfig field with a flag (trocar.run_config), the path first
     p.add_argument("--log", metavar="FILE.npz", help="write the log (NPZ)")
     p.add_argument("--csv", metavar="FILE.csv", help="also export the log as CSV")
     p.add_argument("--plot", metavar="FILE", help="one-page figure of the run (PNG/SVG/PDF)")
@@ -103,66 +26,6 @@ def register(sub) -> None:
     )
     p.add_argument("--list-laws", action="store_true", help="list the control laws and exit")
     p.set_defaults(func=_run)
-
-
-def config_from_args(args, path: str | None = None):
-    """A ``RunConfig`` from the parsed options."""
-    from trocar.experiment import RunConfig
-
-    options = {}
-    for key in ("kp", "kd", "alpha"):
-        value = getattr(args, key)
-        if value is not None:
-            options[key] = value
-    if args.friction_compensation:
-        options["friction_compensation"] = True
-    noise = "ideal"
-    if args.filter is not None:
-        noise = "noisy+filter"
-    elif args.noise:
-        noise = "noisy"
-    from trocar.experiment import law_variant
-
-    # NAME, NAME+observer, NAME+dob or recommended (as in trocar compare); options given on the
-    # command line win over the variant's
-    variant = law_variant(args.law)
-    observer = args.observer if args.observer is not None else variant["observer"]
-    options = {**variant.get("law_options", {}), **options}
-    extra = {
-        k: variant[k]
-        for k in ("observer_tracking_index", "observer_cutoff_hz")
-        if k in variant and observer == variant["observer"]
-    }
-    if args.settle is not None:
-        settle = args.settle
-    else:
-        settle = variant.get("settle_s", 0.0)
-    kwargs = dict(
-        robot=args.robot,
-        path=path if path is not None else args.path,
-        law=variant["law"],
-        law_options=options,
-        plant=args.plant,
-        plant_dt=args.plant_dt,
-        noise=noise,
-        seed=args.seed,
-        mass_scale=args.mass_scale,
-        inertia_scale=args.inertia_scale,
-        controller_robot=args.controller_robot,
-        trocar=tuple(args.trocar) if args.trocar else None,
-        trocar_motion=args.trocar_motion,
-        tau_limit=not args.no_tau_limit,
-        guard_d_limit=None if args.guard is None else args.guard * 1e-3,
-        duration=args.duration,
-        settle_s=settle,
-        observer=observer,
-        observer_compensation=variant["observer_compensation"],
-        **extra,
-        zoh_compensation=args.zoh_compensation,
-    )
-    if args.filter is not None:
-        kwargs["filter_cutoff_hz"] = args.filter
-    return RunConfig(**kwargs)
 
 
 def _run(args) -> int:

@@ -1,11 +1,20 @@
-"""``trocar serve``: the robot side of teleoperation (real-time loop fed by UDP commands)."""
+"""``trocar serve``: the robot side of teleoperation (real-time loop fed by UDP commands).
+
+The options that mean a ``RunConfig`` field (robot, law and its options, plant step, noise) come
+from its declarations (``trocar.cli.options``, the fields declared ``serve``); the plant names the
+compiled twin too (``fast-chain``), ``--rate`` is the control period; the others (network, safety,
+session, output) are the server's own.
+"""
 
 from __future__ import annotations
 
-import argparse
+from trocar.cli.options import HelpFormatter, add_run_options, config_from_args
 
 EXIT_CODES = """exit status: 0 the session ended (its duration, or SIGINT / SIGTERM: statistics and log
 are written either way), 1 a bad option or the robot failed (the log is still written)."""
+
+_OWN_FLAGS = ("plant", "control_dt")
+"""Served fields with a flag of their own here: --plant (with the compiled twin), --rate."""
 
 
 def register(sub) -> None:
@@ -16,8 +25,16 @@ def register(sub) -> None:
         "version 2) and run the control law on the simulated plant in real time. Binds 127.0.0.1 "
         "unless --allow-remote.",
         epilog=EXIT_CODES,
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+        formatter_class=HelpFormatter,
     )
+    _add_network_options(p)
+    _add_run_options(p)
+    _add_safety_options(p)
+    _add_output_options(p)
+    p.set_defaults(func=_serve)
+
+
+def _add_network_options(p) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address")
     p.add_argument("--port", type=int, default=47000, help="UDP port")
     p.add_argument(
@@ -27,25 +44,40 @@ def register(sub) -> None:
         "--key-file", help="pre-shared key file (else $TROCAR_TELEOP_KEY; there is no default key)"
     )
     p.add_argument("--duration", type=float, default=60.0, help="session length [s]")
-    p.add_argument("--robot", default="d2m2", help="robot name or file")
-    p.add_argument("--law", default="decoupling-compensated", help="control law name")
+    p.add_argument("--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms]")
+
+
+def _served_fields() -> list[str]:
+    from trocar.experiment import RunConfig
+    from trocar.run_schema import declared
+
+    return [
+        n for n, p in declared(RunConfig).items() if p.serve and p.flags and n not in _OWN_FLAGS
+    ]
+
+
+def _add_run_options(p) -> None:
+    """The run's options: the served RunConfig fields, the plant, the rates."""
+    from trocar.experiment import PLANTS
+    from trocar.run_config import COMPILED_PLANT, served_config
+
+    fields = _served_fields()
+    served = served_config()
+    add_run_options(p, fields, defaults={n: getattr(served, n) for n in fields})
     p.add_argument(
         "--law-impl",
         default="auto",
         choices=("auto", "fast", "python"),
-        help="compiled kernels (trocar.fast, needs numba), plain Python, or auto (default)",
+        help="the law's implementation, whatever the plant: compiled kernels (trocar.fast, needs "
+        "numba), plain Python (trocar.control), or auto (compiled when there is a kernel)",
     )
-    p.add_argument("--kp", type=float, help="law gain K_p [1/s²]")
-    p.add_argument("--kd", type=float, help="law gain K_d [1/s]")
-    p.add_argument("--alpha", type=float, help="law null-space gain α")
     p.add_argument(
         "--plant",
-        default="fast-chain",
-        choices=("fast-chain", "pinocchio", "mujoco"),
-        help="simulated plant: compiled RK4 on the published parameters (default), the same in "
-        "Python, or MuJoCo (repaired parameters)",
+        default=COMPILED_PLANT,
+        choices=(COMPILED_PLANT, *PLANTS),
+        help="simulated plant: compiled RK4 on the published parameters, the same in Python, or "
+        "MuJoCo (repaired parameters)",
     )
-    p.add_argument("--plant-dt", type=float, default=1e-3, help="plant step [s]")
     p.add_argument("--rate", type=float, default=1000.0, help="control rate [Hz]")
     p.add_argument("--feedback-rate", type=float, default=500.0, help="feedback rate [Hz]")
     p.add_argument(
@@ -56,6 +88,9 @@ def register(sub) -> None:
         metavar="PATH",
         help="start with the tip at the start of this scenario path (line, circle, helix)",
     )
+
+
+def _add_safety_options(p) -> None:
     p.add_argument("--scale", type=float, default=1.0, help="motion scale master → robot [-]")
     p.add_argument("--v-max", type=float, default=0.25, help="tip speed limit [m/s]")
     p.add_argument("--a-max", type=float, default=3.0, help="tip acceleration limit [m/s²]")
@@ -67,7 +102,6 @@ def register(sub) -> None:
         help="no valid command for this long: hold [ms]; also the silence after which a new "
         "master session may take over",
     )
-    p.add_argument("--max-age-ms", type=float, default=100.0, help="stale-packet threshold [ms]")
     p.add_argument(
         "--workspace",
         default="auto",
@@ -94,6 +128,9 @@ def register(sub) -> None:
         default=0.05,
         help="torque slew limit per tick, as a fraction of tau_max",
     )
+
+
+def _add_output_options(p) -> None:
     p.add_argument(
         "--log", metavar="FILE.npz", help="write the session log here (also on SIGINT / SIGTERM)"
     )
@@ -106,7 +143,25 @@ def register(sub) -> None:
         metavar="N",
         help="pin this process to CPU core N (Linux sched_setaffinity), away from the other side",
     )
-    p.set_defaults(func=_serve)
+
+
+def served_config_from_args(args):
+    """The ``RunConfig`` ``trocar serve`` runs: the served options, the plant (``fast``: its
+    compiled twin) and the control period 1/--rate."""
+    import math
+
+    from trocar.errors import ConfigurationError
+    from trocar.run_config import COMPILED_PLANT
+
+    if not (math.isfinite(args.rate) and args.rate > 0):
+        raise ConfigurationError(f"--rate must be > 0 [Hz], got {args.rate:g}")
+    compiled = args.plant == COMPILED_PLANT
+    return config_from_args(
+        args,
+        plant="pinocchio" if compiled else args.plant,
+        fast=compiled,
+        control_dt=1.0 / float(args.rate),
+    )
 
 
 def _serve(args) -> int:
@@ -121,23 +176,18 @@ def _serve(args) -> int:
 
         pin_to_cpu(args.cpu)
     key = load_key(key_file=args.key_file)
-    options = {k: getattr(args, k) for k in ("kp", "kd", "alpha") if getattr(args, k) is not None}
+    config = served_config_from_args(args)
     safety = _safety(SafetyConfig, args)
     with stop_on_signals(StopEvent()) as stop:
         try:
             stats = serve(
                 key=key,
+                config=config,
+                law_impl=args.law_impl,
                 host=args.host,
                 port=args.port,
                 allow_remote=args.allow_remote,
                 duration_s=args.duration,
-                robot=args.robot,
-                law=args.law,
-                law_options=options,
-                law_impl=args.law_impl,
-                plant=args.plant,
-                plant_dt=args.plant_dt,
-                rate_hz=args.rate,
                 feedback_hz=args.feedback_rate,
                 start_path=args.start_at,
                 safety=safety,

@@ -383,6 +383,7 @@ def fuzz_serve(
     ``hostile_per_tick`` hostile ones). Returns ``(stats, master, sock)``; the log is at
     ``log_path`` (and its ``.teleop.npz`` sidecar)."""
     from trocar.robot import load_robot
+    from trocar.run_config import served_config
     from trocar.scenario import reference_scenario
     from trocar.teleop.server import serve
 
@@ -403,7 +404,7 @@ def fuzz_serve(
     ticks = n_datagrams / (1 + hostile_per_tick)
     stats = serve(
         key=key,
-        robot=robot,
+        config=served_config(robot=robot),
         sock=sock,
         duration_s=10.0 * ticks * 1e-3 + 10.0,
         start_path="circle",

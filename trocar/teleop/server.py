@@ -30,6 +30,7 @@ import numpy as np
 
 from trocar.control.law import Reference
 from trocar.errors import ConfigurationError, SimulationDiverged
+from trocar.run_config import RunConfig
 from trocar.teleop.backend import Backend, Observation, SimulatedBackend, hold_torque
 from trocar.teleop.protocol import DEFAULT_TAG_SIZE, Codec, FaultCode, FeedbackPacket, RobotState
 from trocar.teleop.rate import RateKeeper
@@ -37,10 +38,6 @@ from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace
 from trocar.teleop.session import SessionGate
 from trocar.teleop.stats import SessionStats, hold_events, session_stats
 
-PLANTS = ("fast-chain", "pinocchio", "mujoco")
-"""Simulated plants of ``serve``: the compiled RK4 twin of the Pinocchio plant (published
-parameters; the default, cheap enough to leave the 1 ms tick to the loop), the Python Pinocchio RK4
-plant, or MuJoCo (repaired parameters)."""
 DEFAULT_PORT = 47000
 MAX_CONTROL_FAULT_EVENTS = 20
 TORQUE_LIMIT_TOLERANCE = 1e-9
@@ -722,17 +719,12 @@ def stop_on_signals(event: StopEvent, signals=(signal.SIGINT, signal.SIGTERM)):
 def serve(
     *,
     key: bytes,
+    config: RunConfig | None = None,
+    law_impl: str = "auto",
     host: str = "127.0.0.1",
     port: int = DEFAULT_PORT,
     allow_remote: bool = False,
     duration_s: float = 60.0,
-    robot: str = "d2m2",
-    law: str = "decoupling-compensated",
-    law_options: dict | None = None,
-    law_impl: str = "auto",
-    plant: str = "fast-chain",
-    plant_dt: float = 1e-3,
-    rate_hz: float = 1000.0,
     feedback_hz: float = 500.0,
     start_path: str | None = None,
     safety: SafetyConfig | None = None,
@@ -749,15 +741,18 @@ def serve(
     announce=print,
     stop: threading.Event | None = None,
 ) -> SessionStats:
-    """Build the robot side from names and run one session (``run_session``).
+    """Build the robot side from a ``RunConfig`` and run one session (``run_session``).
 
-    ``robot``: built-in name or robot file (the plant and the controller's model). ``law`` /
-    ``law_options``: a control law of ``trocar.control.registry``, always saturated at the robot
-    file's ``tau_max``. ``law_impl``: ``"fast"`` (the compiled kernels of ``trocar.fast``),
-    ``"python"`` (``trocar.control``), or ``"auto"`` (fast when numba is installed and the law has
-    a kernel); chosen independently of the plant. ``plant``: ``"fast-chain"`` (compiled RK4 twin of
-    the Pinocchio plant, the default), ``"pinocchio"`` or ``"mujoco"``; ``plant_dt`` [s] must divide
-    the period. ``start_path``: start with the tip at the start of this scenario path
+    ``config``: what runs (None: ``trocar.run_config.served_config()``, the defaults of ``trocar
+    serve``); only the fields declared ``serve`` may differ from RunConfig's defaults: ``robot``
+    (the plant and the controller's model), ``law`` / ``law_options`` (a control law of
+    ``trocar.control.registry``, always saturated at the robot file's ``tau_max``), ``plant`` and
+    ``fast`` (``plant = "pinocchio"`` with ``fast``: its compiled RK4 twin, ``fast-chain``),
+    ``plant_dt`` [s] (must divide the period), ``control_dt`` (the period, 1/rate [s]), and the
+    sensor (``noise``, ``filter_cutoff_hz``, ``seed``, ``noise_sigma_scale``). ``law_impl``:
+    ``"fast"`` (the compiled kernels of ``trocar.fast``), ``"python"`` (``trocar.control``), or
+    ``"auto"`` (fast when numba is installed and the law has a kernel); chosen independently of
+    the plant. ``start_path``: start with the tip at the start of this scenario path
     (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the chain's options (its
     ``dt`` is set to the period). ``workspace``: ``"auto"`` (the default: the box bounding the
     scenario's reference paths, grown by 2 cm, ``scenario_workspace``), None or ``"none"`` (no
@@ -768,14 +763,18 @@ def serve(
     SIGTERM). ``announce``: where the start-up lines go (None: nowhere); "ready" is announced only
     once the law and the plant are warm and the socket has been emptied.
     """
-    from trocar.experiment import RunConfig, build_plant
+    from trocar.experiment import build_plant, build_sensor
     from trocar.robot import load_robot
+    from trocar.run_config import check_served, plant_name, served_config
     from trocar.scenario import reference_scenario
 
+    config = served_config() if config is None else config
+    check_served(config)
+    rate_hz, period = 1.0 / config.control_dt, config.control_dt
+    plant, plant_dt = plant_name(config), config.plant_dt
     codec = Codec(key, tag_size)
-    for name, value in (("--rate", rate_hz), ("--feedback-rate", feedback_hz)):
-        if not np.isfinite(value) or value <= 0:
-            raise ConfigurationError(f"{name} must be > 0 [Hz], got {value}")
+    if not np.isfinite(feedback_hz) or feedback_hz <= 0:
+        raise ConfigurationError(f"--feedback-rate must be > 0 [Hz], got {feedback_hz}")
     if feedback_hz > rate_hz:
         raise ConfigurationError(
             f"--feedback-rate must be in (0, {rate_hz:g}] Hz (at most the control rate), "
@@ -790,7 +789,6 @@ def serve(
             f"--torque-step must be in [0, 1] (a fraction of tau_max per tick; 0: no slew "
             f"limit), got {torque_step_fraction:g}"
         )
-    period = 1.0 / float(rate_hz)
     from trocar.sim.plant import substep_count
 
     try:
@@ -800,26 +798,16 @@ def serve(
             f"--plant-dt {plant_dt:g}: must divide the control period 1/--rate = {period:g} s "
             f"({exc})"
         ) from None
-    rob = load_robot(robot)
+    rob = load_robot(config.robot)
     scenario = reference_scenario(rob)
-    if plant not in PLANTS:
-        raise ConfigurationError(f"--plant must be one of {PLANTS}, got {plant!r}")
-    config = RunConfig(
-        robot=robot,
-        law=law,
-        law_options=dict(law_options or {}),
-        plant="pinocchio" if plant == "fast-chain" else plant,
-        plant_dt=plant_dt,
-        control_dt=period,
-        fast=plant == "fast-chain",
-    )
     controller, law_impl = _build_law(config, rob, law_impl)
     plant_obj = build_plant(config, rob)
     if start_path:
         q0 = scenario.start_configuration(rob, scenario.path(start_path))
     else:
         q0 = np.array(scenario.q_nom, dtype=float)
-    backend = SimulatedBackend(plant_obj, q0, period_s=period)
+    sensor = build_sensor(config, rob)
+    backend = SimulatedBackend(plant_obj, q0, period_s=period, sensor=sensor)
     safety = replace(safety or SafetyConfig(), dt=period)
     if isinstance(workspace, str):
         from trocar.teleop.safety import parse_workspace

@@ -1,0 +1,193 @@
+"""A run's command-line options, built from the ``RunConfig`` declarations (``trocar.run_schema``).
+
+``add_run_options(parser, fields)`` adds the flags the fields declare (type, choices, metavar,
+unit and default in the help); ``config_from_args(args)`` builds the ``RunConfig``: the command's
+defaults, then the law variant of ``--law`` (``NAME+observer``, ``NAME+dob``, ``recommended``),
+then every flag given. A flag not given is None in ``args``, so a variant's setting stays unless
+the flag overrides it. A bad value is a ``ConfigurationError`` that names the flag.
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from trocar.run_schema import BOOLEAN, Choice, Flag, Kind, Param
+
+__all__ = ["HelpFormatter", "add_run_options", "config_from_args"]
+
+
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """'(default: X)' after the help of an option with a default. The run options' parser default
+    is None ('not given'): their help states RunConfig's default itself."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False:
+            return action.help
+        return super()._get_help_string(action)
+
+
+def _params() -> dict[str, Param]:
+    from trocar.experiment import RunConfig
+    from trocar.run_schema import declared
+
+    return declared(RunConfig)
+
+
+def _dest(name: str, flag: Flag) -> str:
+    return f"law_option_{flag.option}" if flag.option else name
+
+
+def add_run_options(parser, fields=None, defaults: dict | None = None) -> None:
+    """Add the flags of the ``RunConfig`` fields ``fields`` (None: every field with a flag) to
+    ``parser``. ``defaults``: field → the command's default where it differs from RunConfig's
+    (shown in the help; ``config_from_args`` starts from it)."""
+    from trocar.experiment import RunConfig
+    from trocar.run_schema import default_of
+
+    params = _params()
+    names = [n for n, p in params.items() if p.flags] if fields is None else list(fields)
+    defaults = dict(defaults or {})
+    for name in names:
+        default = defaults.get(name, default_of(RunConfig, name))
+        for flag in params[name].flags:
+            _add_flag(parser, name, params[name], flag, default)
+    parser.set_defaults(run_fields=tuple(names), run_defaults=defaults)
+
+
+def _add_flag(parser, name: str, param: Param, flag: Flag, default) -> None:
+    kind = flag.kind or param.kind
+    dest = _dest(name, flag)
+    text = _help(param, flag, kind, default)
+    if not flag.name.startswith("-"):  # a positional argument
+        parser.add_argument(dest, nargs=flag.nargs, help=text)
+        return
+    if kind is BOOLEAN or (flag.const is not None and flag.nargs is None):
+        const = (not default) if flag.const is None else flag.const
+        parser.add_argument(
+            flag.name, dest=dest, action="store_const", const=const, default=None, help=text
+        )
+        return
+    extra = (
+        {"choices": kind.options} if isinstance(kind, Choice) else {"type": _text_type(flag, kind)}
+    )
+    if flag.nargs == "?":
+        extra["const"] = flag.const
+    parser.add_argument(
+        flag.name,
+        dest=dest,
+        default=None,
+        nargs=flag.nargs,
+        metavar=flag.metavar,
+        help=text,
+        **extra,
+    )
+
+
+def _help(param: Param, flag: Flag, kind: Kind, default) -> str:
+    text = flag.help
+    takes_value = kind is not BOOLEAN and (flag.const is None or flag.nargs is not None)
+    if takes_value and flag.factor == 1.0 and param.unit not in ("", "-") and not flag.option:
+        text += f" [{param.unit}]"
+    if not takes_value or flag.option or not flag.name.startswith("-"):
+        return text
+    if default is None:
+        return text + (f" (default: {param.none})" if param.none else "")
+    shown = default / flag.factor if flag.factor != 1.0 else default
+    return (
+        text + f" (default: {shown:g})"
+        if isinstance(shown, float)
+        else text + f" (default: {shown})"
+    )
+
+
+def _text_type(flag: Flag, kind: Kind):
+    """The argparse ``type`` of a flag: the kind's reading of the text, an error naming the flag."""
+
+    def parse(text: str):
+        try:
+            return kind.from_text(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(
+                f"{flag.name} takes {kind.requirement}, got {text!r}"
+            ) from None
+
+    parse.__name__ = kind.name
+    return parse
+
+
+def config_from_args(args, path: str | None = None, **changes):
+    """The ``RunConfig`` of the options ``add_run_options`` added: the command's defaults, the
+    law variant of ``--law``, the flags given, then ``path`` (when given) and ``changes`` (what
+    the command sets itself)."""
+    from trocar.errors import ConfigurationError
+    from trocar.experiment import RunConfig
+
+    names = args.run_fields
+    kwargs = dict(args.run_defaults)
+    given = _given(args, names)
+    if "law" in given:
+        kwargs.update(_variant(given.pop("law"), given))
+    kwargs.update(given)
+    options = _law_options(args, names)
+    if options:
+        kwargs["law_options"] = {**kwargs.get("law_options", {}), **options}
+    if path is not None:
+        kwargs["path"] = path
+    kwargs.update(changes)
+    try:
+        return RunConfig(**kwargs)
+    except ConfigurationError as exc:
+        raise _naming_the_flag(exc, names) from None
+
+
+def _given(args, names) -> dict:
+    """Field → value of every flag given (law options aside); the fields a flag implies last."""
+    params = _params()
+    given: dict = {}
+    implied: dict = {}
+    for name in names:
+        for flag in params[name].flags:
+            value = None if flag.option else getattr(args, _dest(name, flag), None)
+            if value is None:
+                continue
+            if flag.factor != 1.0:
+                value = value * flag.factor
+            given[name] = tuple(value) if isinstance(value, list) else value
+            implied.update(flag.implies)
+    return {**given, **implied}
+
+
+def _law_options(args, names) -> dict:
+    if "law_options" not in names:
+        return {}
+    options = {}
+    for flag in _params()["law_options"].flags:
+        value = getattr(args, _dest("law_options", flag), None)
+        if value is not None:
+            options[flag.option] = value
+    return options
+
+
+def _variant(spec: str, given: dict) -> dict:
+    """The fields of the law variant ``spec``; when ``--observer`` names another observer than
+    the variant's, the variant's tuning of its observer (tracking index, cut-off) is dropped."""
+    from trocar.experiment import law_variant
+
+    variant = law_variant(spec)
+    if "observer" in given and given["observer"] != variant.get("observer"):
+        for key in ("observer_tracking_index", "observer_cutoff_hz"):
+            variant.pop(key, None)
+    return variant
+
+
+def _naming_the_flag(exc: Exception, names) -> Exception:
+    """``exc`` with the flag of the field its message starts with in front."""
+    from trocar.errors import ConfigurationError
+
+    text = str(exc)
+    params = _params()
+    for name in names:
+        flags = [f.name for f in params[name].flags if not f.option]
+        if flags and text.startswith(f"{name} "):
+            return ConfigurationError(f"{'/'.join(flags)}: {text}")
+    return exc
