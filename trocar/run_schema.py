@@ -81,19 +81,16 @@ class Number(Kind):
     strict: bool = True
     integer: bool = False
 
+    def _bounded(self, what: str) -> str:
+        return what if self.low is None else f"{what} {'>' if self.strict else '>='} {self.low:g}"
+
     @property
     def name(self) -> str:  # type: ignore[override]
-        base = "int" if self.integer else "float"
-        if self.low is None:
-            return base
-        return f"{base} {'>' if self.strict else '>='} {self.low:g}"
+        return self._bounded("int" if self.integer else "float")
 
     @property
     def requirement(self) -> str:  # type: ignore[override]
-        what = "an integer" if self.integer else "a finite number"
-        if self.low is None:
-            return what
-        return f"{what} {'>' if self.strict else '>='} {self.low:g}"
+        return self._bounded("an integer" if self.integer else "a finite number")
 
     @property
     def sampleable(self) -> bool:  # type: ignore[override]

@@ -116,6 +116,20 @@ BAD = {
         "mass_scale",
     ),
     "not TOML": ("[sweep\n", "not valid TOML", ""),
+    # fields the sweep file used to pass on unchecked: a TypeError from numpy, a string as true
+    "settle not a number": ("[sweep]\n[fixed]\nsettle_s = 'x'\n", "[fixed]", "settle_s"),
+    "switch not a boolean": (
+        "[sweep]\n[fixed]\nzoh_compensation = 'yes'\n",
+        "[fixed]",
+        "zoh_compensation",
+    ),
+    "observer a table": ("[sweep]\n[fixed]\nobserver = {a = 1}\n", "[fixed]", "observer"),
+    "trocar as an axis": ("[sweep]\n[axes.trocar]\nvalues = [1.0]\n", "[axes]", "trocar_offset"),
+    "seed sampled": (
+        "[sweep]\nsampling = 'lhs'\nsamples = 2\n[axes.seed]\nlow = 0\nhigh = 9\n",
+        "[axes.seed]",
+        "cannot be sampled",
+    ),
 }
 
 
@@ -239,3 +253,44 @@ def test_example_sweep_files_are_valid():
         "sweep_campaign.toml": 2160,
         "sweep_robustness.toml": 192,
     }
+
+
+# Keys and derived seeds of the example files as stored results hold them (computed before the
+# sweep parameters were derived from the RunConfig declarations): they must never change.
+STORED_KEYS = {
+    "sweep_alpha.toml": ("e9b4d38d54e57256", "8ccc1ac8c2c7e99a", 3859855026, 4076654496),
+    "sweep_campaign.toml": ("735cf9968ac2c674", "759015a08e4529f9", 100, 119),
+    "sweep_robustness.toml": ("17d25d7f676f79bf", "49192624925b66e6", 2718559608, 2979563979),
+}
+
+
+@pytest.mark.parametrize("name", sorted(STORED_KEYS))
+def test_example_files_keep_their_run_keys_and_seeds(name):
+    from pathlib import Path
+
+    runs = load_sweep(Path(__file__).parents[2] / "examples" / name).runs()
+    first, last = runs[0], runs[-1]
+    assert (first.key, last.key, first.config.seed, last.config.seed) == STORED_KEYS[name]
+
+
+def test_fields_added_later_stay_out_of_the_key_at_their_default():
+    from dataclasses import replace
+
+    from trocar.experiment import RunConfig
+    from trocar.sweep.keys import derive_seed, run_key
+
+    base = RunConfig()
+    assert run_key(base) == "0d9084f3b6f09a77" and derive_seed(7, base, 2) == 788779233
+    tuned = replace(base, observer="auto", observer_compensation=True, settle_s=1.0)
+    assert run_key(replace(tuned, observer_tracking_index=3.0, model_error_seed=4)) == (
+        "97a5442d2667b1cd"
+    )
+    assert run_key(replace(base, settle_s=0.5)) != run_key(base)
+
+
+def test_a_settle_given_as_an_integer_keeps_its_key(write_spec):
+    """settle_s goes to the run as the file wrote it (1, not 1.0), as sweeps always did."""
+    spec = load_sweep(write_spec("[sweep]\n[fixed]\nsettle_s = 1\nduration = 0.05\n"))
+    (run,) = spec.runs()
+    assert run.config.settle_s == 1 and type(run.config.settle_s) is int
+    assert run.key == "47b24193c048126e"

@@ -39,22 +39,26 @@ def _minutes(seconds: float) -> str:
 
 
 def _sweep(args) -> int:
-    import os
-    from dataclasses import replace
     from pathlib import Path
 
+    from trocar.sweep import default_out_dir
+
+    spec = _load(args)
+    out = Path(args.out) if args.out else default_out_dir(spec)
+    print(f"sweep {spec.name} ({args.spec}): {spec.describe()}")
+    if args.dry_run:
+        return _dry_run(args, spec, out)
+    outcome = _run(args, spec, out)
+    _print_outcome(args, spec, outcome, out)
+    return 0
+
+
+def _load(args):
+    """The sweep file, checked against the options (--workers/--dask, --x/--y axes)."""
+    from dataclasses import replace
+
     from trocar.errors import ConfigurationError
-    from trocar.sweep import (
-        ResultsStore,
-        calibrate,
-        default_out_dir,
-        estimate_time,
-        format_best,
-        load_sweep,
-        make_executor,
-        run_sweep,
-    )
-    from trocar.sweep.results import table_schema
+    from trocar.sweep import load_sweep
 
     if args.workers is not None and args.workers < 1:
         raise ConfigurationError(f"--workers must be >= 1, got {args.workers}")
@@ -67,33 +71,45 @@ def _sweep(args) -> int:
         if v is not None and v not in names:
             raise ConfigurationError(f"--{opt} {v}: not an axis of {args.spec} ({sorted(names)})")
     if args.x or args.y:
-        spec = replace(
-            spec, report=spec.report._replace(x=args.x or spec.report.x, y=args.y or spec.report.y)
-        )
-    out = Path(args.out) if args.out else default_out_dir(spec)
-    print(f"sweep {spec.name} ({args.spec}): {spec.describe()}")
-    if args.dry_run:
-        runs = spec.runs()
-        existing = ResultsStore(out, table_schema(spec)).read()
-        done = set() if existing is None else set(existing.column("run_key").to_pylist())
-        pending = [r for r in runs if r.key not in done]
-        workers = args.workers or (os.cpu_count() or 1)
-        cal = calibrate(pending or runs, prefer_compiled=not args.straightforward)
-        est = estimate_time(pending, workers, cal)
-        print(
-            f"{len(runs) - len(pending)} already in {out}, {len(pending)} to run; "
-            f"estimated {_minutes(est)} on {workers} local worker(s) "
-            f"(calibration in this process: set-up {cal.overhead_s * 1e3:.0f} ms per run, "
-            f"{cal.wall_per_sim:.3g} s of wall time per simulated s; assumes perfect scaling)"
-        )
-        return 0
+        report = spec.report._replace(x=args.x or spec.report.x, y=args.y or spec.report.y)
+        spec = replace(spec, report=report)
+    return spec
+
+
+def _dry_run(args, spec, out) -> int:
+    """Count what is stored and what is pending, and estimate the time; run nothing."""
+    import os
+
+    from trocar.sweep import ResultsStore, calibrate, estimate_time
+    from trocar.sweep.results import table_schema
+
+    runs = spec.runs()
+    existing = ResultsStore(out, table_schema(spec)).read()
+    done = set() if existing is None else set(existing.column("run_key").to_pylist())
+    pending = [r for r in runs if r.key not in done]
+    workers = args.workers or (os.cpu_count() or 1)
+    cal = calibrate(pending or runs, prefer_compiled=not args.straightforward)
+    est = estimate_time(pending, workers, cal)
+    print(
+        f"{len(runs) - len(pending)} already in {out}, {len(pending)} to run; "
+        f"estimated {_minutes(est)} on {workers} local worker(s) "
+        f"(calibration in this process: set-up {cal.overhead_s * 1e3:.0f} ms per run, "
+        f"{cal.wall_per_sim:.3g} s of wall time per simulated s; assumes perfect scaling)"
+    )
+    return 0
+
+
+def _run(args, spec, out):
+    """Run what ``out`` does not hold yet, on local processes or Dask."""
+    from trocar.sweep import make_executor, run_sweep
+
     robots = sorted({spec.robot, spec.fixed.get("controller_robot") or spec.robot})
     executor = make_executor(args.workers, args.dask, robot_names=robots)
     where = f"Dask at {args.dask}" if args.dask else f"{executor.workers} local worker(s)"
     print(f"results: {out}; running on {where}")
     try:
         with executor:
-            outcome = run_sweep(
+            return run_sweep(
                 spec,
                 out,
                 executor,
@@ -109,6 +125,11 @@ def _sweep(args) -> int:
             f"interrupted: the completed runs are stored in {out}; run the same command to resume"
         )
         raise
+
+
+def _print_outcome(args, spec, outcome, out) -> None:
+    from trocar.sweep import format_best
+
     print(
         f"{outcome.n_ran} run(s) in {_minutes(outcome.wall_time_s)}, {outcome.n_skipped} already "
         f"done, {outcome.n_failed} failed row(s) in the table"
@@ -121,4 +142,3 @@ def _sweep(args) -> int:
         print(f"figure: {outcome.figure_path}")
     if outcome.table is not None and outcome.best is not None:
         print(format_best(outcome.table, outcome.best, spec))
-    return 0

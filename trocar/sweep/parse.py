@@ -11,7 +11,6 @@ from __future__ import annotations
 import difflib
 import itertools
 from pathlib import Path
-from typing import NamedTuple
 
 from trocar.errors import TrocarError
 from trocar.sweep.parameters import (
@@ -43,45 +42,23 @@ _AXIS_FORMS = (
 )
 
 
-class _Head(NamedTuple):
-    """The [sweep] table, checked."""
-
-    name: str
-    robot: str
-    paths: tuple[str, ...]
-    laws: tuple[str, ...]
-    sampling: str
-    samples: int
-    replicates: int
-    seed: int
-    out: str | None
-
-
 def parse_sweep(data: dict, source: str = "<memory>", base_dir: Path | None = None) -> SweepSpec:
     """Validate a parsed sweep file: keys, values, ranges, robot, laws, law options, paths.
     Loads the robot (to know its links and build each law once); runs nothing."""
     where = str(source)
     base_dir = Path(".") if base_dir is None else Path(base_dir)
     _check_tables(data, where)
-    head = _parse_head(data["sweep"], where, base_dir)
-    robot, scenario = _load_robot(where, head.robot, base_dir)
+    robot_name, head = _parse_head(data["sweep"], where, base_dir)
+    robot, scenario = _load_robot(where, robot_name, base_dir)
     fixed, fixed_options = _parse_fixed(data.get("fixed", {}), where, robot.nq, base_dir)
-    axes = _parse_axes(data, where, head, robot.nq, {**fixed, **fixed_options})
+    axes = _parse_axes(data, where, robot_name, head["sampling"], robot.nq, fixed | fixed_options)
     spec = SweepSpec(
         source=where,
-        name=head.name,
-        robot=head.robot if not Path(head.robot).suffix else str(base_dir / head.robot),
-        paths=head.paths,
-        laws=head.laws,
-        sampling=head.sampling,
-        samples=head.samples if head.sampling != "grid" else 1,
-        replicates=head.replicates,
-        seed=head.seed,
+        **head,
         fixed=fixed,
         fixed_law_options=fixed_options,
         axes=axes,
         report=_parse_report(data.get("report", {}), where, axes),
-        out=head.out,
         nq=robot.nq,
         p_tr=tuple(float(x) for x in scenario.p_tr),
     )
@@ -104,7 +81,8 @@ def _check_tables(data: dict, where: str) -> None:
             raise where_error(where, t, None, "expected a table")
 
 
-def _parse_head(sw: dict, where: str, base_dir: Path) -> _Head:
+def _parse_head(sw: dict, where: str, base_dir: Path) -> tuple[str, dict]:
+    """The robot's name as written, and the SweepSpec fields of the [sweep] table."""
     check_keys(sw, where, "sweep", _SWEEP_KEYS)
     robot = sw.get("robot", "d2m2")
     if not isinstance(robot, str):
@@ -121,17 +99,17 @@ def _parse_head(sw: dict, where: str, base_dir: Path) -> _Head:
     out = sw.get("out")
     if out is not None and not isinstance(out, str):
         raise where_error(where, "sweep", "out", f"expected a directory name, got {out!r}")
-    return _Head(
-        name=str(sw.get("name", Path(where).stem)),
-        robot=robot,
-        paths=paths,
-        laws=laws,
-        sampling=sampling,
-        samples=int(samples),
-        replicates=int(replicates),
-        seed=int(seed),
-        out=out,
-    )
+    return robot, {
+        "name": str(sw.get("name", Path(where).stem)),
+        "robot": robot if not Path(robot).suffix else str(base_dir / robot),
+        "paths": paths,
+        "laws": laws,
+        "sampling": sampling,
+        "samples": int(samples) if sampling != "grid" else 1,
+        "replicates": int(replicates),
+        "seed": int(seed),
+        "out": out,
+    }
 
 
 def _str_list(where, table, key, v) -> tuple[str, ...]:
@@ -229,20 +207,21 @@ def _parse_fixed(table: dict, where: str, nq: int, base_dir: Path) -> tuple[dict
 # -- [axes] ---------------------------------------------------------------------------------------
 
 
-def _parse_axes(data: dict, where: str, head: _Head, nq: int, fixed: dict) -> tuple[Axis, ...]:
+def _parse_axes(data: dict, where: str, robot: str, sampling: str, nq: int, fixed: dict):
+    """The [axes] tables, in the file's order."""
     table = data.get("axes", {})
     if "axes" in data and not table:
         raise where_error(where, "axes", None, "empty: add [axes.NAME] tables or remove [axes]")
     axes = []
     for key, axis_table in table.items():
-        _check_axis_name(where, key, head.robot, nq, fixed)
-        axes.append(_parse_axis(where, key, axis_table, head.sampling, nq))
-    if head.sampling != "grid" and not any(a.sampled for a in axes):
+        _check_axis_name(where, key, robot, nq, fixed)
+        axes.append(_parse_axis(where, key, axis_table, sampling, nq))
+    if sampling != "grid" and not any(a.sampled for a in axes):
         raise where_error(
             where,
             "sweep",
             "sampling",
-            f"sampling = {head.sampling!r} but no axis has low/high to sample",
+            f"sampling = {sampling!r} but no axis has low/high to sample",
         )
     return tuple(axes)
 
