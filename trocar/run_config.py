@@ -349,7 +349,7 @@ class RunConfig:
     def __post_init__(self) -> None:
         for name in ("mass_scale", "inertia_scale"):
             v = getattr(self, name)
-            if isinstance(v, list | tuple | np.ndarray) and _numbers(v):
+            if isinstance(v, list | tuple | np.ndarray) and _all_numbers(v):
                 object.__setattr__(self, name, tuple(float(x) for x in v))  # hashable, JSON-able
         check_declared(self)
         ticks = self.settle_s / self.control_dt
@@ -399,7 +399,8 @@ class RunConfig:
         return "_".join(parts)
 
 
-def _numbers(v) -> bool:
+def _all_numbers(v) -> bool:
+    """Whether every item of ``v`` converts to a float."""
     try:
         return all(isinstance(float(x), float) for x in v)
     except (TypeError, ValueError):

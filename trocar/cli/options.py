@@ -72,14 +72,9 @@ def _add_flag(parser, name: str, param: Param, flag: Flag, default) -> None:
     )
     if flag.nargs == "?":
         extra["const"] = flag.const
+    metavar = flag.metavar or (flag.option.upper() if flag.option else None)
     parser.add_argument(
-        flag.name,
-        dest=dest,
-        default=None,
-        nargs=flag.nargs,
-        metavar=flag.metavar,
-        help=text,
-        **extra,
+        flag.name, dest=dest, default=None, nargs=flag.nargs, metavar=metavar, help=text, **extra
     )
 
 
@@ -93,11 +88,7 @@ def _help(param: Param, flag: Flag, kind: Kind, default) -> str:
     if default is None:
         return text + (f" (default: {param.none})" if param.none else "")
     shown = default / flag.factor if flag.factor != 1.0 else default
-    return (
-        text + f" (default: {shown:g})"
-        if isinstance(shown, float)
-        else text + f" (default: {shown})"
-    )
+    return f"{text} (default: {f'{shown:g}' if isinstance(shown, float) else shown})"
 
 
 def _text_type(flag: Flag, kind: Kind):
