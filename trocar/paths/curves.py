@@ -1,0 +1,230 @@
+"""Analytic tip paths: a straight line, a circle, a helix, and any path started late
+(``DelayedPath``)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from trocar.errors import ConfigurationError
+from trocar.paths.base import DEFAULT_HOLD_S, Path, _unit
+from trocar.paths.timing import MinimumJerkTiming, TimingLaw, TrapezoidalTiming
+from trocar.validate import finite_number as _number
+from trocar.validate import vector3 as _vec3
+
+
+class LinePath(Path):
+    """A straight segment ``start + s(t)·direction``, ``s`` from a ``TimingLaw`` in [m]."""
+
+    kind = "line"
+
+    def __init__(self, start, direction, timing: TimingLaw, name="line", hold=DEFAULT_HOLD_S):
+        self.start_point = _vec3("line start [m]", start)
+        self.direction = _unit("line direction", direction)
+        if not isinstance(timing, TimingLaw):
+            raise ConfigurationError(f"line timing must be a TimingLaw, got {timing!r}")
+        self.timing = timing
+        self.length = timing.distance
+        super().__init__(name, timing.duration, hold)
+
+    def _motion(self, t):
+        s, sd, sdd = self.timing(t)
+        d = self.direction
+        return (
+            self.start_point + s[:, None] * d,
+            sd[:, None] * d,
+            sdd[:, None] * d,
+        )
+
+    def describe(self) -> dict:
+        out = self._base_description()
+        out.update(
+            direction=self.direction.tolist(), length_m=self.length, timing=self.timing.describe()
+        )
+        return out
+
+
+def line_path(
+    start, direction, length, v_max, a_max, *, name="line", hold=DEFAULT_HOLD_S
+) -> LinePath:
+    """A straight line from ``start`` [m] along ``direction`` (normalised) for ``length`` [m],
+    trapezoidal speed profile with ``v_max`` [m/s] and ``a_max`` [m/s²] (triangular if too short).
+
+    the reference scenario: 0.20 m at 0.16 m/s and 0.25 m/s² lasts 0.2/0.16 + 0.16/0.25 = 1.89 s.
+    """
+    timing = TrapezoidalTiming(
+        _number("line length [m]", length, positive=True),
+        _number("line v_max [m/s]", v_max, positive=True),
+        _number("line a_max [m/s²]", a_max, positive=True),
+    )
+    return LinePath(start, direction, timing, name=name, hold=hold)
+
+
+def _plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Orthonormal ``e1, e2`` with ``e1 × e2 = normal``; ``e1`` is base x projected on the plane
+    (base y when the normal is along x), so a horizontal circle has ``e1 = x``, ``e2 = y``."""
+    ref = np.array([1.0, 0.0, 0.0])
+    if abs(normal @ ref) > 0.9:
+        ref = np.array([0.0, 1.0, 0.0])
+    e1 = ref - (ref @ normal) * normal
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(normal, e1)
+    return e1, e2
+
+
+class HelixPath(Path):
+    """``center + r (cos θ e1 + sin θ e2) − pitch·(θ − θ0)/(2π)·normal``, ``θ = θ0 + 2π·turns·s(t)``.
+
+    ``s`` is a minimum-jerk law from 0 to 1 over ``duration``. A circle is a helix of pitch 0 and
+    one turn. ``e1, e2``: the plane basis (base x projected on the plane, then ``normal × e1``);
+    the angle turns counter-clockwise about ``normal``; the helix descends along ``−normal``.
+    """
+
+    kind = "helix"
+
+    def __init__(
+        self,
+        center,
+        radius,
+        pitch,
+        turns,
+        duration,
+        *,
+        normal=(0.0, 0.0, 1.0),
+        start_angle=0.0,
+        name="helix",
+        hold=DEFAULT_HOLD_S,
+    ):
+        self.center = _vec3(f"{self.kind} center [m]", center)
+        self.radius = _number(f"{self.kind} radius [m]", radius, positive=True)
+        self.pitch = _number(f"{self.kind} pitch [m/turn]", pitch, nonnegative=True)
+        self.turns = _number(f"{self.kind} turns", turns, positive=True)
+        self.normal = _unit(f"{self.kind} normal", normal)
+        self.start_angle = _number(f"{self.kind} start_angle [rad]", start_angle)
+        self.e1, self.e2 = _plane_basis(self.normal)
+        self.timing = MinimumJerkTiming(
+            _number(f"{self.kind} duration [s]", duration, positive=True), 1.0
+        )
+        super().__init__(name, duration, hold)
+
+    def _motion(self, t):
+        s, sd, sdd = self.timing(t)
+        k = 2.0 * math.pi * self.turns
+        th = self.start_angle + k * s
+        thd = k * sd
+        thdd = k * sdd
+        c, sn = np.cos(th)[:, None], np.sin(th)[:, None]
+        radial = c * self.e1 + sn * self.e2
+        tangent = -sn * self.e1 + c * self.e2
+        drop = self.pitch / (2.0 * math.pi)  # [m/rad]
+        r = self.radius
+        p = self.center + r * radial - drop * (k * s)[:, None] * self.normal
+        v = r * thd[:, None] * tangent - drop * thd[:, None] * self.normal
+        a = (
+            r * thdd[:, None] * tangent
+            - r * (thd**2)[:, None] * radial
+            - drop * thdd[:, None] * self.normal
+        )
+        return p, v, a
+
+    @property
+    def drop(self) -> float:
+        """Total descent along ``−normal`` [m]."""
+        return self.pitch * self.turns
+
+    def describe(self) -> dict:
+        out = self._base_description()
+        out.update(
+            center_m=self.center.tolist(),
+            radius_m=self.radius,
+            normal=self.normal.tolist(),
+            start_angle_rad=self.start_angle,
+            turns=self.turns,
+            pitch_m_per_turn=self.pitch,
+            timing=self.timing.describe() | {"of": "angle, normalised"},
+        )
+        return out
+
+
+class CirclePath(HelixPath):
+    """One turn of a circle (a helix of pitch 0), minimum-jerk timing of the angle."""
+
+    kind = "circle"
+
+
+def circle_path(
+    center,
+    radius,
+    period,
+    *,
+    normal=(0.0, 0.0, 1.0),
+    start_angle=0.0,
+    name="circle",
+    hold=DEFAULT_HOLD_S,
+) -> CirclePath:
+    """One turn of a circle of ``radius`` [m] about ``center`` [m] in the plane ⟂ ``normal``, in
+    ``period`` [s] with minimum-jerk timing of the angle; starts (and ends) at
+    ``center + radius (cos a e1 + sin a e2)``, ``a = start_angle`` [rad] (0: along base x for a
+    horizontal circle)."""
+    return CirclePath(
+        center,
+        radius,
+        0.0,
+        1.0,
+        period,
+        normal=normal,
+        start_angle=start_angle,
+        name=name,
+        hold=hold,
+    )
+
+
+def helix_path(
+    center,
+    radius,
+    pitch,
+    turns,
+    duration,
+    *,
+    normal=(0.0, 0.0, 1.0),
+    start_angle=0.0,
+    name="helix",
+    hold=DEFAULT_HOLD_S,
+) -> HelixPath:
+    """A helix of ``radius`` [m] about ``center`` [m] (its top), descending ``pitch`` [m] per turn
+    along ``−normal`` for ``turns`` turns in ``duration`` [s], minimum-jerk timing of the angle."""
+    return HelixPath(
+        center,
+        radius,
+        pitch,
+        turns,
+        duration,
+        normal=normal,
+        start_angle=start_angle,
+        name=name,
+        hold=hold,
+    )
+
+
+class DelayedPath(Path):
+    """``inner`` started ``delay`` [s] late: the tip is held at rest at ``inner``'s start for
+    ``delay`` seconds, then follows ``inner`` (time ``t − delay``). ``RunConfig.settle_s`` uses it
+    to engage the controller before the motion starts."""
+
+    kind = "delayed"
+
+    def __init__(self, inner: Path, delay: float) -> None:
+        if not isinstance(inner, Path):
+            raise ConfigurationError(f"DelayedPath takes a Path, got {inner!r}")
+        d = _number("settle delay [s]", delay, nonnegative=True)
+        super().__init__(inner.name, inner.duration + d, inner.hold)
+        self.inner = inner
+        self.delay = d
+
+    def _motion(self, t):
+        s = self.inner.sample_many(np.asarray(t, dtype=float) - self.delay)
+        return s.position, s.velocity, s.acceleration
+
+    def describe(self) -> dict:
+        return {**self._base_description(), "delay_s": self.delay, "inner": self.inner.describe()}
