@@ -79,6 +79,7 @@ class HelixPath(Path):
     ``s`` is a minimum-jerk law from 0 to 1 over ``duration``. A circle is a helix of pitch 0 and
     one turn. ``e1, e2``: the plane basis (base x projected on the plane, then ``normal × e1``);
     the angle turns counter-clockwise about ``normal``; the helix descends along ``−normal``.
+    ``name`` defaults to the kind (``"helix"``, ``"circle"``).
     """
 
     kind = "helix"
@@ -93,7 +94,7 @@ class HelixPath(Path):
         *,
         normal=(0.0, 0.0, 1.0),
         start_angle=0.0,
-        name="helix",
+        name=None,
         hold=DEFAULT_HOLD_S,
     ):
         self.center = _vec3(f"{self.kind} center [m]", center)
@@ -106,7 +107,7 @@ class HelixPath(Path):
         self.timing = MinimumJerkTiming(
             _number(f"{self.kind} duration [s]", duration, positive=True), 1.0
         )
-        super().__init__(name, duration, hold)
+        super().__init__(self.kind if name is None else name, duration, hold)
 
     def _motion(self, t):
         s, sd, sdd = self.timing(t)
@@ -153,58 +154,21 @@ class CirclePath(HelixPath):
     kind = "circle"
 
 
-def circle_path(
-    center,
-    radius,
-    period,
-    *,
-    normal=(0.0, 0.0, 1.0),
-    start_angle=0.0,
-    name="circle",
-    hold=DEFAULT_HOLD_S,
-) -> CirclePath:
+def circle_path(center, radius, period, **options) -> CirclePath:
     """One turn of a circle of ``radius`` [m] about ``center`` [m] in the plane ⟂ ``normal``, in
     ``period`` [s] with minimum-jerk timing of the angle; starts (and ends) at
     ``center + radius (cos a e1 + sin a e2)``, ``a = start_angle`` [rad] (0: along base x for a
-    horizontal circle)."""
-    return CirclePath(
-        center,
-        radius,
-        0.0,
-        1.0,
-        period,
-        normal=normal,
-        start_angle=start_angle,
-        name=name,
-        hold=hold,
-    )
+    horizontal circle). ``options``: ``normal`` (default base z), ``start_angle``, ``name``
+    (default ``"circle"``), ``hold`` [s], as for ``HelixPath``."""
+    return CirclePath(center, radius, 0.0, 1.0, period, **options)
 
 
-def helix_path(
-    center,
-    radius,
-    pitch,
-    turns,
-    duration,
-    *,
-    normal=(0.0, 0.0, 1.0),
-    start_angle=0.0,
-    name="helix",
-    hold=DEFAULT_HOLD_S,
-) -> HelixPath:
+def helix_path(center, radius, pitch, turns, duration, **options) -> HelixPath:
     """A helix of ``radius`` [m] about ``center`` [m] (its top), descending ``pitch`` [m] per turn
-    along ``−normal`` for ``turns`` turns in ``duration`` [s], minimum-jerk timing of the angle."""
-    return HelixPath(
-        center,
-        radius,
-        pitch,
-        turns,
-        duration,
-        normal=normal,
-        start_angle=start_angle,
-        name=name,
-        hold=hold,
-    )
+    along ``−normal`` for ``turns`` turns in ``duration`` [s], minimum-jerk timing of the angle.
+    ``options``: ``normal`` (default base z), ``start_angle``, ``name`` (default ``"helix"``),
+    ``hold`` [s], as for ``HelixPath``."""
+    return HelixPath(center, radius, pitch, turns, duration, **options)
 
 
 class DelayedPath(Path):
