@@ -1,19 +1,22 @@
-"""The start-configuration solver: ``scipy.optimize.least_squares`` (the library's: ``"lm"`` for
-nq = 5, ``"dogbox"`` for nq > 5, no bounds) against the hand-written Levenberg–Marquardt it replaced (FROZEN below, so
-the yardstick does not move), and ``least_squares`` with the joint limits as bounds, in the same
-run, through the same steps (``trocar.paths.start._solve``: the null-space pull for nq > 5, then
-the same checks: residual, trocar depth, 2π shift, joint limits).
+"""The start-configuration solver: the library's hand-written Levenberg–Marquardt
+(``trocar.paths.start._lm``) against ``scipy.optimize.least_squares`` on the same residual and
+analytic Jacobian (``"lm"`` for nq = 5 / ``"dogbox"`` for nq > 5; ``"trf"``; and bounded by the
+joint limits), in the same run, through the same steps (``trocar.paths.start._solve``: the
+null-space pull for nq > 5; then ``_validate_solution``: residual, trocar depth, 2π shift, joint
+limits).
 
 Random reachable targets: a configuration q* drawn uniformly in the inner 80 % of each joint's
 range, the trocar at a random depth (25 % to 85 % of the instrument) on its instrument, the target
 tip(q*); the guess is q* plus a Gaussian perturbation of ``spread`` × the joint's range (a warm
-start at 2 %, a cold one at 10 %). Per solver: success rate (an answer that passes every check),
-the median and worst residual max(|tip − target|, D) [m] measured independently of the solver,
-the median and worst time per solve [ms]. "same root": both answers accepted and within 1e-9 of
-each other; then the largest difference [rad or m]. Then the reachability check of the three
-reference paths on D2M2 with each inner solver. Recorded in docs/results/start_solver.txt.
+start at 2 %, a cold one at 10 %). Robots: D2M2 (nq = 5), D2M2 on a rail (nq = 6), the Panda
+(nq = 7). Per solver: success (an answer that passes every check), the median and worst residual
+max(|tip − target|, D) [m] measured independently of the solvers, the median and worst time per
+solve [ms]; "same root": both answers accepted and within 1e-9 of each other, and the largest such
+difference [rad or m]. Then the reference scenario's three starts on D2M2 (the reference runs start
+there) and the reachability check of its paths with either inner solver. Recorded in
+docs/results/start_solver.txt.
 
-    .venv/bin/python benchmarks/start_solver.py [--targets 200] [--seed 0]
+    .venv/bin/python benchmarks/start_solver.py [--targets 100] [--seed 0]
 """
 
 from __future__ import annotations
@@ -26,77 +29,91 @@ import tomllib
 from functools import partial
 
 import numpy as np
+from scipy.optimize import least_squares  # imported before any timing (~0.5 s)
 
 import trocar
 from trocar.errors import UnreachablePathError
 from trocar.instrument import trocar_distance
 from trocar.paths import check_path_reachable, solve_start_configuration
 from trocar.paths import reachability as reachability_module
-from trocar.paths.start import (
-    LSQ_TOL,
-    _converge,
-    _residual,
-    _ResidualCache,
-    _solve,
-    _validate_solution,
-)
+from trocar.paths.start import _lm, _residual, _solve, _validate_solution
 from trocar.robot import load_robot, parse_robot_dict
 from trocar.robot.description import resolve_robot_path
 from trocar.scenario import reference_scenario
 
 
-def frozen_lm(robot, tip_target, p_tr, q0, *, max_iter, tol=1e-12):
-    """FROZEN: the hand-written Levenberg–Marquardt the library used before, unchanged: the
-    minimum-norm damped step ``−Jᵀ(JJᵀ + λI)⁻¹ r``, stopped at |r| < ``tol`` [m]."""
-    q = q0.copy()
-    r, J, g = _residual(robot, q, tip_target, p_tr)
-    cost = float(r @ r)
-    lam = 1e-6
-    it = 0
-    while it < max_iter and math.sqrt(cost) >= tol:
-        it += 1
-        step = -J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(r)), r)
-        r_new, J_new, g_new = _residual(robot, q + step, tip_target, p_tr)
-        cost_new = float(r_new @ r_new)
-        if np.isfinite(cost_new) and cost_new < cost:
-            q, r, J, g, cost = q + step, r_new, J_new, g_new, cost_new
-            lam = max(lam / 3.0, 1e-12)
-        else:
-            lam *= 8.0
-            if lam > 1e6:
-                break
-    return q, math.sqrt(cost), it, g
+class ResidualCache:
+    """``_residual`` at the last q asked for, so that ``least_squares``'s separate calls for the
+    residual and the Jacobian at the same q cost one evaluation."""
+
+    def __init__(self, robot, tip_target, p_tr) -> None:
+        self.robot, self.tip_target, self.p_tr = robot, tip_target, p_tr
+        self._key = None
+        self._value = None
+
+    def __call__(self, q):
+        key = q.tobytes()
+        if key != self._key:
+            self._value = _residual(self.robot, q, self.tip_target, self.p_tr)
+            self._key = key
+        return self._value
+
+    def residual(self, q):
+        return self(q)[0]
+
+    def jacobian(self, q):
+        return self(q)[1]
 
 
-def bounded_lsq(robot, tip_target, p_tr, q0, *, max_iter):
-    """``least_squares`` with the joint limits as bounds (the guess moved strictly inside them
-    first): ``"trf"`` for nq = 5 (``"lm"`` takes no bounds), ``"dogbox"`` for nq > 5."""
-    from scipy.optimize import least_squares
-
-    span = robot.q_max - robot.q_min
-    x0 = np.clip(q0, robot.q_min + 1e-9 * span, robot.q_max - 1e-9 * span)
-    cache = _ResidualCache(robot, tip_target, p_tr)
+def lsq(robot, tip_target, p_tr, q0, *, tol, max_iter, method, bounded=False):
+    """``scipy.optimize.least_squares`` on the library's residual and analytic Jacobian, unit
+    variable scale, ``xtol = ftol = gtol = 1e-15`` (polished to round-off whatever ``tol``), at
+    most ``max_iter`` residual evaluations; with ``bounded`` the joint limits are bounds (the
+    guess moved strictly inside them first). Returns what ``_lm`` returns."""
+    cache = ResidualCache(robot, tip_target, p_tr)
+    options = {}
+    if bounded:
+        span = robot.q_max - robot.q_min
+        q0 = np.clip(q0, robot.q_min + 1e-9 * span, robot.q_max - 1e-9 * span)
+        options["bounds"] = (robot.q_min, robot.q_max)
     sol = least_squares(
         cache.residual,
-        x0,
+        q0,
         jac=cache.jacobian,
-        bounds=(robot.q_min, robot.q_max),
-        method="trf" if robot.nq <= 5 else "dogbox",
+        method=method,
         x_scale=1.0,
-        xtol=LSQ_TOL,
-        ftol=LSQ_TOL,
-        gtol=LSQ_TOL,
+        xtol=1e-15,
+        ftol=1e-15,
+        gtol=1e-15,
         max_nfev=max_iter,
+        **options,
     )
     r, _, g = cache(sol.x)
     return sol.x, float(math.sqrt(r @ r)), int(sol.nfev), g
 
 
+def lsq_best(robot, tip_target, p_tr, q0, *, tol, max_iter):
+    """``"lm"`` (MINPACK) for nq ≤ 5; ``"dogbox"`` for nq > 5, where ``"lm"`` refuses fewer
+    residuals than unknowns and ``"trf"`` never takes the Gauss–Newton step."""
+    method = "lm" if robot.nq <= 5 else "dogbox"
+    return lsq(robot, tip_target, p_tr, q0, tol=tol, max_iter=max_iter, method=method)
+
+
+def lsq_bounded(robot, tip_target, p_tr, q0, *, tol, max_iter):
+    """Bounded by the joint limits: ``"trf"`` for nq ≤ 5 (``"lm"`` takes no bounds), ``"dogbox"``
+    for nq > 5."""
+    method = "trf" if robot.nq <= 5 else "dogbox"
+    return lsq(robot, tip_target, p_tr, q0, tol=tol, max_iter=max_iter, method=method, bounded=True)
+
+
+LIBRARY = "hand-written LM (library)"
 SOLVERS = {
-    "least_squares (library)": _converge,
-    "hand-written LM (frozen)": partial(frozen_lm, tol=1e-12),
-    "least_squares + bounds": bounded_lsq,
+    LIBRARY: _lm,
+    "least_squares lm/dogbox": lsq_best,
+    "least_squares trf": partial(lsq, method="trf"),
+    "least_squares + bounds": lsq_bounded,
 }
+"""The library's solver first: the others are compared with it."""
 
 
 def start(robot, target, p_tr, q_guess, converge, tol=1e-12):
@@ -178,13 +195,12 @@ def summary(label, rows, reference=None):
 
 
 def reachability(robot):
-    """The reference paths' reachability check, each inner solver (as ``check_path_reachable``
-    calls ``_solve``)."""
+    """The reference paths' reachability check with either inner solver (``check_path_reachable``
+    calls ``_solve``, given the other solver here for the time of the call)."""
     scenario = reference_scenario(robot)
     print("\nreachability of the reference paths on D2M2 (every 10 ms; max residual, time):")
-    for label, converge in SOLVERS.items():
-        if label.endswith("bounds"):
-            continue
+    for label in (LIBRARY, "least_squares lm/dogbox"):
+        converge = SOLVERS[label]
         original = reachability_module._solve
         reachability_module._solve = partial(_solve, converge=converge)
         try:
@@ -204,27 +220,27 @@ def reachability(robot):
 
 
 def reference_starts(robot):
-    """The reference scenario's three start configurations with both solvers."""
+    """The reference scenario's three start configurations (where the reference runs start)."""
     scenario = reference_scenario(robot)
-    print("\nreference starts on D2M2 (from q_nom): |q_lsq − q_LM| [rad or m], residual |r| [m]:")
+    print("\nreference starts on D2M2 from q_nom: |q_lsq − q_LM| [rad or m]; residual |r| [m]:")
     for name in ("line", "circle", "helix"):
         x = scenario.path(name).start
-        q_lsq = start(robot, x, scenario.p_tr, scenario.q_nom, _converge)
-        q_lm = start(robot, x, scenario.p_tr, scenario.q_nom, SOLVERS["hand-written LM (frozen)"])
-        r_lsq = np.linalg.norm(_residual(robot, q_lsq, x, scenario.p_tr)[0])
-        r_lm = np.linalg.norm(_residual(robot, q_lm, x, scenario.p_tr)[0])
+        q_lm = start(robot, x, scenario.p_tr, scenario.q_nom, _lm)
+        q_lsq = start(robot, x, scenario.p_tr, scenario.q_nom, lsq_best)
         assert np.array_equal(
-            q_lsq, solve_start_configuration(robot, x, scenario.p_tr, scenario.q_nom)
+            q_lm, solve_start_configuration(robot, x, scenario.p_tr, scenario.q_nom)
         ), "the benchmark's steps are not the library's"
+        r_lm = np.linalg.norm(_residual(robot, q_lm, x, scenario.p_tr)[0])
+        r_lsq = np.linalg.norm(_residual(robot, q_lsq, x, scenario.p_tr)[0])
         print(
-            f"  {name:6s} max diff {np.abs(q_lsq - q_lm).max():.1e}   least_squares |r| "
-            f"{r_lsq:.1e}   hand-written LM |r| {r_lm:.1e}"
+            f"  {name:6s} max diff {np.abs(q_lsq - q_lm).max():.1e}   hand-written LM |r| "
+            f"{r_lm:.1e}   least_squares lm |r| {r_lsq:.1e}"
         )
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--targets", type=int, default=200, help="random targets per robot and spread")
+    ap.add_argument("--targets", type=int, default=100, help="random targets per robot and spread")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     robots = [trocar.load_robot("d2m2"), six_dof(), trocar.load_robot("panda")]
@@ -236,7 +252,7 @@ def main(argv=None) -> int:
             cases = targets(robot, args.targets, spread, rng)
             print(f"\n{robot.name} (nq = {robot.nq}), guess spread {spread:.0%} of each range:")
             rows = {label: measure(robot, cases, c) for label, c in SOLVERS.items()}
-            baseline = rows["hand-written LM (frozen)"]
+            baseline = rows[LIBRARY]
             for label, r in rows.items():
                 summary(label, r, None if r is baseline else baseline)
     d2m2 = robots[0]

@@ -1,5 +1,5 @@
-"""The start-configuration solver (``scipy.optimize.least_squares``) on random reachable targets,
-and its refusal of a target out of the workspace. The reference scenario's starts, the joint-limit
+"""The start-configuration solver on random reachable targets, and its refusal of a target out of
+the workspace. The reference scenario's starts, the joint-limit
 and trocar-side errors and the redundant robot's minimum-norm answer are in tests/test_scenario.py.
 """
 
@@ -11,11 +11,10 @@ import pytest
 import trocar
 from trocar.errors import UnreachablePathError
 from trocar.paths import solve_start_configuration
-from trocar.paths.start import lsq_method
 
-ROUND_OFF = 1e-13
-"""The solver polishes to round-off [m]: the old hand-written solver stopped anywhere below
-1e-12 m (up to ~8e-13 m on the Panda)."""
+TOL = 1e-12
+"""``solve_start_configuration``'s default ``tol`` [m]: it stops once |r| < tol, and |r| bounds
+both the tip error and D (the residual's two parts)."""
 
 
 def _reachable_targets(robot, n, rng):
@@ -38,15 +37,15 @@ def _distance(robot, q, p_tr) -> float:
 
 
 @pytest.mark.parametrize("name", ["d2m2", "panda"])
-def test_random_reachable_targets_are_reached_to_round_off(name):
+def test_random_reachable_targets_are_reached_within_tolerance(name):
     robot = trocar.load_robot(name)
     rng = np.random.default_rng(1)
     same_root = 0
     for target, p_tr, guess, q_star in _reachable_targets(robot, 25, rng):
         out = solve_start_configuration(robot, target, p_tr, guess, full_output=True)
-        assert np.linalg.norm(robot.tip_position(out.q) - target) < ROUND_OFF
-        assert _distance(robot, out.q, p_tr) < ROUND_OFF
-        assert out.tip_error < ROUND_OFF and out.trocar_distance < ROUND_OFF
+        assert np.linalg.norm(robot.tip_position(out.q) - target) < TOL
+        assert _distance(robot, out.q, p_tr) < TOL
+        assert out.tip_error < TOL and out.trocar_distance < TOL
         assert np.all(out.q >= robot.q_min) and np.all(out.q <= robot.q_max)
         assert 0.0 < out.depth < robot.instrument_length
         same_root += np.abs(out.q - q_star).max() < 1e-9
@@ -54,11 +53,6 @@ def test_random_reachable_targets_are_reached_to_round_off(name):
         assert same_root == 25
     else:  # a redundant robot has a family of answers; the solver moves toward the guess
         assert same_root == 0
-
-
-def test_method_is_minpack_lm_for_five_joints_and_dogbox_for_more():
-    assert lsq_method(5) == "lm"
-    assert lsq_method(6) == lsq_method(7) == "dogbox"
 
 
 def test_target_out_of_the_workspace_is_refused_with_the_residual():

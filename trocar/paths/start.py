@@ -54,8 +54,7 @@ class StartConfiguration(NamedTuple):
     depth: float
     """Position of the trocar along the instrument from the frame-5 origin [m]."""
     iterations: int
-    """Residual evaluations of the solver (``least_squares``'s ``nfev``), null-space passes
-    included."""
+    """Gauss–Newton iterations used."""
 
 
 def _joint_names(robot) -> list[str]:
@@ -116,65 +115,28 @@ def _unreachable(message: str, **info) -> UnreachablePathError:
     return err
 
 
-class _ResidualCache:
-    """``_residual`` at the last q asked for, so that ``least_squares``'s separate calls for the
-    residual and the Jacobian at the same q cost one evaluation."""
-
-    def __init__(self, robot, tip_target: np.ndarray, p_tr: np.ndarray) -> None:
-        self.robot, self.tip_target, self.p_tr = robot, tip_target, p_tr
-        self._key: bytes | None = None
-        self._value = None
-
-    def __call__(self, q: np.ndarray):
-        key = q.tobytes()
-        if key != self._key:
-            self._value = _residual(self.robot, q, self.tip_target, self.p_tr)
-            self._key = key
-        return self._value
-
-    def residual(self, q: np.ndarray) -> np.ndarray:
-        return self(q)[0]
-
-    def jacobian(self, q: np.ndarray) -> np.ndarray:
-        return self(q)[1]
-
-
-LSQ_TOL = 1e-15
-"""``xtol``, ``ftol`` and ``gtol`` of ``least_squares``: the root is polished to round-off
-(|r| ~ 1e-16 m), whatever the acceptance tolerance ``tol``."""
-
-
-def lsq_method(nq: int) -> str:
-    """The ``least_squares`` method for a robot with ``nq`` joints and the 5 residuals: ``"lm"``
-    (MINPACK's Levenberg–Marquardt) for nq ≤ 5; ``"dogbox"`` for nq > 5, where ``"lm"`` refuses
-    fewer residuals than unknowns and ``"trf"`` never takes the Gauss–Newton step (it converges
-    only linearly there, ~10 times slower: ``benchmarks/start_solver.py``)."""
-    return "lm" if nq <= 5 else "dogbox"
-
-
-def _converge(robot, tip_target, p_tr, q0, *, max_iter):
-    """``scipy.optimize.least_squares`` (``lsq_method``, unit variable scale) on the 5-D
-    residual with its analytic Jacobian, from ``q0``, at most ``max_iter`` residual evaluations;
-    for nq > 5 the Gauss–Newton step is the minimum-norm one. No bounds: the joint limits are
-    checked afterwards, after the 2π shift of revolute joints, so that a violation is reported
-    with its joint and excess. Returns (q, |r| [m], evaluations, geometry)."""
-    from scipy.optimize import least_squares  # lazy: scipy.optimize takes ~0.5 s to import
-
-    cache = _ResidualCache(robot, tip_target, p_tr)
-    sol = least_squares(
-        cache.residual,
-        q0,
-        jac=cache.jacobian,
-        method=lsq_method(robot.nq),
-        x_scale=1.0,
-        xtol=LSQ_TOL,
-        ftol=LSQ_TOL,
-        gtol=LSQ_TOL,
-        max_nfev=max_iter,
-    )
-    q = np.asarray(sol.x, dtype=float)
-    r, _, g = cache(q)
-    return q, float(math.sqrt(r @ r)), int(sol.nfev), g
+def _lm(robot, tip_target, p_tr, q0, *, tol, max_iter):
+    """Levenberg–Marquardt on the 5-D residual with the minimum-norm damped step
+    ``−Jᵀ(JJᵀ + λI)⁻¹ r``, stopped at |r| < ``tol`` [m]. Returns (q, |r| [m], iterations,
+    geometry)."""
+    q = q0.copy()
+    r, J, g = _residual(robot, q, tip_target, p_tr)
+    cost = float(r @ r)
+    lam = 1e-6
+    it = 0
+    while it < max_iter and math.sqrt(cost) >= tol:
+        it += 1
+        step = -J.T @ np.linalg.solve(J @ J.T + lam * np.eye(len(r)), r)
+        r_new, J_new, g_new = _residual(robot, q + step, tip_target, p_tr)
+        cost_new = float(r_new @ r_new)
+        if np.isfinite(cost_new) and cost_new < cost:
+            q, r, J, g, cost = q + step, r_new, J_new, g_new, cost_new
+            lam = max(lam / 3.0, 1e-12)
+        else:
+            lam *= 8.0
+            if lam > 1e6:
+                break
+    return q, math.sqrt(cost), it, g
 
 
 def _solve(
@@ -188,14 +150,15 @@ def _solve(
     max_iter,
     null_gain,
     null_iters,
-    converge=_converge,
+    converge=_lm,
 ):
     """``converge`` from ``q0``; then, for nq > 5, up to ``null_iters`` null-space steps
     ``(I − J⁺J)·null_gain·(q_guess − q)`` each followed by ``converge`` again, so the answer moves
     toward ``q_guess`` on the solution set (minimum-norm solution for ``null_gain = 1``).
-    ``converge(robot, tip_target, p_tr, q0, max_iter=...) -> (q, |r|, iterations, geometry)``
-    (another solver can be compared through the same steps: ``benchmarks/start_solver.py``)."""
-    q, res, it, g = converge(robot, tip_target, p_tr, q0, max_iter=max_iter)
+    ``converge(robot, tip_target, p_tr, q0, tol=..., max_iter=...) -> (q, |r|, iterations,
+    geometry)`` (another solver is compared through the same steps in
+    ``benchmarks/start_solver.py``)."""
+    q, res, it, g = converge(robot, tip_target, p_tr, q0, tol=tol, max_iter=max_iter)
     if robot.nq <= 5 or null_gain <= 0.0 or res >= tol:
         return q, res, it, g
     for _ in range(null_iters):
@@ -204,7 +167,9 @@ def _solve(
         dq = N @ (null_gain * (q_guess - q))
         if float(np.linalg.norm(dq)) < 1e-10:
             break
-        q_try, res_try, it_try, g_try = converge(robot, tip_target, p_tr, q + dq, max_iter=max_iter)
+        q_try, res_try, it_try, g_try = converge(
+            robot, tip_target, p_tr, q + dq, tol=tol, max_iter=max_iter
+        )
         it += it_try
         if res_try >= tol:
             break
@@ -226,11 +191,12 @@ def solve_start_configuration(
     """A configuration with the tip at ``tip_target`` [m] and the instrument through ``p_tr`` [m]
     (D = 0), within the joint limits, found from ``q_guess`` [m, rad].
 
-    ``scipy.optimize.least_squares`` (``lsq_method``) on the 5-D residual ``[tip −
-    target; Bᵀ(x_Tr − p_l)]`` with the analytic Jacobians (``tip_jacobian``; the point Jacobian of
-    the projection ``p_l``, projected on the plane ⟂ the instrument spanned by ``B``), polished to
-    round-off. With nq > 5 the step is the minimum-norm one plus a pull toward ``q_guess`` in the
-    null space. Revolute joints are shifted by 2π into their limits when that helps.
+    Damped Gauss–Newton (Levenberg–Marquardt) on the 5-D residual ``[tip − target;
+    Bᵀ(x_Tr − p_l)]`` with the analytic Jacobians (``tip_jacobian``; the point Jacobian of the
+    projection ``p_l``, projected on the plane ⟂ the instrument spanned by ``B``). With nq > 5 the
+    step is the minimum-norm one plus a pull toward ``q_guess`` in the null space. Revolute joints
+    are shifted by 2π into their limits when that helps. (``scipy.optimize.least_squares`` was
+    measured against it: ``benchmarks/start_solver.py``, ``docs/paths.md``.)
 
     Raises ``UnreachablePathError`` (attributes ``reason``, ``residual``, ``q``) when the solver
     does not converge to ``tol`` [m], when a joint is out of its limits, or when the trocar is not
