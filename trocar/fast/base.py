@@ -1,18 +1,23 @@
 """The common frame of the fast laws: one float64 buffer per law object, three entry points.
 
-The buffer holds, at fixed offsets (``trocar.fast.kernels.buffer_layout``): the packed robot, the
-law's constants, the packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]``, the output torque
-and the kernel workspace. Entry points, from the most convenient to the fastest:
+A ``FastLaw`` is built from a ``trocar.fast.spec.LawSpec``: the straightforward law of the same
+name, built with the same options, validates them (and is what the tests compare against); the
+spec's kernel module gives the kernel and the layout that packs those options into the kernel's
+constants. Nothing here is specific to one law.
+
+The buffer holds, at fixed offsets (``trocar.fast.kernels.buffer.buffer_layout``): the packed
+robot, the law's constants, the packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]``, the
+output torque and the kernel workspace. Entry points, from the most convenient to the fastest:
 
 - ``compute(q, qd, ref) -> ControlOutput``: the ``ControlLaw`` interface; accepts anything array-
   like and returns new arrays (as the interface requires);
 - ``compute_into(q, qd, x_d, xd_d, xdd_d, p_tr, tau_out, pd_tr=None) -> D``: float64
-  C-contiguous arrays of the caller, the torque written into ``tau_out``; no NumPy allocation (numba's dispatcher makes
-  one small bookkeeping record per array argument, freed at return);
+  C-contiguous arrays of the caller, the torque written into ``tau_out``; no NumPy allocation
+  (numba's dispatcher makes one small bookkeeping record per array argument, freed at return);
 - ``step() -> D``: reads ``self.q``, ``self.qd``, ``self.x_d``, ``self.xd_d``, ``self.xdd_d``,
-  ``self.p_tr``, ``self.pd_tr`` (views into the buffer: write into them, e.g. ``plant.read_state(law.q,
-  law.qd)``) and writes ``self.tau``; the kernel gets only the buffer's address, so nothing at all
-  is allocated.
+  ``self.p_tr``, ``self.pd_tr`` (views into the buffer: write into them, e.g.
+  ``plant.read_state(law.q, law.qd)``) and writes ``self.tau``; the kernel's buffer twin gets
+  only the buffer's address, so nothing at all is allocated.
 
 After any of them, ``self.workspace`` (``trocar.fast.workspace.Workspace``) holds the terms of the
 step: tip, D, unsaturated torque, saturation count, A, b + g, J, ...
@@ -28,23 +33,41 @@ from trocar.fast.chain import ROW, pack_robot
 
 
 class FastLaw(ControlLaw):
-    """Base class: ``reference`` is the straightforward law with the same options (it validates
-    them, names bad inputs, and is what the tests compare against); subclasses give the kernel
-    constants ``K`` and the two kernels (array arguments / buffer address)."""
+    """A fast law: ``FastLaw(robot, law=..., **options)``, ``law`` a registered fast law's name or a
+    ``LawSpec``, ``options`` those of the straightforward law. The first construction in a fresh
+    environment compiles the kernel (tens of seconds) and caches it on disk; later ones load it.
+
+    Subclasses with a fixed law set ``law_name`` (``FastHierarchicalLaw``, ...)."""
 
     implementation = "trocar.fast (numba kernel)"
+    law_name: str | None = None
+    """The law of a subclass that is bound to one (None: given to the constructor)."""
 
-    def _setup(self, reference: ControlLaw, constants: np.ndarray, step, step_at) -> None:
-        from trocar.fast import kernels
+    def __init__(self, robot, *, law=None, **options) -> None:
+        from trocar.fast.registry import fast_law_spec
+        from trocar.fast.spec import LawSpec
+
+        law = self.law_name if law is None else law
+        if law is None:
+            raise ConfigurationError("FastLaw needs a law: a fast law's name or a LawSpec")
+        spec = law if isinstance(law, LawSpec) else fast_law_spec(law)
+        self._build(spec.factory(robot, **options), spec.kernels())
+
+    def _build(self, reference: ControlLaw, kernels) -> None:
+        """Set up on the straightforward law ``reference`` (options validated) and the spec's
+        ``LawKernels``."""
+        from trocar.fast import kernels as K
         from trocar.fast.workspace import Workspace
 
+        super().__init__(reference.robot, tau_limit=reference.tau_limit)
         robot = reference.robot
         n = robot.nq
         self.reference = reference
         """The straightforward law with the same options."""
         self.name = reference.name
+        constants = kernels.constants.pack(reference, n)
         nk = int(constants.shape[0])
-        o_p, o_k, o_s, o_t, o_w, total = kernels.buffer_layout(n, nk)
+        o_p, o_k, o_s, o_t, o_w, total = K.buffer_layout(n, nk)
         buf = np.zeros(total)
         self._buffer = buf
         self._P = buf[o_p:o_k].reshape(n + 1, ROW)
@@ -62,14 +85,17 @@ class FastLaw(ControlLaw):
         self._zero3 = np.zeros(3)
         self.tau = buf[o_t:o_w]
         """Output of ``step()``: saturated torque (nq,) [N, N·m]."""
-        self._X = buf[o_w:].reshape(kernels.workspace_shape(n))
+        self._X = buf[o_w:].reshape(K.workspace_shape(n))
         self.workspace = Workspace(n, self._X)
         """Named views of the terms of the last step."""
         self._nk = nk
         self._address = buf.ctypes.data
-        self._step = step
-        self._step_at = step_at
-        self._kernels = kernels
+        self._step = kernels.step
+        self._step_at = kernels.step_at
+        self.step_at_address = int(kernels.step_at.address)
+        """C entry point of the kernel's buffer twin (``STEP_AT``), for compiled callers."""
+        self._run_step_at = K.run_step_at
+        self._kernels = K
 
     # -- ControlLaw interface ------------------------------------------------------------------
     def parameters(self) -> dict:
@@ -122,7 +148,7 @@ class FastLaw(ControlLaw):
     def step(self) -> float:
         """Torque of the state in ``self.state`` into ``self.tau``; returns D [m]. Allocates
         nothing."""
-        D = self._step_at(self._address, self.nq, self._nk)
+        D = self._run_step_at(self.step_at_address, self._address, self.nq, self._nk)
         if not D >= 0.0:
             ref = Reference(self.x_d, self.xd_d, self.xdd_d, self.p_tr, self.pd_tr)
             self._fail(D, self.q, self.qd, ref)

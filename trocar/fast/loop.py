@@ -170,8 +170,8 @@ def _guard_after(guard, out: np.ndarray, q_hold: np.ndarray) -> None:
     )
 
 
-def _law_kind(law) -> int:
-    from trocar.fast import loop_kernels as LK
+def _law_step_at(law) -> int:
+    """The C entry point of the fast law's kernel on its buffer (its spec's kernel id)."""
     from trocar.fast.base import FastLaw
 
     law = _split(law)[0]
@@ -180,10 +180,7 @@ def _law_kind(law) -> int:
             f"simulate_fast needs a fast law (trocar.fast.make_fast_law), got "
             f"{type(law).__name__}; run it through trocar.sim.simulate"
         )
-    name = getattr(law._step_at, "__name__", None) or law._step_at.py_func.__name__
-    if name not in LK.LAW_KINDS:
-        raise ConfigurationError(f"simulate_fast does not know the kernel {name!r} of {law.name}")
-    return LK.LAW_KINDS.index(name)
+    return law.step_at_address
 
 
 def supports(law, plant) -> bool:
@@ -426,7 +423,7 @@ def simulate_fast(
     nq = plant.nq
     if law.nq != nq:
         raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
-    law_kind = _law_kind(law)
+    law_step_at = _law_step_at(law)
     fast_law, observed, zoh, guard = _layers(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
     obs_args = _observer_arrays(observed, nq, fast_law._P, zoh)
@@ -466,7 +463,7 @@ def simulate_fast(
     kin_P = np.ascontiguousarray(pack_robot(kin).rows)
     info = np.zeros(LK.INFO_SIZE, dtype=np.int64)
     args = dict(
-        law_kind=law_kind,
+        law_step_at=law_step_at,
         law_address=fast_law._address,
         nk=fast_law._nk,
         **plant_args,

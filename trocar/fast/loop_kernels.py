@@ -1,10 +1,9 @@
 """Compiled pieces of the fast closed loop (numba, cached on disk; imported on first use).
 
 - ``chain_rk4``: RK4 sub-steps of the kernels' forward dynamics (``trocar.fast.plant``);
-- ``tip_and_origin``: forward kinematics of a packed chain to the tip and to the origin of the last
-  joint frame (the instrument line), for the TRUE task quantities of the log;
 - ``run_loop``: the whole closed loop of ``trocar.fast.loop.simulate_fast`` in one call: state,
-  divergence check, sensor, fast law step (on the law's buffer), logging, and the plant step —
+  divergence check, sensor, fast law step (the law kernel's buffer twin, called by its address on
+  the law's buffer), logging (the true tip through ``tip_and_origin``, the law kernels' forward kinematics), and the plant step —
   MuJoCo's C ``mj_step`` called through its function pointer on the ``mjModel``/``mjData``
   addresses, or ``chain_rk4``. No Python runs between ticks.
 
@@ -25,14 +24,12 @@ from numba.core.extending import intrinsic
 
 from trocar.fast import chain as C
 from trocar.fast import kernels as K
+from trocar.fast.kernels import tip_and_origin
 
 # divergence kinds (info[2]) and plant kinds
 DIV_NONE, DIV_NONFINITE_STATE, DIV_NONFINITE_TORQUE, DIV_RUNAWAY, DIV_LIMIT = 0, 1, 2, 3, 4
 PLANT_MUJOCO, PLANT_CHAIN = 0, 1
 SENSOR_IDEAL, SENSOR_FD, SENSOR_TRUE_VELOCITY = 0, 1, 2
-LAW_KINDS = ("decoupling_step_at", "hierarchical_step_at", "augmented_step_at",
-             "damped_posture_step_at")  # fmt: skip
-"""The kernels ``run_loop`` can call, by index (``law_kind``)."""
 # info[...] slots
 I_DONE, I_DIV_TICK, I_DIV_KIND, I_DIV_JOINT, I_LAW_STATUS, I_PLANT_STATUS = range(6)
 INFO_SIZE = 6
@@ -299,75 +296,9 @@ def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
     return K.OK
 
 
-@njit(cache=True, inline="always")
-def tip_and_origin(P, q):
-    """(tip, origin of the last joint frame) [m], base frame, as 3-tuples, at ``q``."""
-    n = P.shape[0] - 1
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0
-    p0, p1, p2 = 0.0, 0.0, 0.0
-    for j in range(n):
-        o = C.R0
-        a00, a01, a02 = P[j, o], P[j, o + 1], P[j, o + 2]
-        a10, a11, a12 = P[j, o + 3], P[j, o + 4], P[j, o + 5]
-        a20, a21, a22 = P[j, o + 6], P[j, o + 7], P[j, o + 8]
-        t00 = r00 * a00 + r01 * a10 + r02 * a20
-        t01 = r00 * a01 + r01 * a11 + r02 * a21
-        t02 = r00 * a02 + r01 * a12 + r02 * a22
-        t10 = r10 * a00 + r11 * a10 + r12 * a20
-        t11 = r10 * a01 + r11 * a11 + r12 * a21
-        t12 = r10 * a02 + r11 * a12 + r12 * a22
-        t20 = r20 * a00 + r21 * a10 + r22 * a20
-        t21 = r20 * a01 + r21 * a11 + r22 * a21
-        t22 = r20 * a02 + r21 * a12 + r22 * a22
-        px, py, pz = P[j, C.P0], P[j, C.P0 + 1], P[j, C.P0 + 2]
-        n0 = p0 + r00 * px + r01 * py + r02 * pz
-        n1 = p1 + r10 * px + r11 * py + r12 * pz
-        n2 = p2 + r20 * px + r21 * py + r22 * pz
-        p0, p1, p2 = n0, n1, n2
-        if P[j, C.SIGMA] != 0.0:
-            p0 += q[j] * t02
-            p1 += q[j] * t12
-            p2 += q[j] * t22
-            r00, r01, r02, r10, r11, r12, r20, r21, r22 = (
-                t00,
-                t01,
-                t02,
-                t10,
-                t11,
-                t12,
-                t20,
-                t21,
-                t22,
-            )
-        else:
-            c = math.cos(q[j])
-            s = math.sin(q[j])
-            r00, r01, r02 = c * t00 + s * t01, c * t01 - s * t00, t02
-            r10, r11, r12 = c * t10 + s * t11, c * t11 - s * t10, t12
-            r20, r21, r22 = c * t20 + s * t21, c * t21 - s * t20, t22
-    tx, ty, tz = P[n, C.TIP], P[n, C.TIP + 1], P[n, C.TIP + 2]
-    tip = (
-        p0 + r00 * tx + r01 * ty + r02 * tz,
-        p1 + r10 * tx + r11 * ty + r12 * tz,
-        p2 + r20 * tx + r21 * ty + r22 * tz,
-    )
-    return tip, (p0, p1, p2)
-
-
-@njit(cache=True, inline="always")
-def _law_step(kind, address, n, nk):
-    if kind == 0:
-        return K.decoupling_step_at(address, n, nk)
-    if kind == 1:
-        return K.hierarchical_step_at(address, n, nk)
-    if kind == 2:
-        return K.augmented_step_at(address, n, nk)
-    return K.damped_posture_step_at(address, n, nk)
-
-
 @njit(cache=True)
 def run_loop(
-    n_ticks, law_kind, law_address, nk,
+    n_ticks, law_step_at, law_address, nk,
     plant_kind, mj_step_fn, m_address, d_address, qpos, qvel, actuation, qpos_adr, dof_adr,
     act_idx, nstep, plant_P, plant_ws, plant_q, plant_qd, plant_h, plant_vc,
     kin_P,
@@ -382,7 +313,9 @@ def run_loop(
     guard_opts, guard_P, guard_ws, guard_qhold, guard_limit, guard_out, log_holding,
 ):  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
-    the meaning of each step). ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
+    the meaning of each step). ``law_step_at``: the address of the law kernel's buffer twin
+    (``FastLaw.step_at_address``), called on the law buffer at ``law_address`` with ``nk``
+    constants. ``ref`` (n, 15): [x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr] per tick. Writes
     ``info`` (``I_*``): completed ticks, the first divergence (tick, kind, joint), the status of a
     failed law step and of the plant. Returns the completed ticks."""
     n = kin_P.shape[0] - 1
@@ -506,7 +439,7 @@ def run_loop(
                 if not ok_zoh:
                     info[I_LAW_STATUS] = K.NOT_PD
                     break
-            D = _law_step(law_kind, law_address, n, nk)
+            D = K.call_step_at(law_step_at, law_address, n, nk)
             if zoh:
                 for j in range(n):
                     zoh_tau_prev[j] = tau[j]

@@ -1,26 +1,59 @@
-"""Fast laws by the same names as ``trocar.control.registry`` (``"decoupling-literal"``, ...)."""
+"""Fast laws by the same names as ``trocar.control.registry`` (``"decoupling-literal"``, ...):
+one ``trocar.fast.spec.LawSpec`` per law.
+
+A new fast law adds one line to ``FAST_LAWS`` (or calls ``register_fast_law`` from its own
+module) next to its kernel file; see docs/adding_a_law.md. Every fast law is the twin of a
+straightforward law of the same name: ``set(fast_law_names()) <= set(law_names())``, checked here.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from functools import partial
 
-from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
 from trocar.fast.decoupling import FastDecouplingLaw
+from trocar.fast.spec import LawSpec
 from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
-__all__ = ["FAST_LAWS", "fast_law_names", "make_fast_law"]
+__all__ = [
+    "FAST_LAWS",
+    "LawSpec",
+    "fast_law_names",
+    "fast_law_spec",
+    "make_fast_law",
+    "register_fast_law",
+]
 
-FAST_LAWS: dict[str, Callable[..., ControlLaw]] = {
-    "decoupling-literal": partial(FastDecouplingLaw, reading="literal"),
-    "decoupling-compensated": partial(FastDecouplingLaw, reading="compensated"),
-    "damped-posture": FastDampedPostureLaw,
-    "hierarchical": FastHierarchicalLaw,
-    "augmented": FastAugmentedLaw,
+_DECOUPLING = "trocar.fast.kernels.decoupling:decoupling_step"
+_TROCAR_TASK = "trocar.fast.kernels.trocar_task:"
+
+FAST_LAWS: dict[str, LawSpec] = {
+    spec.name: spec
+    for spec in (
+        LawSpec("decoupling-literal", _DECOUPLING, partial(FastDecouplingLaw, reading="literal")),
+        LawSpec(
+            "decoupling-compensated", _DECOUPLING, partial(FastDecouplingLaw, reading="compensated")
+        ),
+        LawSpec("damped-posture", _TROCAR_TASK + "damped_posture_step", FastDampedPostureLaw),
+        LawSpec("hierarchical", _TROCAR_TASK + "hierarchical_step", FastHierarchicalLaw),
+        LawSpec("augmented", _TROCAR_TASK + "augmented_step", FastAugmentedLaw),
+    )
 }
-"""Name → factory ``(robot, **options) -> ControlLaw``; the same names and options as the
-straightforward laws."""
+"""Name → ``LawSpec``; the same names and options as the straightforward laws."""
+
+for _spec in FAST_LAWS.values():
+    _spec.factory  # noqa: B018 - raises when a fast law has no straightforward twin
+
+
+def register_fast_law(spec: LawSpec, *, replace: bool = False) -> None:
+    """Add ``spec``; its straightforward law must be registered already (same name), and an
+    existing fast law is kept unless ``replace``."""
+    if not isinstance(spec, LawSpec):
+        raise ConfigurationError(f"register_fast_law takes a LawSpec, got {type(spec).__name__}")
+    spec.factory  # noqa: B018 - raises when there is no straightforward law of that name
+    if spec.name in FAST_LAWS and not replace:
+        raise ConfigurationError(f"a fast law named {spec.name!r} is already registered")
+    FAST_LAWS[spec.name] = spec
 
 
 def fast_law_names() -> tuple[str, ...]:
@@ -28,17 +61,22 @@ def fast_law_names() -> tuple[str, ...]:
     return tuple(FAST_LAWS)
 
 
-def make_fast_law(name: str, robot, **options) -> ControlLaw:
-    """The fast implementation of law ``name`` for ``robot`` with its ``options``."""
+def fast_law_spec(name: str) -> LawSpec:
+    """The ``LawSpec`` of fast law ``name``."""
     try:
-        factory = FAST_LAWS[name]
+        return FAST_LAWS[name]
     except KeyError:
         raise ConfigurationError(
             f"no fast implementation of control law {name!r}; fast laws: "
             f"{', '.join(fast_law_names())} (use trocar.control.registry.make_law for the others)"
         ) from None
+
+
+def make_fast_law(name: str, robot, **options):
+    """The fast implementation of law ``name`` for ``robot`` with its ``options``."""
+    spec = fast_law_spec(name)
     try:
-        return factory(robot, **options)
+        return spec.make(robot, **options)
     except TypeError as exc:
         raise ConfigurationError(
             f"fast law {name!r}: bad options {sorted(options)}: {exc}"

@@ -1,0 +1,109 @@
+"""A fast law's buffer: one float64 array holding, at fixed offsets, the packed robot, the law's
+constants, its packed input state ``[q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]``, the output torque and
+the workspace; and the law kernels' entry point over it.
+
+Every law kernel has a twin ``<kernel>_at(address, n, nk) -> D``: a C function (``numba.cfunc``
+of signature ``STEP_AT``) that views the buffer at ``address`` and runs the kernel on it. Its
+address is all a caller needs: ``FastLaw.step()`` and the compiled closed loop
+(``trocar.fast.loop_kernels.run_loop``) call it through ``call_step_at``, so neither has a list
+of laws to keep, and nothing is allocated per call.
+"""
+
+from __future__ import annotations
+
+from llvmlite import ir
+from numba import carray, njit, types
+from numba.core.extending import intrinsic
+
+from trocar.fast import chain as C
+from trocar.fast.kernels.layout import LK, rows2
+
+STEP_AT = types.float64(types.int64, types.int64, types.int64)
+"""Signature of a law's buffer entry point: ``D = step_at(address, n, nk)`` (D [m] ≥ 0, or
+−status on failure)."""
+
+
+@intrinsic
+def _f64_pointer(typingctx, address):
+    """The integer ``address`` as a ``float64*`` (so that ``carray`` can view it)."""
+    sig = types.CPointer(types.float64)(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+
+    return sig, codegen
+
+
+@intrinsic
+def call_step_at(typingctx, fn, address, n, nk):
+    """``((double (*)(int64, int64, int64)) fn)(address, n, nk)``: the law entry point whose
+    address is ``fn`` (a ``STEP_AT`` cfunc's ``.address``) on the buffer at ``address``."""
+    if not all(isinstance(t, types.Integer) for t in (fn, address, n, nk)):
+        return None
+    sig = types.float64(fn, address, n, nk)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        fnty = ir.FunctionType(ir.DoubleType(), [i64, i64, i64])
+        f = builder.inttoptr(args[0], fnty.as_pointer())
+        rest = [
+            context.cast(builder, v, t, types.int64)
+            for v, t in zip(args[1:], signature.args[1:], strict=True)
+        ]
+        return builder.call(f, rest)
+
+    return sig, codegen
+
+
+@njit(cache=True)
+def run_step_at(fn, address, n, nk):
+    """``call_step_at`` from Python: four integers in, D out, nothing allocated."""
+    return call_step_at(fn, address, n, nk)
+
+
+@njit(cache=True, inline="always")
+def buffer_layout(n, nk):
+    """Offsets (float64) in a law buffer for ``n`` joints and ``nk`` law constants:
+    parameters P, constants K, packed state s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr], torque τ,
+    workspace; and the total size."""
+    o_p = 0
+    o_k = o_p + (n + 1) * C.ROW
+    o_s = o_k + nk
+    o_t = o_s + 2 * n + 15
+    o_w = o_t + n
+    total = o_w + rows2(n)[-1] * max(LK, n)
+    return o_p, o_k, o_s, o_t, o_w, total
+
+
+@njit(cache=True, inline="always")
+def _buffer_views(address, n, nk):
+    o_p, o_k, o_s, o_t, o_w, total = buffer_layout(n, nk)
+    P = carray(_f64_pointer(address + 8 * o_p), (n + 1, C.ROW))
+    K = carray(_f64_pointer(address + 8 * o_k), (nk,))
+    s = carray(_f64_pointer(address + 8 * o_s), (2 * n + 15,))
+    tau = carray(_f64_pointer(address + 8 * o_t), (n,))
+    ws = carray(_f64_pointer(address + 8 * o_w), (rows2(n)[-1], max(LK, n)))
+    return P, K, s, tau, ws
+
+
+@njit(cache=True, inline="always")
+def _unpack(s, n):
+    return (
+        s[0:n],
+        s[n : 2 * n],
+        s[2 * n : 2 * n + 3],
+        s[2 * n + 3 : 2 * n + 6],
+        s[2 * n + 6 : 2 * n + 9],
+        s[2 * n + 9 : 2 * n + 12],
+        s[2 * n + 12 : 2 * n + 15],
+    )
+
+
+@njit(cache=True, inline="always")
+def buffer_arguments(address, n, nk):
+    """The arguments of a law kernel, ``(P, K, q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr, ws, τ)``, as
+    views of the buffer at ``address`` (``buffer_layout``): the caller guarantees that it is a
+    live, C-contiguous float64 buffer of that size."""
+    P, K, s, tau, ws = _buffer_views(address, n, nk)
+    q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr = _unpack(s, n)
+    return P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau

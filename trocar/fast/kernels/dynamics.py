@@ -1,0 +1,369 @@
+"""Kinematics and dynamics of a packed chain (``trocar.fast.chain``) as compiled kernels.
+
+Everything is expressed in the base frame, with spatial vectors (angular part first) about the
+base origin (Featherstone's "spatial" convention), so that composite inertias are plain sums:
+
+- forward pass: joint frames ``(R_j, p_j)``, motion subspaces ``S_j``, spatial velocities
+  ``V_j = V_{j-1} + S_j q̇_j`` and accelerations at q̈ = 0, ``a_j = a_{j-1} + V_j × S_j q̇_j``;
+  link spatial inertias about the base origin and Newton–Euler forces ``I a + V ×* I V``;
+- backward pass: ``b + g`` and ``g`` (gravity as the force of the acceleration ``−g`` on each
+  link), the composite inertias and ``A_ij = S_iᵀ IC_max(i,j) S_j`` (CRBA), IA on the diagonal;
+- the tip: position, Jacobian (3×nq), ``J̇ q̇`` (classical acceleration at q̈ = 0);
+- the instrument line (origin of the last joint frame towards the tip), the projection ``p_l`` of
+  the trocar on it, ``D`` and ``∇φ = −2 J_lᵀ (x_Tr − p_l)``.
+
+The steps are inlined pieces (``inline="always"``): the compiled code is that of one function.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from trocar.fast import chain as C
+from trocar.fast.kernels.layout import (
+    L_A,
+    L_F,
+    L_FC,
+    L_FG,
+    L_I,
+    L_P,
+    L_R,
+    L_S,
+    L_V,
+    S_AO,
+    S_AW,
+    S_D,
+    S_DEPTH,
+    S_E,
+    S_JDQD,
+    S_LEN,
+    S_PA,
+    S_PL,
+    S_TIP,
+    S_U,
+    S_VO,
+    S_W,
+    S_XDOT,
+    V_GRAD,
+    V_GRAV,
+    V_NLE,
+    rows,
+)
+from trocar.fast.kernels.vec3 import add, cross, dot, g3, p3, scale, sub
+
+IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+"""The base frame's rotation, row-major."""
+
+
+@njit(cache=True)
+def chain_terms(P, q, qd, p_tr, ws):
+    """Fill ``ws`` with every model term at ``(q, q̇)`` and trocar point ``p_tr`` [m].
+
+    ``P``: ``ChainParameters.rows``; ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,). Read the results
+    with ``trocar.fast.workspace.Workspace``.
+    """
+    _chain(P, q, qd, p_tr, ws, True)
+
+
+@njit(cache=True)
+def chain_dynamics(P, q, qd, ws):
+    """Only the joint-space dynamics of ``chain_terms``: A (rotor inertias included), b + g and
+    g at ``(q, q̇)``; the tip, the Jacobians and the trocar terms are left as they were. What a
+    forward dynamics needs (the plant's RK4, the observer's and the zero-order hold's
+    predictions)."""
+    _chain(P, q, qd, q, ws, False)
+
+
+@njit(cache=True, inline="always")
+def tip_and_origin(P, q):
+    """(tip, origin of the last joint frame) [m], base frame, as 3-tuples, at ``q``."""
+    n = P.shape[0] - 1
+    r = IDENTITY
+    p = (0.0, 0.0, 0.0)
+    for j in range(n):
+        r, p, z = joint_frame(P, j, r, p, q[j])
+    return tip_point(P, n, r, p), p
+
+
+@njit(cache=True, inline="always")
+def joint_frame(P, j, r, pp, qj):
+    """Frame of joint ``j`` at joint value ``qj`` [m, rad] from its parent's rotation ``r``
+    (row-major 9-tuple) and origin ``pp`` [m]: (rotation, origin, z axis), base frame."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    o = C.R0
+    a00, a01, a02 = P[j, o], P[j, o + 1], P[j, o + 2]
+    a10, a11, a12 = P[j, o + 3], P[j, o + 4], P[j, o + 5]
+    a20, a21, a22 = P[j, o + 6], P[j, o + 7], P[j, o + 8]
+    # Rt = Rparent @ R0
+    t00 = r00 * a00 + r01 * a10 + r02 * a20
+    t01 = r00 * a01 + r01 * a11 + r02 * a21
+    t02 = r00 * a02 + r01 * a12 + r02 * a22
+    t10 = r10 * a00 + r11 * a10 + r12 * a20
+    t11 = r10 * a01 + r11 * a11 + r12 * a21
+    t12 = r10 * a02 + r11 * a12 + r12 * a22
+    t20 = r20 * a00 + r21 * a10 + r22 * a20
+    t21 = r20 * a01 + r21 * a11 + r22 * a21
+    t22 = r20 * a02 + r21 * a12 + r22 * a22
+    px, py, pz = P[j, C.P0], P[j, C.P0 + 1], P[j, C.P0 + 2]
+    p = (
+        pp[0] + r00 * px + r01 * py + r02 * pz,
+        pp[1] + r10 * px + r11 * py + r12 * pz,
+        pp[2] + r20 * px + r21 * py + r22 * pz,
+    )
+    z = (t02, t12, t22)
+    if P[j, C.SIGMA] != 0.0:  # prismatic: a translation along z
+        return (t00, t01, t02, t10, t11, t12, t20, t21, t22), add(p, scale(qj, z)), z
+    c = math.cos(qj)
+    s = math.sin(qj)
+    rotated = (
+        c * t00 + s * t01,
+        c * t01 - s * t00,
+        t02,
+        c * t10 + s * t11,
+        c * t11 - s * t10,
+        t12,
+        c * t20 + s * t21,
+        c * t21 - s * t20,
+        t22,
+    )
+    return rotated, p, z
+
+
+@njit(cache=True, inline="always")
+def tip_point(P, n, r, pa):
+    """The tip [m], base frame, from the last joint frame's rotation ``r`` and origin ``pa``."""
+    tl = (P[n, C.TIP], P[n, C.TIP + 1], P[n, C.TIP + 2])
+    return (
+        pa[0] + r[0] * tl[0] + r[1] * tl[1] + r[2] * tl[2],
+        pa[1] + r[3] * tl[0] + r[4] * tl[1] + r[5] * tl[2],
+        pa[2] + r[6] * tl[0] + r[7] * tl[1] + r[8] * tl[2],
+    )
+
+
+@njit(cache=True, inline="always")
+def _chain(P, q, qd, p_tr, ws, full):
+    """The body of ``chain_terms``; ``full`` False stops after the CRBA (``chain_dynamics``)."""
+    n = P.shape[0] - 1
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    X = ws
+    ag = (-P[n, C.GRAVITY], -P[n, C.GRAVITY + 1], -P[n, C.GRAVITY + 2])
+    r = IDENTITY
+    p = (0.0, 0.0, 0.0)
+    w = (0.0, 0.0, 0.0)
+    vo = (0.0, 0.0, 0.0)
+    aw = (0.0, 0.0, 0.0)
+    ao = (0.0, 0.0, 0.0)
+    for j in range(n):
+        r, p, z = joint_frame(P, j, r, p, q[j])
+        if P[j, C.SIGMA] != 0.0:
+            sw = (0.0, 0.0, 0.0)
+            sv = z
+        else:
+            sw = z
+            sv = cross(p, z)
+        X[j, L_R + 0], X[j, L_R + 1], X[j, L_R + 2] = r[0], r[1], r[2]
+        X[j, L_R + 3], X[j, L_R + 4], X[j, L_R + 5] = r[3], r[4], r[5]
+        X[j, L_R + 6], X[j, L_R + 7], X[j, L_R + 8] = r[6], r[7], r[8]
+        p3(X, j, L_P, p)
+        p3(X, j, L_S, sw)
+        p3(X, j, L_S + 3, sv)
+        # velocity and acceleration (q̈ = 0): a += V × (S q̇)
+        qdj = qd[j]
+        mw = scale(qdj, sw)
+        mv = scale(qdj, sv)
+        w = add(w, mw)
+        vo = add(vo, mv)
+        aw = add(aw, cross(w, mw))
+        ao = add(ao, add(cross(w, mv), cross(vo, mw)))
+        p3(X, j, L_V, w)
+        p3(X, j, L_V + 3, vo)
+        p3(X, j, L_A, aw)
+        p3(X, j, L_A + 3, ao)
+        m, hw, W = _link_inertia(P, j, r, p)
+        X[j, L_I] = m
+        p3(X, j, L_I + 1, hw)
+        X[j, L_I + 4], X[j, L_I + 5], X[j, L_I + 6] = W[0], W[1], W[2]
+        X[j, L_I + 7], X[j, L_I + 8], X[j, L_I + 9] = W[3], W[4], W[5]
+        fn, ff = _link_force(m, hw, W, w, vo, aw, ao)
+        p3(X, j, L_F, fn)
+        p3(X, j, L_F + 3, ff)
+        p3(X, j, L_FG, cross(hw, ag))
+        p3(X, j, L_FG + 3, scale(m, ag))
+    _backward_pass(X, n, rv)
+    _crba(P, X, n, ra)
+    if full:
+        _tip_and_trocar(P, X, n, rj, rv, rs, r, p, w, vo, aw, ao, p_tr)
+
+
+@njit(cache=True, inline="always")
+def _link_inertia(P, j, r, e):
+    """Link j's spatial inertia about the base origin, base axes, from its frame (rotation ``r``,
+    origin ``e`` [m]): mass [kg], first moment [kg·m] and the rotational inertia's upper triangle
+    ``(w00, w01, w02, w11, w12, w22)`` [kg·m²]."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
+    m = P[j, C.MASS]
+    hl = (P[j, C.FIRST], P[j, C.FIRST + 1], P[j, C.FIRST + 2])
+    h = (
+        r00 * hl[0] + r01 * hl[1] + r02 * hl[2],
+        r10 * hl[0] + r11 * hl[1] + r12 * hl[2],
+        r20 * hl[0] + r21 * hl[1] + r22 * hl[2],
+    )  # first moment about p_j, base axes
+    o = C.INERTIA
+    i00, i01, i02 = P[j, o], P[j, o + 1], P[j, o + 2]
+    i11, i12, i22 = P[j, o + 4], P[j, o + 5], P[j, o + 8]
+    i10, i20, i21 = P[j, o + 3], P[j, o + 6], P[j, o + 7]
+    # B = R I
+    b00 = r00 * i00 + r01 * i10 + r02 * i20
+    b01 = r00 * i01 + r01 * i11 + r02 * i21
+    b02 = r00 * i02 + r01 * i12 + r02 * i22
+    b10 = r10 * i00 + r11 * i10 + r12 * i20
+    b11 = r10 * i01 + r11 * i11 + r12 * i21
+    b12 = r10 * i02 + r11 * i12 + r12 * i22
+    b20 = r20 * i00 + r21 * i10 + r22 * i20
+    b21 = r20 * i01 + r21 * i11 + r22 * i21
+    b22 = r20 * i02 + r21 * i12 + r22 * i22
+    # R I Rᵀ (symmetric part)
+    w00 = b00 * r00 + b01 * r01 + b02 * r02
+    w01 = b00 * r10 + b01 * r11 + b02 * r12
+    w02 = b00 * r20 + b01 * r21 + b02 * r22
+    w11 = b10 * r10 + b11 * r11 + b12 * r12
+    w12 = b10 * r20 + b11 * r21 + b12 * r22
+    w22 = b20 * r20 + b21 * r21 + b22 * r22
+    # shift from p_j to the base origin: + (2 h·e + m|e|²) 1 − h eᵀ − e hᵀ − m e eᵀ, e = p_j
+    dd = 2.0 * dot(h, e) + m * dot(e, e)
+    w00 += dd - 2.0 * h[0] * e[0] - m * e[0] * e[0]
+    w11 += dd - 2.0 * h[1] * e[1] - m * e[1] * e[1]
+    w22 += dd - 2.0 * h[2] * e[2] - m * e[2] * e[2]
+    w01 += -h[0] * e[1] - e[0] * h[1] - m * e[0] * e[1]
+    w02 += -h[0] * e[2] - e[0] * h[2] - m * e[0] * e[2]
+    w12 += -h[1] * e[2] - e[1] * h[2] - m * e[1] * e[2]
+    hw = add(h, scale(m, e))  # first moment about the base origin
+    return m, hw, (w00, w01, w02, w11, w12, w22)
+
+
+@njit(cache=True, inline="always")
+def _link_force(m, hw, W, w, vo, aw, ao):
+    """Newton–Euler force ``F = I a + V ×* (I V)`` (moment, force) of a link of inertia
+    ``(m, hw, W)`` (``_link_inertia``) at velocity ``(w, vo)`` and acceleration ``(aw, ao)``;
+    ``I (ω, v) = (I_O ω + h × v, m v − h × ω)``."""
+    w00, w01, w02, w11, w12, w22 = W
+    n_a = add(
+        (
+            w00 * aw[0] + w01 * aw[1] + w02 * aw[2],
+            w01 * aw[0] + w11 * aw[1] + w12 * aw[2],
+            w02 * aw[0] + w12 * aw[1] + w22 * aw[2],
+        ),
+        cross(hw, ao),
+    )
+    f_a = sub(scale(m, ao), cross(hw, aw))
+    n_v = add(
+        (
+            w00 * w[0] + w01 * w[1] + w02 * w[2],
+            w01 * w[0] + w11 * w[1] + w12 * w[2],
+            w02 * w[0] + w12 * w[1] + w22 * w[2],
+        ),
+        cross(hw, vo),
+    )
+    f_v = sub(scale(m, vo), cross(hw, w))
+    # V ×* (n, f) = (ω × n + v × f, ω × f)
+    return add(n_a, add(cross(w, n_v), cross(vo, f_v))), add(f_a, cross(w, f_v))
+
+
+@njit(cache=True, inline="always")
+def _backward_pass(X, n, rv):
+    """b + g and g (vector rows ``V_NLE``, ``V_GRAV``) and the composite inertias' CRBA columns
+    ``IC_j S_j`` (link block, ``L_FC``), from the link forces of the forward pass."""
+    fn = (0.0, 0.0, 0.0)
+    ff = (0.0, 0.0, 0.0)
+    gn = (0.0, 0.0, 0.0)
+    gf = (0.0, 0.0, 0.0)
+    cm = 0.0
+    ch = (0.0, 0.0, 0.0)
+    c00 = c01 = c02 = c11 = c12 = c22 = 0.0
+    rn = rv + V_NLE
+    rg = rv + V_GRAV
+    for j in range(n - 1, -1, -1):
+        fn = add(fn, g3(X, j, L_F))
+        ff = add(ff, g3(X, j, L_F + 3))
+        gn = add(gn, g3(X, j, L_FG))
+        gf = add(gf, g3(X, j, L_FG + 3))
+        sw = g3(X, j, L_S)
+        sv = g3(X, j, L_S + 3)
+        X[rg, j] = dot(sw, gn) + dot(sv, gf)
+        X[rn, j] = dot(sw, fn) + dot(sv, ff) + X[rg, j]
+        cm += X[j, L_I]
+        ch = add(ch, g3(X, j, L_I + 1))
+        c00 += X[j, L_I + 4]
+        c01 += X[j, L_I + 5]
+        c02 += X[j, L_I + 6]
+        c11 += X[j, L_I + 7]
+        c12 += X[j, L_I + 8]
+        c22 += X[j, L_I + 9]
+        cn = add(
+            (
+                c00 * sw[0] + c01 * sw[1] + c02 * sw[2],
+                c01 * sw[0] + c11 * sw[1] + c12 * sw[2],
+                c02 * sw[0] + c12 * sw[1] + c22 * sw[2],
+            ),
+            cross(ch, sv),
+        )
+        cf = sub(scale(cm, sv), cross(ch, sw))
+        p3(X, j, L_FC, cn)
+        p3(X, j, L_FC + 3, cf)
+
+
+@njit(cache=True, inline="always")
+def _crba(P, X, n, ra):
+    """A (rows ``ra``) from the composite-inertia columns, rotor inertias on the diagonal."""
+    for j in range(n):
+        cn = g3(X, j, L_FC)
+        cf = g3(X, j, L_FC + 3)
+        for i in range(j + 1):
+            val = dot(g3(X, i, L_S), cn) + dot(g3(X, i, L_S + 3), cf)
+            X[ra + i, j] = val
+            X[ra + j, i] = val
+        X[ra + j, j] += P[j, C.ARMATURE]
+
+
+@njit(cache=True, inline="always")
+def _tip_and_trocar(P, X, n, rj, rv, rs, r, pa, w, vo, aw, ao, p_tr):
+    """The tip (position, velocity, J̇ q̇, Jacobian), the last link's motion, the instrument
+    line, the trocar's projection, D and ∇φ, from the last joint frame (rotation ``r``, origin
+    ``pa``) and velocity ``(w, vo)`` / acceleration ``(aw, ao)`` of the forward pass."""
+    x = tip_point(P, n, r, pa)
+    vx = add(vo, cross(w, x))
+    jdqd = add(add(ao, cross(aw, x)), cross(w, vx))
+    p3(X, rs, S_TIP, x)
+    p3(X, rs, S_XDOT, vx)
+    p3(X, rs, S_JDQD, jdqd)
+    p3(X, rs, S_W, w)
+    p3(X, rs, S_VO, vo)
+    p3(X, rs, S_AW, aw)
+    p3(X, rs, S_AO, ao)
+    # instrument line and trocar
+    dv = sub(x, pa)
+    length = math.sqrt(dot(dv, dv))
+    u = scale(1.0 / length, dv)
+    pt = (p_tr[0], p_tr[1], p_tr[2])
+    depth = dot(sub(pt, pa), u)
+    pl = add(pa, scale(depth, u))
+    err = sub(pt, pl)
+    p3(X, rs, S_PA, pa)
+    p3(X, rs, S_U, u)
+    p3(X, rs, S_PL, pl)
+    p3(X, rs, S_E, err)
+    X[rs, S_D] = math.sqrt(dot(err, err))
+    X[rs, S_DEPTH] = depth
+    X[rs, S_LEN] = length
+    for j in range(n):
+        sw = g3(X, j, L_S)
+        sv = g3(X, j, L_S + 3)
+        # tip Jacobian column: v + ω × x; point of link n at p_l: v + ω × p_l
+        jt = add(sv, cross(sw, x))
+        X[rj + 0, j] = jt[0]
+        X[rj + 1, j] = jt[1]
+        X[rj + 2, j] = jt[2]
+        jl = add(sv, cross(sw, pl))
+        X[rv + V_GRAD, j] = -2.0 * dot(jl, err)
