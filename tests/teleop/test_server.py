@@ -263,7 +263,7 @@ def test_law_impl_python_on_the_compiled_plant_builds_the_python_law(robot):
     """The plant (fast-chain) and the law implementation are chosen independently: asking for
     the Python law on the compiled plant used to build the compiled law and call it "python"."""
     from trocar.experiment import RunConfig
-    from trocar.teleop.server import _build_law
+    from trocar.teleop.robot_side import build_controller as _build_law
 
     config = RunConfig(law="decoupling-compensated", fast=True)
     law, impl = _build_law(config, robot, "python")
