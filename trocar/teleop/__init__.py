@@ -1,6 +1,10 @@
 """Teleoperation: a master streams the tip position over UDP, the robot follows it through the trocar.
 
-``protocol`` (packets, authentication, validation), ``rate`` (the 1 kHz rate keeper), ``faults``
-(delay, loss, duplication, reordering), ``safety`` (scaling, clutch, smoother, workspace, watchdog),
-``master`` (a simulated master), ``server`` (the robot side). Wire format: docs/teleop_protocol.md.
+``protocol`` (the wire: packets, authentication, replay window, freshness), ``session`` (the
+robot's handshake and sessions), ``safety`` (scaling, clutch, smoother, workspace, watchdog),
+``backend`` (what the loop drives), ``loop`` (``run_session``: the 1 kHz loop and its per-tick
+steps in ``commands``, ``torque``, ``feedback``, ``recorder``), ``server`` (``serve``: the robot
+side from names, ``robot_side``), ``rate`` (the rate keeper), ``faults`` (delay, loss,
+duplication, reordering), ``master`` (a simulated master: ``sources``, ``sender``), ``hostile``
+(hostile traffic for fuzzing). Wire format: docs/teleop_protocol.md.
 """
