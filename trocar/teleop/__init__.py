@@ -4,7 +4,7 @@
 robot's handshake and sessions), ``safety`` (scaling, clutch, smoother, workspace, watchdog),
 ``backend`` (what the loop drives), ``loop`` (``run_session``: the 1 kHz loop and its per-tick
 steps in ``commands``, ``torque``, ``feedback``, ``recorder``), ``server`` (``serve``: the robot
-side from names, ``robot_side``), ``rate`` (the rate keeper), ``faults`` (delay, loss,
+side from a ``RunConfig``, ``robot_side``), ``rate`` (the rate keeper), ``faults`` (delay, loss,
 duplication, reordering), ``master`` (a simulated master: ``sources``, ``sender``), ``hostile``
 (hostile traffic for fuzzing). Wire format: docs/teleop_protocol.md.
 """

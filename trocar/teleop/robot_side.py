@@ -1,6 +1,6 @@
-"""The robot side built from names (what ``serve`` runs): the options checked, the robot, its
-scenario, the control law, the simulated plant behind a ``SimulatedBackend``, the safety chain,
-the log's metadata and the start-up announcement."""
+"""The robot side built from a ``RunConfig`` (what ``serve`` runs): the options checked, the
+robot, its scenario, the control law, the simulated plant and its sensor behind a
+``SimulatedBackend``, the safety chain, the log's metadata and the start-up announcement."""
 
 from __future__ import annotations
 
@@ -10,33 +10,31 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.run_config import RunConfig, check_served, plant_name
 from trocar.teleop.backend import SimulatedBackend
 from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace, parse_workspace
 
-PLANTS = ("fast-chain", "pinocchio", "mujoco")
-"""Simulated plants of ``serve``: the compiled RK4 twin of the Pinocchio plant (published
-parameters; the default, cheap enough to leave the 1 ms tick to the loop), the Python Pinocchio RK4
-plant, or MuJoCo (repaired parameters)."""
 LAW_IMPLS = ("auto", "fast", "python")
 """Implementations of the control law: compiled (``trocar.fast``), Python (``trocar.control``),
 or the compiled one when numba is installed and the law has a kernel."""
 
 
 def check_serve_options(
-    rate_hz: float,
+    config: RunConfig,
     feedback_hz: float,
     max_age_s: float,
     duration_s: float,
     torque_step_fraction: float | None,
-    plant_dt: float,
 ) -> float:
-    """The control period 1 / ``rate_hz`` [s]; ``ConfigurationError`` naming the flag for an
-    option out of its range, or a ``plant_dt`` [s] that does not divide the period."""
+    """The control period ``config.control_dt`` [s]; ``ConfigurationError`` for a field of
+    ``config`` that ``serve`` does not run (``check_served``), or naming the flag for an option out
+    of its range or a ``plant_dt`` [s] that does not divide the period."""
     from trocar.sim.plant import substep_count
 
-    for name, value in (("--rate", rate_hz), ("--feedback-rate", feedback_hz)):
-        if not np.isfinite(value) or value <= 0:
-            raise ConfigurationError(f"{name} must be > 0 [Hz], got {value}")
+    check_served(config)
+    period, rate_hz = config.control_dt, 1.0 / config.control_dt
+    if not np.isfinite(feedback_hz) or feedback_hz <= 0:
+        raise ConfigurationError(f"--feedback-rate must be > 0 [Hz], got {feedback_hz}")
     if feedback_hz > rate_hz:
         raise ConfigurationError(
             f"--feedback-rate must be in (0, {rate_hz:g}] Hz (at most the control rate), "
@@ -51,13 +49,12 @@ def check_serve_options(
             f"--torque-step must be in [0, 1] (a fraction of tau_max per tick; 0: no slew "
             f"limit), got {torque_step_fraction:g}"
         )
-    period = 1.0 / float(rate_hz)
     try:
-        substep_count(period, plant_dt)
+        substep_count(period, config.plant_dt)
     except ConfigurationError as exc:
         raise ConfigurationError(
-            f"--plant-dt {plant_dt:g}: must divide the control period 1/--rate = {period:g} s "
-            f"({exc})"
+            f"--plant-dt {config.plant_dt:g}: must divide the control period 1/--rate = "
+            f"{period:g} s ({exc})"
         ) from None
     return period
 
@@ -97,6 +94,8 @@ def build_controller(config, robot, impl: str):
 class RobotSide:
     """What ``serve`` drives: the parts of ``run_session`` and what the log says about them."""
 
+    config: RunConfig
+    """What runs: robot, law, plant, plant step, control period, sensor."""
     robot: object
     """The robot (a ``trocar.Robot``): the plant's and the controller's model."""
     scenario: object
@@ -154,45 +153,32 @@ class RobotSide:
 
 
 def build_robot_side(
-    robot: str,
-    law: str,
-    law_options: dict | None,
+    config: RunConfig,
     law_impl: str,
-    plant: str,
-    plant_dt: float,
-    period_s: float,
     start_path: str | None,
     safety: SafetyConfig | None,
     workspace: Workspace | str | None,
 ) -> RobotSide:
-    """The robot, law, plant and safety chain of ``serve`` (its docstring says what each
-    option means); ``period_s``: the control period [s]."""
-    from trocar.experiment import RunConfig, build_plant
+    """The robot, law, plant (``plant_name(config)``), sensor and safety chain of ``serve`` at
+    the control period ``config.control_dt`` (``serve``'s docstring says what each option
+    means)."""
+    from trocar.experiment import build_plant, build_sensor
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
 
-    rob = load_robot(robot)
+    period_s = config.control_dt
+    rob = load_robot(config.robot)
     scenario = reference_scenario(rob)
-    if plant not in PLANTS:
-        raise ConfigurationError(f"--plant must be one of {PLANTS}, got {plant!r}")
-    config = RunConfig(
-        robot=robot,
-        law=law,
-        law_options=dict(law_options or {}),
-        plant="pinocchio" if plant == "fast-chain" else plant,
-        plant_dt=plant_dt,
-        control_dt=period_s,
-        fast=plant == "fast-chain",
-    )
     controller, impl = build_controller(config, rob, law_impl)
     plant_obj = build_plant(config, rob)
     if start_path:
         q0 = scenario.start_configuration(rob, scenario.path(start_path))
     else:
         q0 = np.array(scenario.q_nom, dtype=float)
-    backend = SimulatedBackend(plant_obj, q0, period_s=period_s)
+    sensor = build_sensor(config, rob)
+    backend = SimulatedBackend(plant_obj, q0, period_s=period_s, sensor=sensor)
     chain = _safety_chain(rob, scenario, q0, safety, workspace, period_s)
-    return RobotSide(rob, scenario, controller, impl, backend, chain, q0, start_path)
+    return RobotSide(config, rob, scenario, controller, impl, backend, chain, q0, start_path)
 
 
 def _safety_chain(rob, scenario, q0, safety, workspace, period_s) -> TeleopSafety:
@@ -224,11 +210,12 @@ def ready_announcer(announce, ready, line: Callable[[], str]) -> Callable[[], No
     return on_ready
 
 
-def ready_line(side: RobotSide, bound, rate_hz, duration_s, plant, plant_dt) -> str:
+def ready_line(side: RobotSide, bound, duration_s) -> str:
     """The start-up line: where the robot listens, at what rate, with what law and plant."""
-    workspace = side.workspace
+    workspace, config = side.workspace, side.config
     return (
-        f"trocar serve: ready on {bound[0]}:{bound[1]} (UDP, protocol 2), {rate_hz:g} Hz, "
-        f"{duration_s:g} s, law {side.law.name} ({side.law_impl}), plant {plant} dt "
-        f"{plant_dt:g} s\n  workspace: " + ("none" if workspace is None else workspace.summary())
+        f"trocar serve: ready on {bound[0]}:{bound[1]} (UDP, protocol 2), "
+        f"{1.0 / config.control_dt:g} Hz, {duration_s:g} s, law {side.law.name} "
+        f"({side.law_impl}), plant {plant_name(config)} dt {config.plant_dt:g} s\n  workspace: "
+        + ("none" if workspace is None else workspace.summary())
     )

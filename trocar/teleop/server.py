@@ -1,11 +1,11 @@
-"""The robot side of teleoperation: ``serve`` builds it from names and runs one session.
+"""The robot side of teleoperation: ``serve`` builds it from a ``RunConfig``, runs one session.
 
 The parts, one concept per module: ``loop`` (``run_session``, ``SessionSettings`` and the per-tick
 steps), ``commands`` (the socket through the ``SessionGate`` into the safety chain), ``torque``
 (the law's torque checked, the safe hold, clipping and the slew limit), ``feedback`` (to the
-master), ``recorder`` (the session log and its sidecar), ``robot_side`` (robot, law, plant and
-safety chain from names), ``sockets`` (bind, drain) and ``signals`` (a clean stop on SIGINT /
-SIGTERM). Their public names are importable from here too.
+master), ``recorder`` (the session log and its sidecar), ``robot_side`` (robot, law, plant,
+sensor and safety chain from a ``RunConfig``), ``sockets`` (bind, drain) and ``signals`` (a clean
+stop on SIGINT / SIGTERM). Their public names are importable from here too.
 
 No packet can end the session. It ends at ``duration_s``, when ``stop`` is set (the CLI sets it
 on SIGINT and SIGTERM), or when the robot itself fails (the simulated plant diverges, the backend
@@ -17,12 +17,12 @@ from __future__ import annotations
 import threading
 from functools import partial
 
+from trocar.run_config import RunConfig
 from trocar.teleop.backend import Backend, Observation, SimulatedBackend
 from trocar.teleop.loop import SessionSettings, run_session
 from trocar.teleop.protocol import DEFAULT_TAG_SIZE, Codec
 from trocar.teleop.robot_side import (
     LAW_IMPLS,
-    PLANTS,
     build_robot_side,
     check_serve_options,
     ready_announcer,
@@ -47,17 +47,12 @@ from trocar.teleop.torque import MAX_CONTROL_FAULT_EVENTS, TORQUE_LIMIT_TOLERANC
 def serve(
     *,
     key: bytes,
+    config: RunConfig | None = None,
+    law_impl: str = "auto",
     host: str = "127.0.0.1",
     port: int = DEFAULT_PORT,
     allow_remote: bool = False,
     duration_s: float = 60.0,
-    robot: str = "d2m2",
-    law: str = "decoupling-compensated",
-    law_options: dict | None = None,
-    law_impl: str = "auto",
-    plant: str = "fast-chain",
-    plant_dt: float = 1e-3,
-    rate_hz: float = 1000.0,
     feedback_hz: float = 500.0,
     start_path: str | None = None,
     safety: SafetyConfig | None = None,
@@ -74,15 +69,18 @@ def serve(
     announce=print,
     stop: threading.Event | None = None,
 ) -> SessionStats:
-    """Build the robot side from names and run one session (``run_session``).
+    """Build the robot side from a ``RunConfig`` and run one session (``run_session``).
 
-    ``robot``: built-in name or robot file (the plant and the controller's model). ``law`` /
-    ``law_options``: a control law of ``trocar.control.registry``, always saturated at the robot
-    file's ``tau_max``. ``law_impl``: ``"fast"`` (the compiled kernels of ``trocar.fast``),
-    ``"python"`` (``trocar.control``), or ``"auto"`` (fast when numba is installed and the law has
-    a kernel); chosen independently of the plant. ``plant``: ``"fast-chain"`` (compiled RK4 twin of
-    the Pinocchio plant, the default), ``"pinocchio"`` or ``"mujoco"``; ``plant_dt`` [s] must divide
-    the period. ``start_path``: start with the tip at the start of this scenario path
+    ``config``: what runs (None: ``trocar.run_config.served_config()``, the defaults of ``trocar
+    serve``); only the fields declared ``serve`` may differ from RunConfig's defaults: ``robot``
+    (the plant and the controller's model), ``law`` / ``law_options`` (a control law of
+    ``trocar.control.registry``, always saturated at the robot file's ``tau_max``), ``plant`` and
+    ``fast`` (``plant = "pinocchio"`` with ``fast``: its compiled RK4 twin, ``fast-chain``),
+    ``plant_dt`` [s] (must divide the period), ``control_dt`` (the period, 1/rate [s]), and the
+    sensor (``noise``, ``filter_cutoff_hz``, ``seed``, ``noise_sigma_scale``). ``law_impl``:
+    ``"fast"`` (the compiled kernels of ``trocar.fast``), ``"python"`` (``trocar.control``), or
+    ``"auto"`` (fast when numba is installed and the law has a kernel); chosen independently of
+    the plant. ``start_path``: start with the tip at the start of this scenario path
     (``"helix"``...; D = 0), else at the scenario's ``q_nom``. ``safety``: the chain's options (its
     ``dt`` is set to the period). ``workspace``: ``"auto"`` (the default: the box bounding the
     scenario's reference paths, grown by 2 cm, ``scenario_workspace``), None or ``"none"`` (no
@@ -93,13 +91,12 @@ def serve(
     SIGTERM). ``announce``: where the start-up lines go (None: nowhere); "ready" is announced only
     once the law and the plant are warm and the socket has been emptied.
     """
+    from trocar.run_config import served_config
+
+    config = served_config() if config is None else config
     codec = Codec(key, tag_size)
-    period = check_serve_options(
-        rate_hz, feedback_hz, max_age_s, duration_s, torque_step_fraction, plant_dt
-    )
-    side = build_robot_side(
-        robot, law, law_options, law_impl, plant, plant_dt, period, start_path, safety, workspace
-    )
+    period = check_serve_options(config, feedback_hz, max_age_s, duration_s, torque_step_fraction)
+    side = build_robot_side(config, law_impl, start_path, safety, workspace)
     gate = SessionGate(
         codec, max_age_ns=int(max_age_s * 1e9), takeover_after_ns=side.takeover_after_ns
     )
@@ -107,7 +104,7 @@ def serve(
         bound = sock.getsockname()
         settings = SessionSettings(
             duration_s=duration_s,
-            feedback_every=max(1, int(round(rate_hz / feedback_hz))),
+            feedback_every=max(1, int(round((1.0 / period) / feedback_hz))),
             k_wall=k_wall,
             rate_mode=rate_mode,
             log_path=log_path,
@@ -116,7 +113,7 @@ def serve(
             torque_step_limit=side.torque_step_limit(torque_step_fraction),
             tau_max=side.tau_max,
         )
-        line = partial(ready_line, side, bound, rate_hz, duration_s, plant, plant_dt)
+        line = partial(ready_line, side, bound, duration_s)
         parts = (side.backend, side.law, side.safety, gate, sock, side.p_tr)
         on_ready = ready_announcer(announce, ready, line)
         return run_session(*parts, settings, ready=on_ready, stop=stop, announce=announce)
@@ -126,7 +123,6 @@ __all__ = [
     "DEFAULT_PORT",
     "LAW_IMPLS",
     "MAX_CONTROL_FAULT_EVENTS",
-    "PLANTS",
     "TORQUE_LIMIT_TOLERANCE",
     "Backend",
     "Observation",
