@@ -1,5 +1,5 @@
 """In-process masters for the teleoperation tests: a handshake and commands against a
-``SessionGate``, without sockets."""
+``SessionGate``, without sockets; a virtual clock for the robot's loop."""
 
 from __future__ import annotations
 
@@ -66,6 +66,48 @@ class GateMaster:
         data = self.codec.encode(pkt)
         self.sent.append(data)
         return self.gate.receive(data, self.address, robot_ns), data
+
+
+class VirtualTime:
+    """Stands in for the ``time`` module of the robot's loop and of the in-process masters: a
+    clock [s] that moves only when something sleeps, so a session runs tick for tick the same on a
+    loaded machine as on an idle one (every tick on its deadline, none skipped). It starts at
+    1000 s: there ``deadline - now`` is exact, so sleeping it lands on the deadline exactly."""
+
+    def __init__(self, start_s: float = 1000.0) -> None:
+        self.now_s = start_s
+
+    def perf_counter(self) -> float:
+        return self.now_s
+
+    def monotonic(self) -> float:
+        return self.now_s
+
+    def monotonic_ns(self) -> int:
+        return int(round(self.now_s * 1e9))
+
+    def sleep(self, delay_s: float) -> None:
+        if delay_s > 0:
+            self.now_s += delay_s
+
+
+VIRTUAL_CLOCK_MODULES = ("rate", "loop", "commands", "feedback", "hostile", "sender", "master")
+"""The ``trocar.teleop`` modules whose ``time`` the ``virtual_clock`` fixture replaces: the rate
+keeper, the robot's loop and its steps that read the clock, the fuzzing master, the simulated
+master's streaming."""
+
+
+@pytest.fixture
+def virtual_clock(monkeypatch) -> VirtualTime:
+    """A ``VirtualTime`` in place of ``time`` in the robot's loop and the masters
+    (``rate_mode="sleep"`` only: a spinning wait would never see it move). Give it to a
+    ``FuzzSocket`` as its ``clock``."""
+    import importlib
+
+    clock = VirtualTime()
+    for name in VIRTUAL_CLOCK_MODULES:
+        monkeypatch.setattr(importlib.import_module(f"trocar.teleop.{name}"), "time", clock)
+    return clock
 
 
 @pytest.fixture

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from trocar.control.law import ControlOutput
-from trocar.errors import SimulationDiverged
+from trocar.errors import ConfigurationError, SimulationDiverged
 from trocar.teleop.backend import Backend, Observation
 from trocar.teleop.hostile import FuzzSocket, HostileMaster, raw_command
 from trocar.teleop.protocol import FLAG_ENABLE, FLAG_VELOCITY_VALID, Codec, FaultCode, RobotState
@@ -88,8 +88,8 @@ class StepLaw:
 class Scripted(FuzzSocket):
     """A legitimate master (no hostile traffic) plus ``extra(tick, master)`` datagrams."""
 
-    def __init__(self, master, extra=None, total=10**9):
-        super().__init__(master, total)
+    def __init__(self, master, extra=None, total=10**9, clock=None):
+        super().__init__(master, total, **({} if clock is None else {"clock": clock}))
         self.extra = extra
         self.tick = 0
 
@@ -106,14 +106,26 @@ class Scripted(FuzzSocket):
 
 
 def session(
-    robot, law, *, duration_s=0.2, extra=None, workspace=None, backend=None, limits=True, **kw
+    robot,
+    law,
+    *,
+    duration_s=0.2,
+    extra=None,
+    workspace=None,
+    backend=None,
+    limits=True,
+    clock=None,
+    **kw,
 ):
+    """A session of ``law`` on ``backend`` (a ``FakeBackend``) fed by a legitimate in-process
+    master; ``clock``: the master's clock [ns] (None: the real one; the ``virtual_clock``'s
+    ``monotonic_ns`` when the loop runs on it)."""
     backend = backend or FakeBackend(robot)
     tip = robot.tip_position(Q0)
     safety = TeleopSafety(SafetyConfig(workspace=workspace), tip)
     gate = SessionGate(Codec(KEY))
     master = HostileMaster(KEY, tip, hostile_per_tick=0, radius_m=0.005)
-    sock = Scripted(master, extra)
+    sock = Scripted(master, extra, clock=clock)
     stats = run_session(
         backend,
         law,
@@ -145,11 +157,15 @@ def test_without_a_limit_the_step_passes(robot):
 
 
 @pytest.mark.parametrize("bad", [np.nan, np.inf, 1e6, "raise"])
-def test_a_failing_law_holds_the_robot_and_the_session_goes_on(robot, bad, tmp_path):
+def test_a_failing_law_holds_the_robot_and_the_session_goes_on(robot, bad, tmp_path, virtual_clock):
     """NaN, infinite, beyond tau_max, or an exception: safe hold (fault control), finite and
-    limited torques, and the operator re-enables (the master here does it on a fault)."""
+    limited torques, and the operator re-enables (the master here does it on a fault); the
+    session runs to its end. On the virtual clock every one of its 400 ticks runs, however
+    loaded the machine."""
     law = StepLaw(0.0, bad=bad, bad_calls=range(60, 61))
-    backend, stats, master = session(robot, law, duration_s=0.4, log_path=tmp_path / "s.npz")
+    backend, stats, master = session(
+        robot, law, duration_s=0.4, log_path=tmp_path / "s.npz", clock=virtual_clock.monotonic_ns
+    )
     taus = np.array(backend.taus)
     assert np.all(np.isfinite(taus)) and np.all(np.abs(taus) <= np.asarray(robot.tau_max))
     assert stats.control_faults == 1 and stats.control_fault_events[0]["tick"] > 0
@@ -157,9 +173,53 @@ def test_a_failing_law_holds_the_robot_and_the_session_goes_on(robot, bad, tmp_p
     faulted = side["fault"] == int(FaultCode.CONTROL)
     assert faulted.any()
     k = int(np.argmax(faulted))
-    assert (side["state"][k:] == int(RobotState.RUNNING)).any(), "never re-enabled"
+    running = side["state"] == int(RobotState.RUNNING)
+    assert running[k:].any(), "never re-enabled"
+    back = k + int(np.argmax(running[k:]))
+    assert not faulted[back:].any() and running[back:].all()  # the law runs again to the end
+    assert back - k <= 10  # the hold ends once the master re-enables (3 commands, feedback)
     assert law.resets >= 2  # the law starts afresh after the hold
-    assert stats.stopped_by == "duration" and stats.failure is None and stats.ticks > 300
+    assert stats.stopped_by == "duration" and stats.failure is None and stats.ticks == 400
+
+
+def test_a_robot_failing_over_skipped_periods_is_reported_as_the_robots(
+    robot, tmp_path, virtual_clock
+):
+    """Holding through overruns, the backend integrates the held torque over the skipped
+    periods: when that step raises, the session ends on the robot's failure (as for the tick's
+    own step), not on an "internal error" of the loop."""
+
+    class Stalling(FakeBackend):
+        def step(self, tau, periods=1):
+            if periods > 1:
+                raise RuntimeError("the drive refused the torque")
+            super().step(tau, periods)
+            if len(self.taus) == 20:
+                virtual_clock.sleep(4.5e-3)  # overrun: tick 20 starts 3.5 ms late, 3 periods lost
+
+    backend = Stalling(robot)
+    with pytest.raises(
+        SimulationDiverged, match=r"step\(\) raised at tick 20 over 3 skipped"
+    ) as info:
+        session(
+            robot,
+            StepLaw(0.0),
+            backend=backend,
+            log_path=tmp_path / "s.npz",
+            clock=virtual_clock.monotonic_ns,
+            hold_through_overruns=True,
+        )
+    assert "the drive refused the torque" in str(info.value) and "a bug" not in str(info.value)
+    stats = info.value.stats
+    assert stats.stopped_by == "failure" and stats.ticks == 20 and (tmp_path / "s.npz").exists()
+    assert backend.closed
+
+
+@pytest.mark.parametrize("duration_s", [np.nan, np.inf, -np.inf, -1.0, 4e-4])
+def test_a_session_shorter_than_a_period_or_not_finite_is_refused(robot, duration_s):
+    """A NaN or infinite duration used to escape as ValueError / OverflowError (round)."""
+    with pytest.raises(ConfigurationError, match="duration_s must be"):
+        session(robot, StepLaw(0.0), duration_s=duration_s)
 
 
 def test_a_diverging_robot_stops_the_session_and_keeps_the_log(robot, tmp_path):

@@ -184,7 +184,7 @@ class SessionLoop:
         """Tick ``k``, started ``tick_s`` [s] after the first deadline: the steps in order."""
         busy0 = time.perf_counter()
         now_ns = self.mono()
-        t_robot, skipped = self.advance_clock()
+        t_robot, skipped = self.advance_clock(k)
         newest = self.receive(t_robot)
         ref = self.safety_reference(k, t_robot, skipped, now_ns)
         obs = self.observe(k)
@@ -203,17 +203,19 @@ class SessionLoop:
         self.recorder.ext["tick_busy_s"][k] = time.perf_counter() - busy0
         self.sim_time += self.period
 
-    def advance_clock(self) -> tuple[float, int]:
-        """The robot time of this tick [s] and the periods skipped before it. In lockstep (the
+    def advance_clock(self, k: int) -> tuple[float, int]:
+        """The robot time of tick ``k`` [s] and the periods skipped before it. In lockstep (the
         default) the simulated world pauses during an overrun: 0 skipped; when holding through
-        overruns the backend integrates the held torque over them."""
+        overruns the backend integrates the held torque over them (a raising backend ends the
+        session)."""
         rk = self.rk
         skipped = rk.skipped_ticks - self._skipped_before
         self._skipped_before = rk.skipped_ticks
         if not self.settings.hold_through_overruns:
             skipped = 0
         elif skipped and self.torque.tau_prev is not None:
-            self.backend.step(self.torque.tau_prev, skipped)  # the held torque over missed periods
+            held = self.torque.tau_prev  # the held torque over the missed periods
+            self._step_backend(k, held, skipped, f" over {skipped} skipped periods")
         self.sim_time += skipped * self.period
         return self.sim_time, skipped
 
@@ -254,11 +256,19 @@ class SessionLoop:
 
     def apply(self, k: int, tau: np.ndarray) -> None:
         """``tau`` to the backend; a raising backend ends the session."""
+        self._step_backend(k, tau)
+
+    def _step_backend(self, k: int, tau: np.ndarray, periods: int = 1, when: str = "") -> None:
+        """``backend.step(tau, periods)`` at tick ``k``; a raising backend ends the session, and
+        the failure says it was the robot's (``when``: over which periods)."""
         try:
-            self.backend.step(tau)
+            if periods == 1:
+                self.backend.step(tau)
+            else:
+                self.backend.step(tau, periods)
         except Exception as exc:  # noqa: BLE001
             raise _Stop(
-                f"the robot's step() raised at tick {k}: {type(exc).__name__}: {exc}"
+                f"the robot's step() raised at tick {k}{when}: {type(exc).__name__}: {exc}"
             ) from None
 
     def send_feedback(self, k: int, obs: Observation, ref, out) -> None:
@@ -337,10 +347,7 @@ def run_session(
     ``SimulationDiverged`` (after writing the log) only when the robot itself fails.
     """
     settings = SessionSettings(**options) if settings is None else replace(settings, **options)
-    duration_s = settings.duration_s
-    n = int(round(duration_s / backend.period_s))
-    if not np.isfinite(duration_s) or n < 1:
-        raise ConfigurationError(f"duration_s must be at least one period, got {duration_s}")
+    n = _tick_count(settings.duration_s, backend.period_s)
     p_tr = np.asarray(p_tr, dtype=float)
     loop = SessionLoop(backend, law, safety, gate, sock, p_tr, settings, n, announce)
     loop.prepare()
@@ -352,6 +359,17 @@ def run_session(
     if end.failure is not None and gate.active is not None and gate.active.address is not None:
         send_fault(gate, sock, safety)
     return _finish(loop, end)
+
+
+def _tick_count(duration_s: float, period_s: float) -> int:
+    """The ticks of a session of ``duration_s`` [s] at ``period_s`` [s]; ``ConfigurationError``
+    unless it is finite and at least one period."""
+    ticks = duration_s / period_s if np.isfinite(duration_s) else float("nan")
+    if not ticks >= 0.5:  # NaN too
+        raise ConfigurationError(
+            f"duration_s must be finite and at least one period ({period_s:g} s), got {duration_s}"
+        )
+    return int(round(ticks))
 
 
 def _finish(loop: SessionLoop, end: SessionEnd) -> SessionStats:

@@ -109,7 +109,8 @@ def stream_master(
     ``auto_reenable``: re-enable when the robot reports a watchdog hold. ``wait_for_robot_s``: send
     ``enable = 0`` commands until the robot's first feedback, at most this long, else raise
     ``TeleopTimeoutError`` (None: do not wait). ``tail_s``: keep sending the last point this long
-    after the end so delayed datagrams drain [s]. ``record``: write what was sent to this NPZ.
+    after the end so delayed datagrams drain [s]. ``record``: write what was sent to this NPZ, a
+    master log that ``RecordedMaster`` plays back (up to the end: the tail repeats its last point).
     """
 
     codec = Codec(key, DEFAULT_TAG_SIZE if tag_size is None else tag_size)
@@ -145,7 +146,9 @@ def _streaming_duration(source, duration_s: float | None) -> float:
 
 class _Recording:
     """What the master sent, one row per tick: ``t`` [s], ``position`` [m], ``velocity`` [m/s],
-    ``enable`` (preallocated for ``n`` ticks; the streaming stops when it is full)."""
+    ``enable`` (preallocated for ``n`` ticks; the streaming stops when it is full). Its times
+    increase strictly, so that ``RecordedMaster`` plays it back: a tick at a time already recorded
+    (the tail that holds the last point after the end) is not recorded again."""
 
     def __init__(self, n: int) -> None:
         self.t = np.empty(n)
@@ -160,6 +163,8 @@ class _Recording:
 
     def add(self, t: float, position, velocity, enable: bool) -> None:
         k = self.n
+        if k and t <= self.t[k - 1]:
+            return
         self.t[k] = t
         self.position[k] = position
         self.velocity[k] = np.zeros(3) if velocity is None else velocity
