@@ -66,6 +66,20 @@ def test_every_default_is_in_the_help(capsys):
         assert value in " ".join(text.split()), value
 
 
+def test_the_law_help_offers_no_variant_that_serve_refuses(keyed, capsys):
+    """``--law`` comes from the run schema, whose help offers NAME+observer, NAME+dob and
+    recommended: ``trocar serve`` runs no observer and refuses them, so its help says so."""
+    with pytest.raises(SystemExit):
+        main(["serve", "--help"])
+    text = " ".join(capsys.readouterr().out.split())
+    start = text.rindex("--law LAW")  # its help, after the usage line
+    law_help = text[start : text.index("--kp KP", start)]
+    assert "optionally" not in law_help and "no NAME+observer, NAME+dob or recommended" in law_help
+    for variant in ("hierarchical+observer", "hierarchical+dob", "recommended"):
+        assert main(["serve", "--law", variant, "--duration", "0.1"]) == 1
+        assert "trocar serve does not run observer" in capsys.readouterr().err
+
+
 def _free_port() -> int:
     s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     s.bind(("127.0.0.1", 0))

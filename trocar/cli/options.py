@@ -37,19 +37,23 @@ def _dest(name: str, flag: Flag) -> str:
     return f"law_option_{flag.option}" if flag.option else name
 
 
-def add_run_options(parser, fields=None, defaults: dict | None = None) -> None:
+def add_run_options(
+    parser, fields=None, defaults: dict | None = None, helps: dict | None = None
+) -> None:
     """Add the flags of the ``RunConfig`` fields ``fields`` (None: every field with a flag) to
     ``parser``. ``defaults``: field → the command's default where it differs from RunConfig's
-    (shown in the help; ``config_from_args`` starts from it)."""
+    (shown in the help; ``config_from_args`` starts from it). ``helps``: flag → the command's
+    help where it differs from the declared one."""
     from trocar.experiment import RunConfig
     from trocar.run_schema import default_of
 
     params = _params()
     names = [n for n, p in params.items() if p.flags] if fields is None else list(fields)
-    defaults = dict(defaults or {})
+    defaults, helps = dict(defaults or {}), dict(helps or {})
     for name in names:
         default = defaults.get(name, default_of(RunConfig, name))
         for flag in params[name].flags:
+            flag = flag._replace(help=helps.get(flag.name, flag.help))
             _add_flag(parser, name, params[name], flag, default)
     parser.set_defaults(run_fields=tuple(names), run_defaults=defaults)
 

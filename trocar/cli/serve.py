@@ -13,6 +13,11 @@ from trocar.cli.options import HelpFormatter, add_run_options, config_from_args
 EXIT_CODES = """exit status: 0 the session ended (its duration, or SIGINT / SIGTERM: statistics and log
 are written either way), 1 a bad option or the robot failed (the log is still written)."""
 
+_LAW_HELP = (
+    "control law (`trocar run --list-laws` lists them); on its own: serve runs no observer, so "
+    "no NAME+observer, NAME+dob or recommended"
+)
+"""The help of --law: the variants on the observer that ``trocar run`` offers are refused here."""
 _OWN_FLAGS = ("plant", "control_dt")
 """Served fields with a flag of their own here: --plant (with the compiled twin), --rate."""
 
@@ -63,7 +68,8 @@ def _add_run_options(p) -> None:
 
     fields = _served_fields()
     served = served_config()
-    add_run_options(p, fields, defaults={n: getattr(served, n) for n in fields})
+    defaults = {n: getattr(served, n) for n in fields}
+    add_run_options(p, fields, defaults=defaults, helps={"--law": _LAW_HELP})
     p.add_argument(
         "--law-impl",
         default="auto",
