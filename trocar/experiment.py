@@ -50,16 +50,43 @@ errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on th
 model: worst 0.118 mm."""
 
 
+RECOMMENDED_IDENTIFIED = {
+    "law": RECOMMENDED["law"],
+    "config": dict(RECOMMENDED["config"]),
+    "options": {
+        "friction_compensation": True,
+        "kp": [1000.0, 1000.0, 1000.0],
+        "kd": [45.0, 45.0, 45.0],
+        "kp_trocar": [1000.0, 1000.0],
+        "kd_trocar": [45.0, 45.0],
+    },
+}
+"""What ``--law recommended-identified`` runs: ``RECOMMENDED`` with softer task gains (kp 1000,
+kd 45: ζ ≈ 0.71; trocar kp 1000, kd 45), for a controller on an *identified* model
+(``trocar identify``, ``--controller-robot FILE``). With the model error gone, the loop's
+bandwidth mostly lets encoder noise in, so a softer one is better: on the models identified from
+10 s of noisy excitation of 20 random ±20 % per-link plants (draws 100–119, 3 paths, 60 runs)
+max(e, D) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED`` there: worst 0.118 mm). On the
+nominal model it is the wrong choice — the model error needs ``RECOMMENDED``'s stiffer loop:
+noise group (1680 runs) p99 0.167 mm, ±20 % errors worst 0.388 mm
+(docs/results/campaign/recommended_identified/). Chosen on seeds 0–4: on a 180-run noise subset
+with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0.112 mm against
+0.116 (``RECOMMENDED``) and 0.189 (kp 500: its tail where the published parameters, which are not
+physically consistent, differ most from the consistent identified model)."""
+
+
 def law_variant(spec: str) -> dict:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
-    compensation), or ``"recommended"``: the law, its options (``law_options``) and the run
-    settings the robustness campaign found best (``RECOMMENDED``)."""
-    if spec == "recommended":
+    compensation), ``"recommended"``: the law, its options (``law_options``) and the run
+    settings the robustness campaign found best (``RECOMMENDED``), or ``"recommended-identified"``:
+    the same for a controller on an identified model (``RECOMMENDED_IDENTIFIED``)."""
+    if spec in ("recommended", "recommended-identified"):
+        chosen = RECOMMENDED if spec == "recommended" else RECOMMENDED_IDENTIFIED
         return {
-            "law": RECOMMENDED["law"],
-            **RECOMMENDED["config"],
-            "law_options": dict(RECOMMENDED["options"]),
+            "law": chosen["law"],
+            **chosen["config"],
+            "law_options": dict(chosen["options"]),
         }
     name, _, suffix = spec.partition("+")
     if suffix == "":
@@ -69,7 +96,8 @@ def law_variant(spec: str) -> dict:
     if suffix == "dob":
         return {"law": name, "observer": "auto", "observer_compensation": True}
     raise ConfigurationError(
-        f"unknown law variant {spec!r}: use NAME, NAME+observer, NAME+dob or recommended"
+        f"unknown law variant {spec!r}: use NAME, NAME+observer, NAME+dob, recommended or "
+        "recommended-identified"
     )
 
 

@@ -75,8 +75,8 @@ class RunConfig:
         default="decoupling-compensated",
         metadata=declare(
             "", TEXT,
-            Flag("--law", "control law, optionally +observer or +dob, or recommended (see "
-                 "--list-laws)"),
+            Flag("--law", "control law, optionally +observer or +dob, or recommended / "
+                 "recommended-identified (see --list-laws)"),
             sweep=_IN_SWEEP, sweep_hint="list the laws in [sweep] laws", serve=True,
         ),
     )  # fmt: skip

@@ -39,7 +39,9 @@ def _run(args) -> int:
         print("\n".join(law_names()))
         print(
             "(any of them +observer or +dob: on the model-based observer, e.g. hierarchical+observer;"
-            " 'recommended': the campaign's best, trocar.experiment.RECOMMENDED)"
+            " 'recommended': the campaign's best, trocar.experiment.RECOMMENDED;"
+            " 'recommended-identified': the same for a controller on an identified model,"
+            " RECOMMENDED_IDENTIFIED)"
         )
         return 0
     if not args.path:
