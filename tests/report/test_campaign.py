@@ -103,6 +103,18 @@ def test_recommended_resolves_to_one_place_in_the_code():
         law_variant("hierarchical+nope")
 
 
+def test_recommended_identified_is_the_same_law_with_a_softer_loop():
+    from trocar.experiment import RECOMMENDED, RECOMMENDED_IDENTIFIED
+
+    v = law_variant("recommended-identified")
+    r = law_variant("recommended")
+    assert v["law"] == r["law"] and v["law_options"] == RECOMMENDED_IDENTIFIED["options"]
+    assert {k: v[k] for k in RECOMMENDED["config"]} == RECOMMENDED["config"]
+    law = RunConfig(**v).law_options
+    assert max(law["kp_trocar"]) < max(RECOMMENDED["options"]["kp_trocar"])
+    assert max(law["kd"]) < max(RECOMMENDED["options"]["kd"])
+
+
 def test_placements_are_reachable_on_d2m2():
     """Every placement, every path, with a breathing trocar: the start solver and the
     reachability check accept them (what the campaign runs)."""
