@@ -20,8 +20,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.linalg import cho_solve
 
-from trocar.control.hierarchical import OperationalTrocarLaw, task_rates
 from trocar.control.law import ControlOutput, Reference
+from trocar.control.operational import OperationalTrocarLaw, task_rates
 from trocar.control.opspace import factor_mass_matrix, task_inertia
 
 

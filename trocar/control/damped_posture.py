@@ -23,11 +23,15 @@ from typing import Any
 
 import numpy as np
 
-from trocar.control.hierarchical import OperationalTrocarLaw, task_rates
 from trocar.control.law import ControlOutput, Reference
-from trocar.control.opspace import factor_mass_matrix, task_inertia
+from trocar.control.operational import OperationalTrocarLaw, task_rates
+from trocar.control.opspace import DEFAULT_ALPHA, factor_mass_matrix, posture_gain, task_inertia
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
+from trocar.validate import number
+
+DEFAULT_BETA = 150.0
+"""Default damping β of the trocar-error rate [N·s/m]."""
 
 
 class DampedPostureLaw(OperationalTrocarLaw):
@@ -39,7 +43,11 @@ class DampedPostureLaw(OperationalTrocarLaw):
     """Options of the trocar-task laws that this law has no use for: refused, not ignored."""
 
     def __init__(
-        self, robot: Robot, alpha: float = -4600.0, beta: float = 150.0, **options: Any
+        self,
+        robot: Robot,
+        alpha: float = DEFAULT_ALPHA,
+        beta: float = DEFAULT_BETA,
+        **options: Any,
     ) -> None:
         unused = sorted(set(options) & set(self.IGNORED_OPTIONS))
         if unused:
@@ -48,23 +56,15 @@ class DampedPostureLaw(OperationalTrocarLaw):
                 "α∇φ − β Jᵀė, set by alpha and beta); drop them, or use 'hierarchical' / "
                 "'augmented' for a trocar task with those gains"
             )
-        options.setdefault("kd", 25.0)
-        options.setdefault("kp", 3000.0)
         options.setdefault("posture_damping", 0.0)
         super().__init__(robot, **options)
-        if not np.isfinite(alpha) or alpha > 0:
-            raise ConfigurationError(
-                f"alpha must be finite and <= 0 [N/m] (it must decrease φ), got {alpha}"
-            )
-        if not np.isfinite(beta) or beta < 0:
-            raise ConfigurationError(f"beta must be finite and >= 0 [N·s/m], got {beta}")
-        self.alpha = float(alpha)
-        self.beta = float(beta)
+        self.alpha = posture_gain(alpha, "(it must decrease φ)")
+        self.beta = number(beta, "beta [N·s/m]", nonnegative=True)
 
     def parameters(self) -> dict:
         p = super().parameters()
         p.update(alpha=self.alpha, beta=self.beta)
-        for k in ("kp_trocar", "kd_trocar", "kp_posture", "q_posture"):
+        for k in self.IGNORED_OPTIONS:
             p.pop(k, None)
         return p
 

@@ -32,10 +32,20 @@ from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.linalg import cho_factor, cho_solve
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
+from trocar.control.opspace import (
+    DEFAULT_ALPHA,
+    DEFAULT_KD,
+    DEFAULT_KP,
+    damped_task_inertia,
+    factor_mass_matrix,
+    gain,
+    posture_gain,
+    singularity_floor,
+    task_inertia,
+)
+from trocar.errors import ConfigurationError, TrocarError
 from trocar.instrument import TrocarGeometry, trocar_geometry
 from trocar.robot.protocol import Robot
 
@@ -48,16 +58,9 @@ __all__ = [
     "DecouplingLaw",
     "DecouplingTerms",
     "damped_task_inertia",
-    "gain_matrix",
     "pd_acceleration",
 ]
 
-DEFAULT_KP = 3000.0
-"""Paper's position gain K_p [1/s²]."""
-DEFAULT_KD = 25.0
-"""Paper's velocity gain K_d [1/s]."""
-DEFAULT_ALPHA = -4600.0
-"""Paper's posture gain α [N/m] (Γ = α∇φ with ∇φ in m per m and m² per rad: N and N·m)."""
 DEFAULT_SINGULARITY_DAMPING = 1e-3
 """Floor of the eigenvalues of the mobility J A⁻¹ Jᵀ [1/kg]: the task inertia Λ never exceeds
 1000 kg. At D2M2's nominal posture the smallest eigenvalue is 0.027 1/kg (37 kg, the vertical
@@ -106,26 +109,6 @@ class DecouplingTerms(NamedTuple):
     """Γ = Jᵀ F + (I − Jᵀ J̄ᵀ) Γ_null + friction compensation (nq,) [N, N·m], before saturation."""
 
 
-def gain_matrix(value: ArrayLike, name: str, dim: int = 3) -> np.ndarray:
-    """A task gain as a (dim×dim) matrix, from a scalar, a (dim,) diagonal or a (dim×dim)
-    symmetric positive semi-definite matrix; ``ConfigurationError`` otherwise."""
-    g = np.asarray(value, dtype=float)
-    if g.ndim == 0 or g.shape == (dim,):
-        diag = np.broadcast_to(g, (dim,))
-        if not np.all(np.isfinite(diag)) or np.any(diag < 0):
-            raise ConfigurationError(f"gain {name} must be finite and >= 0, got {value!r}")
-        return np.diag(diag)
-    if g.shape != (dim, dim):
-        raise ConfigurationError(
-            f"gain {name} must be a scalar, a {dim}-vector or a {dim}×{dim} matrix, got shape {g.shape}"
-        )
-    if not np.all(np.isfinite(g)) or not np.allclose(g, g.T):
-        raise ConfigurationError(f"gain {name} must be a finite symmetric matrix, got {g.tolist()}")
-    if np.linalg.eigvalsh(g)[0] < 0:
-        raise ConfigurationError(f"gain {name} must be positive semi-definite, got {g.tolist()}")
-    return g.copy()
-
-
 def _gain_for_log(K: np.ndarray) -> float | list[float] | list[list[float]]:
     """A gain matrix as JSON: a scalar if isotropic, the diagonal if diagonal, else nested lists."""
     d = np.diag(K)
@@ -140,39 +123,6 @@ def pd_acceleration(
     """Ẍ* = Ẍ_d + K_d (Ẋ_d − Ẋ) + K_p (X_d − X) [m/s²] for tip position ``x`` [m] and velocity
     ``xd`` [m/s]; ``kp`` [1/s²], ``kd`` [1/s] are 3×3 matrices."""
     return ref.xdd_d + kd @ (ref.xd_d - xd) + kp @ (ref.x_d - x)
-
-
-def damped_task_inertia(mobility: np.ndarray, floor: float) -> tuple[np.ndarray, float]:
-    """Λ from the mobility ``J A⁻¹ Jᵀ`` [1/kg], never singular: ``(mobility + λ² I)⁻¹`` with
-    ``λ² = max(0, floor − w_min)`` and ``w_min`` its smallest eigenvalue, so that no eigenvalue is
-    below ``floor`` [1/kg]. Away from singularities (``w_min ≥ floor``) λ² = 0 and Λ is exact.
-    Returns (Λ [kg], λ² [1/kg])."""
-    M = 0.5 * (mobility + mobility.T)
-    w, V = np.linalg.eigh(M)
-    lambda2 = max(0.0, floor - float(w[0]))
-    Lambda = (V / (w + lambda2)) @ V.T
-    return 0.5 * (Lambda + Lambda.T), lambda2
-
-
-def _checked(named: dict[str, tuple[ArrayLike, tuple[int, ...]]]) -> list[np.ndarray]:
-    """The values of ``{what: (value, shape)}`` as float arrays of the given shapes, all finite;
-    otherwise ``ConfigurationError`` naming the first bad one. One finiteness test for all (this
-    runs at every control tick); the names are looked at only on failure."""
-    arrays = []
-    for what, (value, shape) in named.items():
-        v = np.asarray(value, dtype=float)
-        if v.shape != shape:
-            raise ConfigurationError(f"{what} must have shape {shape}, got {v.shape}")
-        arrays.append(v)
-    if not np.isfinite(np.concatenate(arrays)).all():
-        for what, v in zip(named, arrays, strict=True):
-            if not np.isfinite(v).all():
-                raise ConfigurationError(
-                    f"{what} contains NaN or inf: {v.tolist()}; check the sensor, filter or "
-                    "reference that produced it (the controller refuses to compute a torque "
-                    "from it)"
-                )
-    return arrays
 
 
 class DecouplingLaw(ControlLaw):
@@ -204,32 +154,14 @@ class DecouplingLaw(ControlLaw):
             raise ConfigurationError(
                 f"unknown reading {reading!r} of eq. (15); choose one of {', '.join(READINGS)}"
             )
-        if isinstance(tau_limit, str):
-            if tau_limit != "robot":
-                raise ConfigurationError(
-                    f"tau_limit must be None, a number, an nq-vector or 'robot', got {tau_limit!r}"
-                )
-            tau_limit = robot.tau_max
         super().__init__(robot, tau_limit=tau_limit)
         self.reading = reading
         self.name = f"decoupling-{reading}"
-        self.kp = gain_matrix(kp, "kp")
-        self.kd = gain_matrix(kd, "kd")
-        alpha = float(alpha)
-        if not np.isfinite(alpha) or alpha > 0:
-            raise ConfigurationError(
-                f"alpha must be finite and <= 0 so that the trocar distance decreases (eq. 12), "
-                f"got {alpha}"
-            )
-        self.alpha = alpha
+        self.kp = gain(kp, 3, "kp", matrix=True)
+        self.kd = gain(kd, 3, "kd", matrix=True)
+        self.alpha = posture_gain(alpha, "so that the trocar distance decreases (eq. 12)")
         self.friction_compensation = bool(friction_compensation)
-        damping = float(singularity_damping)
-        if not np.isfinite(damping) or damping <= 0:
-            raise ConfigurationError(
-                f"singularity_damping must be finite and > 0 [1/kg] (it keeps Λ bounded near "
-                f"singularities), got {singularity_damping!r}"
-            )
-        self.singularity_damping = damping
+        self.singularity_damping = singularity_floor(singularity_damping)
 
     @property
     def compensates_null_space(self) -> bool:
@@ -252,25 +184,6 @@ class DecouplingLaw(ControlLaw):
             "singularity_damping": self.singularity_damping,
         }
 
-    def check_inputs(
-        self, q: np.ndarray, qd: np.ndarray, ref: Reference
-    ) -> tuple[np.ndarray, np.ndarray, Reference]:
-        """(q, q̇, reference) as float arrays, or ``ConfigurationError`` naming the bad input."""
-        nq = self.nq
-        named: dict[str, tuple[ArrayLike, tuple[int, ...]]] = {
-            "measured joint position q": (q, (nq,)),
-            "measured joint velocity qd": (qd, (nq,)),
-            "reference tip position x_d": (ref.x_d, (3,)),
-            "reference tip velocity xd_d": (ref.xd_d, (3,)),
-            "reference tip acceleration xdd_d": (ref.xdd_d, (3,)),
-            "reference trocar point p_tr": (ref.p_tr, (3,)),
-        }
-        if ref.pd_tr is not None:
-            named["reference trocar velocity pd_tr"] = (ref.pd_tr, (3,))
-        q, qd, *fields = _checked(named)
-        ref = Reference(*fields)
-        return q, qd, ref
-
     def terms(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> DecouplingTerms:
         """Evaluate eq. (15) at measured ``q`` [m, rad], ``qd`` [m/s, rad/s], returning every term."""
         q, qd, ref = self.check_inputs(q, qd, ref)
@@ -281,13 +194,8 @@ class DecouplingLaw(ControlLaw):
         Jdqd = robot.tip_bias_acceleration(q, qd)
         A = robot.mass_matrix(q)
         h = robot.nonlinear_effects(q, qd)
-        try:
-            A_chol = cho_factor(A, lower=True, check_finite=False)
-        except np.linalg.LinAlgError as exc:
-            raise NotPositiveDefiniteError.at(q) from exc
-        AinvJt = cho_solve(A_chol, J.T, check_finite=False)
-        Lambda, lambda2 = damped_task_inertia(J @ AinvJt, self.singularity_damping)
-        Jbar = AinvJt @ Lambda
+        inertia = task_inertia(J, factor_mass_matrix(A, q), self.singularity_damping)
+        Lambda, Jbar = inertia.Lambda, inertia.Jbar
 
         geometry = trocar_geometry(robot, q, ref.p_tr)
         xdd_star = pd_acceleration(x, xd, ref, self.kp, self.kd)
@@ -315,7 +223,7 @@ class DecouplingLaw(ControlLaw):
             nonlinear_effects=h,
             task_inertia=Lambda,
             jbar=Jbar,
-            mobility_damping=lambda2,
+            mobility_damping=inertia.mobility_damping,
             xdd_star=xdd_star,
             geometry=geometry,
             gamma_null=gamma_null,

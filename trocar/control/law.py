@@ -15,6 +15,13 @@ from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
+from trocar.validate import vector
+
+INPUT_FIX = (
+    "check the sensor, filter or reference that produced it (the controller refuses to compute a "
+    "torque from it)"
+)
+"""The fix named by a refused input of ``ControlLaw.check_inputs``."""
 
 
 class Reference(NamedTuple):
@@ -95,6 +102,34 @@ class ControlLaw(ABC):
     @abstractmethod
     def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         """Torque for measured joint position ``q`` [m, rad] and velocity ``qd`` [m/s, rad/s]."""
+
+    def check_inputs(
+        self, q: ArrayLike, qd: ArrayLike, ref: Reference
+    ) -> tuple[np.ndarray, np.ndarray, Reference]:
+        """(q, q̇, reference) as float arrays of their shapes (q, q̇: nq; the reference: 3-vectors),
+        all finite; otherwise ``ConfigurationError`` naming the bad input. One finiteness test
+        for all (this runs at every control tick); the names are looked at only on failure."""
+        named: dict[str, tuple[ArrayLike, int]] = {
+            "measured joint position q": (q, self.nq),
+            "measured joint velocity qd": (qd, self.nq),
+            "reference tip position x_d": (ref.x_d, 3),
+            "reference tip velocity xd_d": (ref.xd_d, 3),
+            "reference tip acceleration xdd_d": (ref.xdd_d, 3),
+            "reference trocar point p_tr": (ref.p_tr, 3),
+        }
+        if ref.pd_tr is not None:
+            named["reference trocar velocity pd_tr"] = (ref.pd_tr, 3)
+        arrays = []
+        for what, (value, size) in named.items():
+            v = np.asarray(value, dtype=float)
+            if v.shape != (size,):
+                raise ConfigurationError(f"{what} must have shape {(size,)}, got {v.shape}")
+            arrays.append(v)
+        if not np.isfinite(np.concatenate(arrays)).all():
+            for what, v in zip(named, arrays, strict=True):
+                vector(v, what, INPUT_FIX, size=v.size)
+        q, qd, *fields = arrays
+        return q, qd, Reference(*fields)
 
     def reset(self) -> None:  # noqa: B027 - optional hook, most laws have no state
         """Forget any internal state (filters, guard latch) before a new run."""

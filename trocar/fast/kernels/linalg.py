@@ -97,7 +97,7 @@ def task_factor(X, n, m, eps, rj, ry, rm, rmc, rw):
     ``Y = A⁻¹ Jᵀ`` (rows ``ry``, n×m), the mobility ``M = J A⁻¹ Jᵀ`` (rows ``rm``, symmetrised)
     and the Cholesky factor (rows ``rmc``) of its damped version: when the smallest eigenvalue
     λ_min of M is below ``eps`` [1/kg], ``eps − λ_min`` is added to its diagonal (as
-    ``trocar.control.decoupling.damped_task_inertia`` and ``trocar.control.opspace.task_inertia``);
+    ``trocar.control.opspace.damped_task_inertia``);
     rows ``rw``: m×m scratch. Returns λ² ≥ 0, or −1 on failure."""
     rl = rows(n)[1]
     for k in range(m):
