@@ -147,10 +147,3 @@ def test_strings_and_notes():
         validate.string("", WHERE, nonempty=True)
     with pytest.raises(ConfigurationError, match="a string or a list of strings"):
         validate.notes(["a", 1], WHERE)
-
-
-def test_older_argument_order_gives_the_same_checks():
-    assert validate.finite_number("x [m]", 2, positive=True) == 2.0
-    with pytest.raises(ConfigurationError, match=r"^x \[m\] must be > 0"):
-        validate.finite_number("x [m]", 0.0, positive=True)
-    np.testing.assert_array_equal(validate.vector3("p", [1, 2, 3]), [1.0, 2.0, 3.0])

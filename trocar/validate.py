@@ -27,7 +27,6 @@ from trocar.errors import ConfigurationError, TrocarError
 
 __all__ = [
     "angle",
-    "finite_number",
     "json_safe",
     "notes",
     "number",
@@ -35,7 +34,6 @@ __all__ = [
     "string",
     "table",
     "vector",
-    "vector3",
 ]
 
 
@@ -221,17 +219,6 @@ def table(
     if missing:
         raise error(_message(f"{where}: missing key(s) {missing}", fix))
     return value
-
-
-# -- the argument order of the path constructors (trocar.paths): (name, value) ----------------
-def finite_number(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
-    """``number(value, name, ...)``, in the older argument order its callers still use."""
-    return number(value, name, positive=positive, nonnegative=nonnegative)
-
-
-def vector3(name: str, value) -> np.ndarray:
-    """``vector(value, name)``, in the older argument order its callers still use."""
-    return vector(value, name)
 
 
 def json_safe(value):

@@ -14,8 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
-from trocar.validate import finite_number as _number
-from trocar.validate import vector3 as _vec3
+from trocar.validate import number, vector
 
 DEFAULT_HOLD_S = 0.5
 """Hold at the last point after the motion [s] (the reference scenario)."""
@@ -23,7 +22,7 @@ DEFAULT_HOLD_S = 0.5
 
 # -- small validators ------------------------------------------------------------------------
 def _unit(name: str, value) -> np.ndarray:
-    v = _vec3(name, value)
+    v = vector(value, name)
     n = float(np.linalg.norm(v))
     if n < 1e-12:
         raise ConfigurationError(f"{name} must be a non-zero vector, got {value!r}")
@@ -57,8 +56,8 @@ class Path(ABC):
 
     def __init__(self, name: str, duration: float, hold: float = DEFAULT_HOLD_S) -> None:
         self.name = str(name)
-        self.duration = _number(f"{self.kind} duration [s]", duration, positive=True)
-        self.hold = _number(f"{self.kind} hold [s]", hold, nonnegative=True)
+        self.duration = number(duration, f"{self.kind} duration [s]", positive=True)
+        self.hold = number(hold, f"{self.kind} hold [s]", nonnegative=True)
 
     @property
     def total_duration(self) -> float:
@@ -81,7 +80,7 @@ class Path(ABC):
 
     def sample(self, t: float) -> PathSample:
         """Position [m], velocity [m/s], acceleration [m/s²] at time ``t`` [s], (3,) each."""
-        t = _number("path time t [s]", t)
+        t = number(t, "path time t [s]")
         p, v, a = self.sample_many(np.array([t]))
         return PathSample(p[0], v[0], a[0])
 

@@ -10,8 +10,7 @@ import numpy as np
 from trocar.errors import ConfigurationError
 from trocar.paths.base import DEFAULT_HOLD_S, Path, _unit
 from trocar.paths.timing import MinimumJerkTiming, TimingLaw, TrapezoidalTiming
-from trocar.validate import finite_number as _number
-from trocar.validate import vector3 as _vec3
+from trocar.validate import number, vector
 
 
 class LinePath(Path):
@@ -20,7 +19,7 @@ class LinePath(Path):
     kind = "line"
 
     def __init__(self, start, direction, timing: TimingLaw, name="line", hold=DEFAULT_HOLD_S):
-        self.start_point = _vec3("line start [m]", start)
+        self.start_point = vector(start, "line start [m]")
         self.direction = _unit("line direction", direction)
         if not isinstance(timing, TimingLaw):
             raise ConfigurationError(f"line timing must be a TimingLaw, got {timing!r}")
@@ -54,9 +53,9 @@ def line_path(
     the reference scenario: 0.20 m at 0.16 m/s and 0.25 m/s² lasts 0.2/0.16 + 0.16/0.25 = 1.89 s.
     """
     timing = TrapezoidalTiming(
-        _number("line length [m]", length, positive=True),
-        _number("line v_max [m/s]", v_max, positive=True),
-        _number("line a_max [m/s²]", a_max, positive=True),
+        number(length, "line length [m]", positive=True),
+        number(v_max, "line v_max [m/s]", positive=True),
+        number(a_max, "line a_max [m/s²]", positive=True),
     )
     return LinePath(start, direction, timing, name=name, hold=hold)
 
@@ -97,15 +96,15 @@ class HelixPath(Path):
         name=None,
         hold=DEFAULT_HOLD_S,
     ):
-        self.center = _vec3(f"{self.kind} center [m]", center)
-        self.radius = _number(f"{self.kind} radius [m]", radius, positive=True)
-        self.pitch = _number(f"{self.kind} pitch [m/turn]", pitch, nonnegative=True)
-        self.turns = _number(f"{self.kind} turns", turns, positive=True)
+        self.center = vector(center, f"{self.kind} center [m]")
+        self.radius = number(radius, f"{self.kind} radius [m]", positive=True)
+        self.pitch = number(pitch, f"{self.kind} pitch [m/turn]", nonnegative=True)
+        self.turns = number(turns, f"{self.kind} turns", positive=True)
         self.normal = _unit(f"{self.kind} normal", normal)
-        self.start_angle = _number(f"{self.kind} start_angle [rad]", start_angle)
+        self.start_angle = number(start_angle, f"{self.kind} start_angle [rad]")
         self.e1, self.e2 = _plane_basis(self.normal)
         self.timing = MinimumJerkTiming(
-            _number(f"{self.kind} duration [s]", duration, positive=True), 1.0
+            number(duration, f"{self.kind} duration [s]", positive=True), 1.0
         )
         super().__init__(self.kind if name is None else name, duration, hold)
 
@@ -181,7 +180,7 @@ class DelayedPath(Path):
     def __init__(self, inner: Path, delay: float) -> None:
         if not isinstance(inner, Path):
             raise ConfigurationError(f"DelayedPath takes a Path, got {inner!r}")
-        d = _number("settle delay [s]", delay, nonnegative=True)
+        d = number(delay, "settle delay [s]", nonnegative=True)
         super().__init__(inner.name, inner.duration + d, inner.hold)
         self.inner = inner
         self.delay = d

@@ -12,6 +12,7 @@ from trocar.errors import ConfigurationError, UnreachablePathError
 from trocar.paths.base import Path, _fmt
 from trocar.paths.start import _joint_names, _solve, _unit_of, _unreachable, _validate_solution
 from trocar.trocar_motion import TrocarMotion, as_trocar_motion
+from trocar.validate import vector
 
 
 class ReachabilityReport(NamedTuple):
@@ -122,10 +123,7 @@ def check_path_reachable(
 
 
 def _checked_q_start(robot, q_start) -> np.ndarray:
-    q = np.asarray(q_start, dtype=float)
-    if q.shape != (robot.nq,) or not np.all(np.isfinite(q)):
-        raise ConfigurationError(f"q_start must be {robot.nq} finite numbers, got {q_start!r}")
-    return q.copy()
+    return vector(q_start, "q_start", size=robot.nq)
 
 
 def _sample_times(total_duration: float, n_samples: int | None) -> np.ndarray:

@@ -8,10 +8,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from trocar.errors import ConfigurationError, UnreachablePathError
+from trocar.errors import UnreachablePathError
 from trocar.instrument import trocar_distance, trocar_geometry
 from trocar.paths.base import _fmt
-from trocar.validate import vector3 as _vec3
+from trocar.validate import vector
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -204,11 +204,9 @@ def solve_start_configuration(
     target is on the wrong side of the trocar). Returns q, or a ``StartConfiguration`` with
     ``full_output=True``.
     """
-    tip_target = _vec3("tip target [m]", tip_target)
-    p_tr = _vec3("trocar point [m]", p_tr)
-    q_guess = np.asarray(q_guess, dtype=float)
-    if q_guess.shape != (robot.nq,) or not np.all(np.isfinite(q_guess)):
-        raise ConfigurationError(f"q_guess must be {robot.nq} finite numbers, got {q_guess!r}")
+    tip_target = vector(tip_target, "tip target [m]")
+    p_tr = vector(p_tr, "trocar point [m]")
+    q_guess = vector(q_guess, "q_guess", size=robot.nq)
     where = f"tip target {_fmt(tip_target)} m, trocar {_fmt(p_tr)} m"
     L = robot.instrument_length
     dist = float(np.linalg.norm(tip_target - p_tr))

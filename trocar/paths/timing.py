@@ -8,7 +8,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from trocar.validate import finite_number as _number
+from trocar.validate import number
 
 
 class TimingSample(NamedTuple):
@@ -66,9 +66,9 @@ class TrapezoidalTiming(TimingLaw):
     """
 
     def __init__(self, distance, v_max, a_max) -> None:
-        self.distance = _number("trapezoidal distance", distance, positive=True)
-        self.v_max = _number("v_max [unit/s]", v_max, positive=True)
-        self.a_max = _number("a_max [unit/s²]", a_max, positive=True)
+        self.distance = number(distance, "trapezoidal distance", positive=True)
+        self.v_max = number(v_max, "v_max [unit/s]", positive=True)
+        self.a_max = number(a_max, "a_max [unit/s²]", positive=True)
         if self.distance < self.v_max**2 / self.a_max:
             self.triangular = True
             self.t_acc = math.sqrt(self.distance / self.a_max)
@@ -123,8 +123,8 @@ class MinimumJerkTiming(TimingLaw):
     """
 
     def __init__(self, duration, distance=1.0) -> None:
-        self.duration = _number("minimum-jerk duration [s]", duration, positive=True)
-        self.distance = _number("minimum-jerk distance", distance, positive=True)
+        self.duration = number(duration, "minimum-jerk duration [s]", positive=True)
+        self.distance = number(distance, "minimum-jerk distance", positive=True)
 
     def _evaluate(self, t):
         T, L = self.duration, self.distance

@@ -11,8 +11,7 @@ import numpy as np
 
 from trocar.errors import ConfigurationError
 from trocar.paths.base import DEFAULT_HOLD_S, Path
-from trocar.validate import finite_number as _number
-from trocar.validate import vector3 as _vec3
+from trocar.validate import number, vector
 
 
 class Waypoints(NamedTuple):
@@ -233,7 +232,7 @@ def waypoint_path(
     waypoints relative to a trocar, say). ``timing``: ``"rest"`` or ``"spline"`` (WaypointPath).
     """
     wp = load_waypoints(csv_file)
-    points = wp.points + _vec3("waypoint offset [m]", offset)
+    points = wp.points + vector(offset, "waypoint offset [m]")
     if wp.times is not None:
         if speed is not None or a_max is not None:
             raise ConfigurationError(
@@ -247,11 +246,11 @@ def waypoint_path(
                 f"{wp.source}: the file has no 't' column: add a 't' column (times in s, one per "
                 "waypoint), or, from Python, give waypoint_path(..., speed=0.05) [m/s]"
             )
-        v = _number("waypoint speed [m/s]", speed, positive=True)
+        v = number(speed, "waypoint speed [m/s]", positive=True)
         lengths = np.linalg.norm(np.diff(points, axis=0), axis=1)
         durations = 1.875 * lengths / v
         if a_max is not None:
-            a = _number("waypoint a_max [m/s²]", a_max, positive=True)
+            a = number(a_max, "waypoint a_max [m/s²]", positive=True)
             durations = np.maximum(durations, np.sqrt(10.0 / math.sqrt(3.0) * lengths / a))
         times = np.concatenate([[0.0], np.cumsum(durations)])
     return WaypointPath(
