@@ -9,8 +9,6 @@ checked when the laws are built. Every error is a ``SweepSpecError`` naming file
 
 from __future__ import annotations
 
-import difflib
-import math
 from functools import cache
 from typing import NamedTuple
 
@@ -82,32 +80,14 @@ def not_a_parameter(name: str) -> str | None:
 # -- errors and plain values ----------------------------------------------------------------------
 
 
+def place(where: str, table: str, key: str | None = None) -> str:
+    """``key`` of ``[table]`` in the file ``where``, as a message names it."""
+    return f"{where}: [{table}]" + (f" {key}" if key else "")
+
+
 def where_error(where: str, table: str, key: str | None, message: str) -> SweepSpecError:
     """The error for ``key`` of ``[table]`` in the file ``where``."""
-    at = f"[{table}]" + (f" {key}" if key else "")
-    return SweepSpecError(f"{where}: {at}: {message}")
-
-
-def check_keys(data: dict, where: str, table: str, allowed: set[str]) -> None:
-    """Refuse a key of ``data`` not in ``allowed``, suggesting the closest one."""
-    for key in data:
-        if key not in allowed:
-            close = difflib.get_close_matches(key, sorted(allowed), n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise where_error(
-                where, table, key, f"unknown key (allowed: {', '.join(sorted(allowed))}){hint}"
-            )
-
-
-def number(where, table, key, v, *, integer=False) -> float | int:
-    """``v`` as a finite number (an int when ``integer``), else the error naming ``key``."""
-    if isinstance(v, bool) or not isinstance(v, int | float):
-        raise where_error(where, table, key, f"expected a number, got {v!r}")
-    if not math.isfinite(v):
-        raise where_error(where, table, key, f"expected a finite number, got {v!r}")
-    if integer and (not float(v).is_integer()):
-        raise where_error(where, table, key, f"expected an integer, got {v!r}")
-    return int(v) if integer else v
+    return SweepSpecError(f"{place(where, table, key)}: {message}")
 
 
 # -- parameter values -----------------------------------------------------------------------------

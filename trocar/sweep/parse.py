@@ -12,15 +12,16 @@ import difflib
 import itertools
 from pathlib import Path
 
+from trocar import validate
 from trocar.errors import TrocarError
 from trocar.sweep.parameters import (
-    check_keys,
+    SweepSpecError,
     check_value,
     declarations,
     link_of,
     not_a_parameter,
-    number,
     parameter,
+    place,
     where_error,
 )
 from trocar.sweep.sampling import grid_values
@@ -67,11 +68,21 @@ def parse_sweep(data: dict, source: str = "<memory>", base_dir: Path | None = No
     return spec
 
 
+def _keys(data: dict, where: str, table: str, allowed) -> None:
+    """Refuse a key of ``[table]`` not in ``allowed``, naming the closest one."""
+    validate.table(data, place(where, table), optional=allowed, error=SweepSpecError)
+
+
+def _number(value, where: str, table: str, key: str, *, integer: bool = False) -> float:
+    """``[table] key`` as a finite number (an int when ``integer``)."""
+    return validate.number(value, place(where, table, key), integer=integer, error=SweepSpecError)
+
+
 # -- [sweep] --------------------------------------------------------------------------------------
 
 
 def _check_tables(data: dict, where: str) -> None:
-    check_keys(data, where, "top level", set(_TABLES))
+    _keys(data, where, "top level", set(_TABLES))
     if "sweep" not in data:
         raise where_error(
             where, "sweep", None, "missing table (it names the robot, paths and laws)"
@@ -83,17 +94,17 @@ def _check_tables(data: dict, where: str) -> None:
 
 def _parse_head(sw: dict, where: str, base_dir: Path) -> tuple[str, dict]:
     """The robot's name as written, and the SweepSpec fields of the [sweep] table."""
-    check_keys(sw, where, "sweep", _SWEEP_KEYS)
+    _keys(sw, where, "sweep", _SWEEP_KEYS)
     robot = sw.get("robot", "d2m2")
     if not isinstance(robot, str):
         raise where_error(where, "sweep", "robot", f"expected a name or a file, got {robot!r}")
     paths = _parse_paths(sw, where, base_dir)
     laws = _parse_laws(sw, where)
     sampling, samples = _parse_sampling(sw, where)
-    replicates = number(where, "sweep", "replicates", sw.get("replicates", 1), integer=True)
+    replicates = _number(sw.get("replicates", 1), where, "sweep", "replicates", integer=True)
     if replicates < 1:
         raise where_error(where, "sweep", "replicates", f"must be >= 1, got {replicates}")
-    seed = number(where, "sweep", "seed", sw.get("seed", 0), integer=True)
+    seed = _number(sw.get("seed", 0), where, "sweep", "seed", integer=True)
     if seed < 0:
         raise where_error(where, "sweep", "seed", f"must be >= 0, got {seed}")
     out = sw.get("out")
@@ -167,7 +178,7 @@ def _parse_sampling(sw: dict, where: str) -> tuple[str, int]:
         raise where_error(
             where, "sweep", "sampling", f"{sampling!r} is not one of {', '.join(SAMPLINGS)}"
         )
-    samples = number(where, "sweep", "samples", sw.get("samples", 1), integer=True)
+    samples = _number(sw.get("samples", 1), where, "sweep", "samples", integer=True)
     if samples < 1:
         raise where_error(where, "sweep", "samples", f"must be >= 1, got {samples}")
     if sampling == "grid" and "samples" in sw:
@@ -252,7 +263,7 @@ def _parse_axis(where: str, name: str, table, sampling: str, nq: int | None) -> 
             name,
             "each axis is a table: [axes.NAME] with values = [...], or start/stop/num, or low/high",
         )
-    check_keys(table, where, tname, _AXIS_KEYS)
+    _keys(table, where, tname, _AXIS_KEYS)
     scale = table.get("scale", "linear")
     if scale not in SCALES:
         raise where_error(where, tname, "scale", f"{scale!r} is not one of {', '.join(SCALES)}")
@@ -304,9 +315,9 @@ def _grid_axis(where: str, tname: str, name: str, table: dict, scale: str, nq) -
     missing = {"start", "stop", "num"} - set(table)
     if missing:
         raise where_error(where, tname, sorted(missing)[0], "start, stop and num go together")
-    start = float(number(where, tname, "start", table["start"]))
-    stop = float(number(where, tname, "stop", table["stop"]))
-    num = number(where, tname, "num", table["num"], integer=True)
+    start = float(_number(table["start"], where, tname, "start"))
+    stop = float(_number(table["stop"], where, tname, "stop"))
+    num = _number(table["num"], where, tname, "num", integer=True)
     if num < 1:
         raise where_error(where, tname, "num", f"must be >= 1, got {num}")
     if num > 1 and start == stop:
@@ -333,8 +344,8 @@ def _range_axis(where, tname, name, table: dict, scale: str, sampling: str, nq) 
     kind = parameter(name).kind
     if kind is not None and not kind.sampleable:
         raise where_error(where, tname, "low", f"{name} cannot be sampled in a range; give values")
-    low = float(number(where, tname, "low", table["low"]))
-    high = float(number(where, tname, "high", table["high"]))
+    low = float(_number(table["low"], where, tname, "low"))
+    high = float(_number(table["high"], where, tname, "high"))
     if not low < high:
         raise where_error(where, tname, "high", f"must be > low, got low = {low}, high = {high}")
     check_value(where, tname, "low", name, low, nq)
@@ -347,14 +358,14 @@ def _range_axis(where, tname, name, table: dict, scale: str, sampling: str, nq) 
 
 
 def _parse_report(rep: dict, where: str, axes: tuple[Axis, ...]) -> ReportSpec:
-    check_keys(rep, where, "report", _REPORT_KEYS)
+    _keys(rep, where, "report", _REPORT_KEYS)
     axis_names = [a.name for a in axes] + ["law", "path"]
     for k in ("x", "y"):
         if k in rep and rep[k] not in axis_names:
             raise where_error(
                 where, "report", k, f"{rep[k]!r} is not an axis (axes: {', '.join(axis_names)})"
             )
-    bound = float(number(where, "report", "tracking_bound_mm", rep.get("tracking_bound_mm", 1.0)))
+    bound = float(_number(rep.get("tracking_bound_mm", 1.0), where, "report", "tracking_bound_mm"))
     if bound <= 0:
         raise where_error(where, "report", "tracking_bound_mm", f"must be > 0, got {bound}")
     return ReportSpec(rep.get("x"), rep.get("y"), bound * 1e-3)
