@@ -147,3 +147,16 @@ def test_strings_and_notes():
         validate.string("", WHERE, nonempty=True)
     with pytest.raises(ConfigurationError, match="a string or a list of strings"):
         validate.notes(["a", 1], WHERE)
+
+
+def test_vector_per_joint_settings():
+    """One number for every joint, or one per joint; each entry's sign checked."""
+    np.testing.assert_array_equal(validate.vector(2, WHERE, size=4, scalar=True), [2.0] * 4)
+    np.testing.assert_array_equal(validate.vector([1, 2], WHERE, size=2, scalar=True), [1, 2])
+    with pytest.raises(ConfigurationError, match="one finite number or 4 finite numbers"):
+        validate.vector([1.0, 2.0], WHERE, size=4, scalar=True)
+    with pytest.raises(ConfigurationError, match=r"must be > 0 \(every entry\)"):
+        validate.vector([1.0, 0.0], WHERE, size=2, positive=True)
+    with pytest.raises(ConfigurationError, match=r"must be >= 0 \(every entry\)"):
+        validate.vector(-1.0, WHERE, size=2, scalar=True, nonnegative=True)
+    assert validate.vector([0.0, 0.0], WHERE, size=2, nonnegative=True).tolist() == [0.0, 0.0]

@@ -20,6 +20,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import is_real
 
 __all__ = [
     "BOOLEAN",
@@ -44,12 +45,6 @@ __all__ = [
     "default_of",
     "non_default",
 ]
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
-        v, bool | np.bool_
-    )
 
 
 class Kind:
@@ -97,7 +92,7 @@ class Number(Kind):
         return not self.integer
 
     def accepts(self, value) -> bool:
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_real(value) or not math.isfinite(value):
             return False
         if self.integer and not isinstance(value, int | np.integer):
             return False
@@ -106,7 +101,7 @@ class Number(Kind):
         return value > self.low if self.strict else value >= self.low
 
     def from_file(self, value):
-        if not _is_number(value):
+        if not is_real(value):
             return value
         if self.integer:
             return int(value) if math.isfinite(value) and float(value).is_integer() else value
@@ -158,7 +153,7 @@ class _Point(Kind):
             items = list(value)
         except TypeError:
             return False
-        return len(items) == 3 and all(_is_number(x) and math.isfinite(x) for x in items)
+        return len(items) == 3 and all(is_real(x) and math.isfinite(x) for x in items)
 
     def from_file(self, value):
         return tuple(float(x) for x in value) if self.accepts(value) else value
@@ -169,7 +164,7 @@ class _Point(Kind):
 
 def _positive_numbers(value, allow_scalar: bool = True) -> bool:
     """A finite number > 0, or a non-empty 1-D sequence of them."""
-    if _is_number(value):
+    if is_real(value):
         return allow_scalar and math.isfinite(value) and value > 0
     if isinstance(value, str | bytes | Mapping):
         return False
@@ -192,8 +187,8 @@ class _Factors(Kind):
 
     def from_file(self, value):
         if isinstance(value, list):
-            return [float(x) if _is_number(x) else x for x in value]
-        return float(value) if _is_number(value) else value
+            return [float(x) if is_real(x) else x for x in value]
+        return float(value) if is_real(value) else value
 
     def from_text(self, text: str):
         return float(text)

@@ -27,6 +27,7 @@ from trocar.errors import ConfigurationError, TrocarError
 
 __all__ = [
     "angle",
+    "is_real",
     "json_safe",
     "notes",
     "number",
@@ -41,7 +42,7 @@ def _message(text: str, fix: str) -> str:
     return f"{text}; {fix}" if fix else text
 
 
-def _is_real(value) -> bool:
+def is_real(value) -> bool:
     """A real scalar (Python or NumPy, a 0-d array included), not a bool and not a string."""
     if isinstance(value, bool | np.bool_):
         return False
@@ -64,7 +65,7 @@ def number(
 
     A bool or a string is refused, even one that reads as a number (``"80"`` in a TOML file is a
     mistake to report, not to guess)."""
-    if not _is_real(value):
+    if not is_real(value):
         raise error(
             _message(f"{where} must be a number, got {type(value).__name__} {value!r}", fix)
         )
@@ -86,7 +87,7 @@ def _all_real(value) -> bool:
         return all(_all_real(v) for v in value)
     if isinstance(value, np.ndarray):
         return value.dtype.kind in "iuf"
-    return _is_real(value)
+    return is_real(value)
 
 
 def vector(
@@ -95,15 +96,21 @@ def vector(
     fix: str = "",
     *,
     size: int | None = 3,
+    scalar: bool = False,
+    positive: bool = False,
+    nonnegative: bool = False,
     error: type[TrocarError] = ConfigurationError,
 ) -> np.ndarray:
     """``value`` as ``size`` finite floats, a new array of shape ``(size,)`` (``size=None``: any
-    non-zero length). Strings and bools are refused, also as entries."""
+    non-zero length); with ``scalar``, one number stands for all ``size`` entries (a per-joint
+    setting given once). Optionally every entry > 0 or >= 0. Strings and bools are refused, also
+    as entries."""
 
     def need() -> str:
         if size is None:
             return "at least one finite number"
-        return f"{size} finite numbers" + (" (a 3-vector)" if size == 3 else "")
+        text = f"{size} finite numbers" + (" (a 3-vector)" if size == 3 else "")
+        return f"one finite number or {text}" if scalar else text
 
     if isinstance(value, str | bytes) or not _all_real(value):
         got = f"{type(value).__name__} {value!r}"
@@ -112,10 +119,16 @@ def vector(
         out = np.array(value, dtype=float).reshape(-1)
     except (TypeError, ValueError) as exc:
         raise error(_message(f"{where} must be {need()}, got {value!r}", fix)) from exc
+    if scalar and size is not None and out.size == 1:
+        out = np.full(size, out[0])
     if out.size == 0 or (size is not None and out.shape != (size,)):
         raise error(_message(f"{where} must be {need()}, got {value!r}", fix))
     if not np.isfinite(out).all():
         raise error(_message(f"{where} is not finite ({value!r}): it must be {need()}", fix))
+    if positive and not (out > 0).all():
+        raise error(_message(f"{where} must be > 0 (every entry), got {value!r}", fix))
+    if nonnegative and not (out >= 0).all():
+        raise error(_message(f"{where} must be >= 0 (every entry), got {value!r}", fix))
     return out
 
 

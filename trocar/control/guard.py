@@ -19,8 +19,8 @@ from __future__ import annotations
 import numpy as np
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.errors import ConfigurationError
 from trocar.instrument import trocar_distance
+from trocar.validate import number
 
 
 class TrocarGuard(ControlLaw):
@@ -34,21 +34,13 @@ class TrocarGuard(ControlLaw):
         hold_damping_ratio: float = 1.0,
     ) -> None:
         super().__init__(law.robot, law.tau_limit)
-        if not np.isfinite(d_limit) or d_limit <= 0:
-            raise ConfigurationError(f"guard d_limit must be > 0 [m], got {d_limit}")
-        if not np.isfinite(hold_bandwidth) or hold_bandwidth <= 0:
-            raise ConfigurationError(
-                f"guard hold_bandwidth must be > 0 [rad/s], got {hold_bandwidth}"
-            )
-        if not np.isfinite(hold_damping_ratio) or hold_damping_ratio <= 0:
-            raise ConfigurationError(
-                f"guard hold_damping_ratio must be > 0, got {hold_damping_ratio}"
-            )
         self.law = law
         self.name = f"{law.name}+guard"
-        self.d_limit = float(d_limit)
-        self.hold_bandwidth = float(hold_bandwidth)
-        self.hold_damping_ratio = float(hold_damping_ratio)
+        self.d_limit = number(d_limit, "guard d_limit [m]", positive=True)
+        self.hold_bandwidth = number(hold_bandwidth, "guard hold_bandwidth [rad/s]", positive=True)
+        self.hold_damping_ratio = number(
+            hold_damping_ratio, "guard hold_damping_ratio", positive=True
+        )
         self.reset()
 
     def reset(self) -> None:

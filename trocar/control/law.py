@@ -94,10 +94,9 @@ class ControlLaw(ABC):
         if tau_limit is None:
             self.tau_limit: np.ndarray | None = None
         else:
-            lim = np.broadcast_to(np.asarray(tau_limit, dtype=float), (robot.nq,)).copy()
-            if not np.all(np.isfinite(lim)) or np.any(lim <= 0):
-                raise ConfigurationError(f"tau_limit must be finite and > 0 per joint, got {lim}")
-            self.tau_limit = lim
+            self.tau_limit = vector(
+                tau_limit, "tau_limit [N, N·m]", size=robot.nq, scalar=True, positive=True
+            )
 
     @abstractmethod
     def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:

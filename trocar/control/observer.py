@@ -37,6 +37,7 @@ from scipy.linalg import solve_discrete_are
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
+from trocar.validate import number, vector
 
 DEFAULT_TRACKING_INDEX = 0.1
 """Default tracking index λ = σ_d T² / σ_m of every joint (the ratio of the disturbance's effect
@@ -92,24 +93,28 @@ class ModelObserver:
         prediction: str = "midpoint",
         tracking_index: float = DEFAULT_TRACKING_INDEX,
     ) -> None:
-        if not (np.isfinite(period) and period > 0):
-            raise ConfigurationError(f"observer period must be > 0 s, got {period!r}")
+        period = number(period, "observer period [s]", positive=True)
         prismatic = np.array([j.is_prismatic for j in robot.description.joints])
         if sigma_measurement is None:
             sm = np.where(prismatic, MEASUREMENT_SIGMA_PRISMATIC, MEASUREMENT_SIGMA_REVOLUTE)
         else:
-            sm = np.broadcast_to(np.asarray(sigma_measurement, dtype=float), (robot.nq,)).copy()
-        if not np.all(np.isfinite(sm)) or np.any(sm <= 0):
-            raise ConfigurationError(f"sigma_measurement must be > 0 per joint, got {sm}")
-        if not (np.isfinite(tracking_index) and tracking_index > 0):
-            raise ConfigurationError(f"tracking_index must be > 0, got {tracking_index!r}")
+            sm = vector(
+                sigma_measurement,
+                "sigma_measurement [m, rad]",
+                size=robot.nq,
+                scalar=True,
+                positive=True,
+            )
+        tracking_index = number(tracking_index, "tracking_index", positive=True)
         if sigma_disturbance is None:
             sigma_disturbance = tracking_index * sm / period**2
-        sd = np.broadcast_to(np.asarray(sigma_disturbance, dtype=float), (robot.nq,)).copy()
-        if not np.all(np.isfinite(sd)) or np.any(sd <= 0):
-            raise ConfigurationError(
-                f"sigma_disturbance must be > 0 (scalar or one per joint), got {sigma_disturbance!r}"
-            )
+        sd = vector(
+            sigma_disturbance,
+            "sigma_disturbance [m/s², rad/s² per √s]",
+            size=robot.nq,
+            scalar=True,
+            positive=True,
+        )
         if prediction not in ("euler", "midpoint"):
             raise ConfigurationError(
                 f"prediction must be 'euler' or 'midpoint', got {prediction!r}"
@@ -196,10 +201,9 @@ class ObservedLaw(ControlLaw):
         compensation_cutoff_hz: float = 2.0,
     ) -> None:
         super().__init__(law.robot, law.tau_limit)
-        if not (np.isfinite(compensation_cutoff_hz) and compensation_cutoff_hz > 0):
-            raise ConfigurationError(
-                f"compensation_cutoff_hz must be > 0 Hz, got {compensation_cutoff_hz!r}"
-            )
+        compensation_cutoff_hz = number(
+            compensation_cutoff_hz, "compensation_cutoff_hz [Hz]", positive=True
+        )
         self.law = law
         self.observer = observer
         self.compensate_disturbance = bool(compensate_disturbance)

@@ -22,7 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
-from trocar.errors import ConfigurationError
+from trocar.validate import number
 
 
 class ZohCompensated(ControlLaw):
@@ -30,10 +30,8 @@ class ZohCompensated(ControlLaw):
 
     def __init__(self, law: ControlLaw, period: float, friction: bool = True) -> None:
         super().__init__(law.robot, law.tau_limit)
-        if not (np.isfinite(period) and period > 0):
-            raise ConfigurationError(f"ZOH compensation period must be > 0 s, got {period!r}")
         self.law = law
-        self.period = float(period)
+        self.period = number(period, "ZOH compensation period [s]", positive=True)
         self.friction = bool(friction)
         self.name = f"{law.name}+zoh"
         self._tau_prev: np.ndarray | None = None

@@ -60,12 +60,12 @@ from trocar.sim.loop import (
     SimResult,
     _check_state,
     _finish,
-    _guard_record,
-    _sample_path,
-    _sample_trocar,
+    check_loop_arguments,
+    divergence_bounds,
+    finish_run,
     prepare_run,
+    sample_reference,
 )
-from trocar.sim.metrics import path_metrics
 from trocar.sim.plant import substep_count
 from trocar.sim.sensors import IdealSensor, Sensor
 
@@ -410,25 +410,18 @@ def simulate_fast(
     as ``simulate``. ``SimResult.wall_time_s`` is the wall time of the compiled loop [s].
     """
     from trocar.fast import loop_kernels as LK
-    from trocar.fast.chain import pack_robot
 
-    control_dt = float(control_dt)
-    if not (np.isfinite(control_dt) and control_dt > 0):
-        raise ConfigurationError(f"control_dt must be finite and > 0 s, got {control_dt!r}")
-    substep_count(control_dt, plant.dt)
-    if runaway_factor <= 0 or limit_margin < 0:
-        raise ConfigurationError("runaway_factor must be > 0 and limit_margin >= 0")
+    control_dt = check_loop_arguments(law, plant, control_dt, runaway_factor, limit_margin)
     sensor = IdealSensor() if sensor is None else sensor
-    kin = plant.kinematics
     nq = plant.nq
-    if law.nq != nq:
-        raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
     law_step_at = _law_step_at(law)
     fast_law, observed, zoh, guard = _layers(law)
     plant_args = _plant_arrays(plant, nq, control_dt)
-    obs_args = _observer_arrays(observed, nq, fast_law._P, zoh)
-    zoh_args = _zoh_arrays(zoh, nq)
-    guard_args = _guard_arrays(guard, nq)
+    wrappers = {
+        **_observer_arrays(observed, nq, fast_law._P, zoh),
+        **_zoh_arrays(zoh, nq),
+        **_guard_arrays(guard, nq),
+    }
 
     n, q0, qd0, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
@@ -438,43 +431,65 @@ def simulate_fast(
     if metadata:
         meta.update(metadata)
     log = Log.allocate(n, nq, meta)
-
-    q_min, q_max = kin.q_min, kin.q_max
-    margin = limit_margin * (q_max - q_min)
-    lo = np.ascontiguousarray(q_min - margin, dtype=float)
-    hi = np.ascontiguousarray(q_max + margin, dtype=float)
-    qd_lim = np.ascontiguousarray(runaway_factor * kin.qd_max, dtype=float)
-    names = [j.name for j in kin.description.joints]
-
-    t_all = np.arange(n) * control_dt
-    log.t[:] = t_all
-    _sample_path(path, t_all, log)
-    pd_all = _sample_trocar(trocar, t_all, log)
-    ref = np.zeros((n, 15))
-    ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = log.x_d, log.xd_d, log.xdd_d
-    ref[:, 9:12] = log.p_tr
-    for k, v in enumerate(pd_all):
-        if v is not None:
-            ref[k, 12:15] = v
+    bounds = divergence_bounds(plant.kinematics, runaway_factor, limit_margin)
+    bounds = bounds._replace(**{k: _contiguous(getattr(bounds, k)) for k in ("lo", "hi", "qd_lim")})
+    ref = _reference_rows(log, sample_reference(path, trocar, log, control_dt))
 
     plant.reset(q0, qd0)
     sensor_args = _sensor_arrays(sensor, n, nq, control_dt, q0, qd0)
     law.reset()
-    kin_P = np.ascontiguousarray(pack_robot(kin).rows)
     info = np.zeros(LK.INFO_SIZE, dtype=np.int64)
     args = dict(
         law_step_at=law_step_at,
         law_address=fast_law._address,
         nk=fast_law._nk,
         **plant_args,
-        kin_P=kin_P,
+        kin_P=_packed(plant.kinematics),
         **sensor_args,
         ref=ref,
-        lo=lo,
-        hi=hi,
-        qd_lim=qd_lim,
+        lo=bounds.lo,
+        hi=bounds.hi,
+        qd_lim=bounds.qd_lim,
         stop_on_divergence=bool(stop_on_divergence),
         clock_fn=_clock_address(),
+        **_log_arrays(log),
+        info=info,
+        **wrappers,
+    )
+    done, wall = _run_kernel(n, args, log, control_dt, plant, log_path)
+    _guard_after(guard, wrappers["guard_out"], wrappers["guard_qhold"])
+    if hasattr(plant, "advance"):
+        plant.advance(done * plant_args["nstep"])  # FastChainPlant counts its steps
+    diverged = _kernel_divergence(info, log, bounds, fast_law.tau, control_dt)
+    _raise_on_failure(info, done, fast_law, law.name, log, control_dt, plant, wall, log_path)
+    return finish_run(log, done, control_dt, diverged, plant, law, wall, log_path)
+
+
+def _contiguous(a) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float)
+
+
+def _packed(robot) -> np.ndarray:
+    """The robot's chain as the kernels read it (``trocar.fast.chain.pack_robot``)."""
+    from trocar.fast.chain import pack_robot
+
+    return np.ascontiguousarray(pack_robot(robot).rows)
+
+
+def _reference_rows(log: Log, pd_all) -> np.ndarray:
+    """Per tick: x_d, ẋ_d, ẍ_d, p_tr and the trocar velocity (zeros where unknown), (n, 15)."""
+    ref = np.zeros((log.n, 15))
+    ref[:, 0:3], ref[:, 3:6], ref[:, 6:9] = log.x_d, log.xd_d, log.xdd_d
+    ref[:, 9:12] = log.p_tr
+    for k, v in enumerate(pd_all):
+        if v is not None:
+            ref[k, 12:15] = v
+    return ref
+
+
+def _log_arrays(log: Log) -> dict:
+    """The log's arrays the kernel writes each tick, by the kernel's argument names."""
+    return dict(
         log_q=log.q,
         log_qd=log.qd,
         log_qm=log.q_measured,
@@ -488,12 +503,15 @@ def simulate_fast(
         log_Dm=log.D_measured,
         log_e=log.e,
         log_ct=log.compute_time_s,
-        info=info,
-        **obs_args,
-        **zoh_args,
-        **guard_args,
         log_holding=log.holding,
     )
+
+
+def _run_kernel(n: int, args: dict, log: Log, control_dt: float, plant, log_path):
+    """The compiled loop over ``n`` ticks, timed: (ticks done, wall time [s]); the loop thread's
+    CPU time goes into the log's metadata (``loop_cpu_time_s``)."""
+    from trocar.fast import loop_kernels as LK
+
     kernel = LK.run_loop
     kernel(0, **args)  # 0 ticks: loads (or compiles) the kernel outside the timed call
     cpu0 = time.thread_time()
@@ -507,58 +525,46 @@ def simulate_fast(
         raise
     wall = time.perf_counter() - wall0
     log.metadata["loop_cpu_time_s"] = time.thread_time() - cpu0  # without time-sharing waits
-    _guard_after(guard, guard_args["guard_out"], guard_args["guard_qhold"])
-    if hasattr(plant, "advance"):
-        plant.advance(done * plant_args["nstep"])  # FastChainPlant counts its steps
-    diverged = None
-    if info[LK.I_DIV_TICK] >= 0:
-        k = int(info[LK.I_DIV_TICK])
-        kind, reason = _divergence_reason(
-            int(info[LK.I_DIV_KIND]), int(info[LK.I_DIV_JOINT]), log.q[k], log.qd[k],
-            lo, hi, qd_lim, names, fast_law.tau,
-        )  # fmt: skip
-        diverged = Divergence(k, k * control_dt, reason, kind)
-    failure = None
-    if info[LK.I_LAW_STATUS] != 0:
-        k = done
-        failure = (k, int(info[LK.I_LAW_STATUS]))
-    elif info[LK.I_PLANT_STATUS] != 0:
-        failure = (done, -1)
-    if failure is not None:
-        k, status = failure
-        message = (
-            f"law {law.name}: kernel status {status} at tick {k}"
-            if status > 0
-            else f"plant: A(q) not positive definite during tick {k}"
-        )
-        log.metadata["exception"] = message
-        _finish(log, done, control_dt, None, plant, wall, log_path)
-        if status > 0:
-            from trocar.control.law import Reference
+    return done, wall
 
-            fl = fast_law
-            ref_k = Reference(fl.x_d.copy(), fl.xd_d.copy(), fl.xdd_d.copy(), fl.p_tr.copy(),
-                              fl.pd_tr.copy())  # fmt: skip
-            fl._fail(-float(status), fl.q.copy(), fl.qd.copy(), ref_k)
-        raise ConfigurationError(message)
-    q_f, qd_f = plant.state()
-    if diverged is not None:
-        log.metadata["divergence"] = {
-            **diverged.as_dict(),
-            "q": np.asarray(q_f).tolist(),
-            "qd": np.asarray(qd_f).tolist(),
-        }
+
+def _kernel_divergence(info, log: Log, bounds, tau, control_dt: float) -> Divergence | None:
+    """The divergence the kernel found (None), worded as ``trocar.sim.loop`` words it."""
+    from trocar.fast import loop_kernels as LK
+
+    if info[LK.I_DIV_TICK] < 0:
+        return None
+    k = int(info[LK.I_DIV_TICK])
+    kind, reason = _divergence_reason(
+        int(info[LK.I_DIV_KIND]), int(info[LK.I_DIV_JOINT]), log.q[k], log.qd[k],
+        bounds.lo, bounds.hi, bounds.qd_lim, bounds.names, tau,
+    )  # fmt: skip
+    return Divergence(k, k * control_dt, reason, kind)
+
+
+def _raise_on_failure(info, done, fast_law, name, log, control_dt, plant, wall, log_path) -> None:
+    """When the law's kernel or the plant failed at tick ``done``: write the partial log, then
+    raise the fast law's own error (or a ``ConfigurationError``)."""
+    from trocar.fast import loop_kernels as LK
+
+    if info[LK.I_LAW_STATUS] != 0:
+        status = int(info[LK.I_LAW_STATUS])
+    elif info[LK.I_PLANT_STATUS] != 0:
+        status = -1
     else:
-        log.metadata["divergence"] = None
-    log.metadata["guard"] = _guard_record(log, done, control_dt, law)
-    out_log, written = _finish(log, done, control_dt, diverged, plant, wall, log_path)
-    return SimResult(
-        log=out_log,
-        metrics=path_metrics(out_log),
-        diverged=diverged,
-        log_path=written,
-        q_final=q_f,
-        qd_final=qd_f,
-        wall_time_s=wall,
-        simulated_time_s=done * control_dt,
+        return
+    message = (
+        f"law {name}: kernel status {status} at tick {done}"
+        if status > 0
+        else f"plant: A(q) not positive definite during tick {done}"
     )
+    log.metadata["exception"] = message
+    _finish(log, done, control_dt, None, plant, wall, log_path)
+    if status > 0:
+        from trocar.control.law import Reference
+
+        fl = fast_law
+        ref_k = Reference(fl.x_d.copy(), fl.xd_d.copy(), fl.xdd_d.copy(), fl.p_tr.copy(),
+                          fl.pd_tr.copy())  # fmt: skip
+        fl._fail(-float(status), fl.q.copy(), fl.qd.copy(), ref_k)
+    raise ConfigurationError(message)

@@ -296,6 +296,10 @@ def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
     return K.OK
 
 
+# A numba kernel kept whole on purpose (over 200 lines): the whole closed loop is one compiled
+# call, with no Python between ticks; its steps are the inline="always" helpers above, and the
+# ~70 arrays of its state are passed once here rather than again at every tick to a smaller
+# kernel. Each part is tested against the Python loop (tests/fast).
 @njit(cache=True)
 def run_loop(
     n_ticks, law_step_at, law_address, nk,

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from trocar.errors import ConfigurationError, NotPositiveDefiniteError
+from trocar.errors import NotPositiveDefiniteError
 from trocar.sim.plant import Plant, PlantState
+from trocar.validate import number
 
 __all__ = ["FastChainPlant"]
 
@@ -34,11 +35,10 @@ class FastChainPlant(Plant):
         from trocar.fast import kernels
         from trocar.fast.chain import pack_robot
 
-        dt = float(dt)
-        if not (np.isfinite(dt) and dt > 0):
-            raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
-        if not (np.isfinite(coulomb_velocity) and coulomb_velocity >= 0):
-            raise ConfigurationError(f"coulomb_velocity must be >= 0, got {coulomb_velocity!r}")
+        dt = number(dt, "plant step dt [s]", positive=True)
+        coulomb_velocity = number(
+            coulomb_velocity, "coulomb_velocity [m/s, rad/s]", nonnegative=True
+        )
         self.robot = robot
         self.kinematics = robot
         self.nq = robot.nq

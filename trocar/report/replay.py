@@ -22,6 +22,7 @@ import pinocchio as pin
 from trocar.errors import ConfigurationError
 from trocar.report import log_array, log_metadata, robot_name_for_log
 from trocar.robot.protocol import Robot
+from trocar.validate import number
 
 THREE_VERSION = "187"
 THREE_ASSET = "three-r187-trocar.min.js"
@@ -47,8 +48,9 @@ def frame_indices(t_s: np.ndarray, fps: float) -> np.ndarray:
     t_s = np.asarray(t_s, dtype=float)
     if t_s.ndim != 1 or t_s.size == 0:
         raise ConfigurationError(f"the log's t must be a non-empty 1-D array, got {t_s.shape}")
-    if not (math.isfinite(fps) and fps > 0):
-        raise ConfigurationError(f"fps must be a positive number of frames per second, got {fps}")
+    fps = number(
+        fps, "fps [frames/s]", "give a positive number of frames per second", positive=True
+    )
     duration = float(t_s[-1] - t_s[0])
     n = int(math.floor(duration * fps + 1e-9)) + 1
     targets = t_s[0] + np.arange(n) / fps

@@ -29,7 +29,7 @@ import importlib.metadata
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -42,6 +42,7 @@ from trocar.sim.log import Log
 from trocar.sim.metrics import Metrics, path_metrics
 from trocar.sim.plant import Plant, substep_count
 from trocar.sim.sensors import IdealSensor, JointSensor
+from trocar.validate import number
 
 
 class PathSource(Protocol):
@@ -215,49 +216,103 @@ def simulate(
     runaway or limit violation but goes on (a non-finite state or torque always stops).
     See the module docstring for divergence handling.
     """
-    control_dt = float(control_dt)
-    if not (np.isfinite(control_dt) and control_dt > 0):
-        raise ConfigurationError(f"control_dt must be finite and > 0 s, got {control_dt!r}")
-    substep_count(control_dt, plant.dt)  # refuse a plant step that does not divide the period
-    if runaway_factor <= 0 or limit_margin < 0:
-        raise ConfigurationError("runaway_factor must be > 0 and limit_margin >= 0")
+    control_dt = check_loop_arguments(law, plant, control_dt, runaway_factor, limit_margin)
     sensor = IdealSensor() if sensor is None else sensor
-    kin = plant.kinematics
-    nq = plant.nq
-    if law.nq != nq:
-        raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {nq}")
-
     n, q_start, qd_start, meta = prepare_run(
         law, plant, path, trocar, sensor, control_dt, q0, qd0, q_guess, max_steps,
         runaway_factor, limit_margin,
     )  # fmt: skip
     if metadata:
         meta.update(metadata)
-    log = Log.allocate(n, nq, meta)
-
-    q_min, q_max = kin.q_min, kin.q_max
-    margin = limit_margin * (q_max - q_min)
-    lo, hi = q_min - margin, q_max + margin
-    qd_lim = runaway_factor * kin.qd_max
-    names = [j.name for j in kin.description.joints]
-
+    log = Log.allocate(n, plant.nq, meta)
+    bounds = divergence_bounds(plant.kinematics, runaway_factor, limit_margin)
     # The whole reference, before the loop: the path and the trocar are known functions of time.
-    t_all = np.arange(n) * control_dt
-    log.t[:] = t_all
-    _sample_path(path, t_all, log)
-    pd_tr_all = _sample_trocar(trocar, t_all, log)
+    pd_tr_all = sample_reference(path, trocar, log, control_dt)
 
     plant.reset(q_start, qd_start)
     sensor.reset(control_dt, q_start, qd_start)
     law.reset()
+    done, diverged, wall = _run_ticks(
+        law, plant, sensor, log, pd_tr_all, bounds, control_dt, stop_on_divergence, log_path
+    )
+    return finish_run(log, done, control_dt, diverged, plant, law, wall, log_path)
 
+
+def check_loop_arguments(
+    law: ControlLaw, plant: Plant, control_dt: float, runaway_factor: float, limit_margin: float
+) -> float:
+    """The control period ``control_dt`` [s] as a float, checked with what every closed loop
+    checks before it starts: ``ConfigurationError`` when it is not > 0, when the plant step does
+    not divide it, when a divergence threshold is out of range or when the law and the plant
+    differ in joints."""
+    control_dt = number(control_dt, "control_dt [s]", positive=True)
+    substep_count(control_dt, plant.dt)  # refuse a plant step that does not divide the period
+    number(runaway_factor, "runaway_factor", positive=True)
+    number(limit_margin, "limit_margin", nonnegative=True)
+    if law.nq != plant.nq:
+        raise ConfigurationError(f"the law is for {law.nq} joints, the plant has {plant.nq}")
+    return control_dt
+
+
+class StateBounds(NamedTuple):
+    """Where a true state has diverged (``_check_state``), per joint."""
+
+    lo: np.ndarray
+    """Lower joint limit widened by the margin [m, rad]."""
+    hi: np.ndarray
+    """Upper joint limit widened by the margin [m, rad]."""
+    qd_lim: np.ndarray
+    """Runaway speed ``runaway_factor · qd_max`` [m/s, rad/s]."""
+    names: list[str]
+    """Joint names, for the messages."""
+
+
+def divergence_bounds(kin: Robot, runaway_factor: float, limit_margin: float) -> StateBounds:
+    """The divergence thresholds of the plant's robot ``kin`` (module docstring)."""
+    q_min, q_max = kin.q_min, kin.q_max
+    margin = limit_margin * (q_max - q_min)
+    return StateBounds(
+        q_min - margin,
+        q_max + margin,
+        runaway_factor * kin.qd_max,
+        [j.name for j in kin.description.joints],
+    )
+
+
+def sample_reference(
+    path: PathSource, trocar: TrocarSource, log: Log, control_dt: float
+) -> list[np.ndarray | None]:
+    """Fill the log's times, reference tip motion and trocar point for every tick; returns the
+    trocar velocity per tick (None where unknown)."""
+    t_all = np.arange(log.n) * control_dt
+    log.t[:] = t_all
+    _sample_path(path, t_all, log)
+    return _sample_trocar(trocar, t_all, log)
+
+
+def _run_ticks(
+    law: ControlLaw,
+    plant: Plant,
+    sensor: JointSensor,
+    log: Log,
+    pd_tr_all: list[np.ndarray | None],
+    bounds: StateBounds,
+    control_dt: float,
+    stop_on_divergence: bool,
+    log_path: str | Path | None,
+) -> tuple[int, Divergence | None, float]:
+    """The ticks of the run, each row written in place (module docstring); returns the number of
+    complete ticks, the divergence (None) and the wall time of the loop [s]. When the law or the
+    plant raises, the partial log is written (``log_path``), then the exception propagates."""
+    kin = plant.kinematics
+    lo, hi, qd_lim, names = bounds
     diverged: Divergence | None = None
     done = 0
     perf = time.perf_counter_ns
     norm = np.linalg.norm
     wall0 = time.perf_counter()
     try:
-        for k in range(n):
+        for k in range(log.n):
             q = log.q[k]
             qd = log.qd[k]
             plant.read_state(q, qd)
@@ -304,7 +359,21 @@ def simulate(
         log.metadata["exception"] = f"{type(exc).__name__}: {exc}"
         _finish(log, done, control_dt, None, plant, wall, log_path)
         raise
-    wall = time.perf_counter() - wall0
+    return done, diverged, time.perf_counter() - wall0
+
+
+def finish_run(
+    log: Log,
+    done: int,
+    control_dt: float,
+    diverged: Divergence | None,
+    plant: Plant,
+    law: ControlLaw,
+    wall: float,
+    log_path: str | Path | None,
+) -> SimResult:
+    """The result of a run that went to its end or diverged after ``done`` ticks: the final
+    state, the divergence and guard records in the metadata, the log truncated and written."""
     q_f, qd_f = plant.state()
     if diverged is not None:
         log.metadata["divergence"] = {

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import number
 
 if TYPE_CHECKING:
     from trocar.sim.log import Log
@@ -75,9 +76,8 @@ def compute_metrics(log: Log, from_s: float | None = None) -> Metrics:
     if from_s is None:
         from_s = float(log.metadata.get("metrics_from_s", 0.0) or 0.0)
     if from_s:
-        if not np.isfinite(from_s):
-            raise ConfigurationError(f"metrics from_s must be finite [s], got {from_s!r}")
-        first = int(np.searchsorted(t, float(from_s) - 1e-9))
+        from_s = number(from_s, "metrics from_s [s]")
+        first = int(np.searchsorted(t, from_s - 1e-9))
         if first >= n:
             raise ConfigurationError(
                 f"no tick at or after t = {from_s} s in the log (it ends at {t[-1]:.4f} s)"

@@ -34,6 +34,7 @@ from trocar.errors import ConfigurationError
 from trocar.robot.description import RobotDescription
 from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState
+from trocar.validate import number
 
 _MJCF_INTEGRATOR = {
     "euler": "Euler",
@@ -70,9 +71,7 @@ class MujocoPlant(Plant):
             raise ConfigurationError(
                 f"unknown MuJoCo integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}"
             )
-        dt = float(dt)
-        if not (np.isfinite(dt) and dt > 0):
-            raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
+        dt = number(dt, "plant step dt [s]", positive=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # warned below, pointing at the caller
             mjcf = build_mjcf(description, timestep=dt, integrator=_MJCF_INTEGRATOR[integrator])

@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState
+from trocar.validate import number
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
 
@@ -49,16 +50,15 @@ class PinocchioPlant(Plant):
             raise ConfigurationError(
                 f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}"
             )
-        dt = float(dt)
-        if not (np.isfinite(dt) and dt > 0):
-            raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
+        dt = number(dt, "plant step dt [s]", positive=True)
         if robot.model.nq != robot.model.nv:
             raise ConfigurationError(
                 "PinocchioPlant integrates q += dt·q̇ and needs nq == nv (revolute and prismatic "
                 f"joints only); model {robot.name!r} has nq={robot.model.nq}, nv={robot.model.nv}"
             )
-        if not (np.isfinite(coulomb_velocity) and coulomb_velocity >= 0):
-            raise ConfigurationError(f"coulomb_velocity must be >= 0, got {coulomb_velocity!r}")
+        coulomb_velocity = number(
+            coulomb_velocity, "coulomb_velocity [m/s, rad/s]", nonnegative=True
+        )
         self.robot = robot
         self.kinematics = robot
         self.nq = robot.nq

@@ -20,6 +20,7 @@ from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
+from trocar.validate import number, vector
 
 DIVISOR_RTOL = 1e-9
 """Relative tolerance on ``duration / dt`` being an integer."""
@@ -52,12 +53,8 @@ def substep_count(duration: float, dt: float) -> int:
     Raises ``ConfigurationError`` when ``duration`` is not a positive integer multiple of ``dt``
     to ``DIVISOR_RTOL`` relative (for example a 0.3 ms plant step under a 1 ms control period).
     """
-    duration = float(duration)
-    dt = float(dt)
-    if not (np.isfinite(duration) and duration > 0):
-        raise ConfigurationError(f"step duration must be finite and > 0 s, got {duration!r}")
-    if not (np.isfinite(dt) and dt > 0):
-        raise ConfigurationError(f"plant step dt must be finite and > 0 s, got {dt!r}")
+    duration = number(duration, "step duration [s]", positive=True)
+    dt = number(dt, "plant step dt [s]", positive=True)
     ratio = duration / dt
     n = round(ratio)
     if n < 1 or abs(n * dt - duration) > DIVISOR_RTOL * duration:
@@ -134,12 +131,10 @@ class Plant(ABC):
         return tau
 
     def _check_state(self, q: ArrayLike, qd: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
-        q = np.array(q, dtype=float)
-        qd = np.zeros(self.nq) if qd is None else np.array(qd, dtype=float)
-        if q.shape != (self.nq,) or qd.shape != (self.nq,):
-            raise ConfigurationError(
-                f"q and qd must have shape ({self.nq},), got {q.shape} and {qd.shape}"
-            )
-        if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qd))):
-            raise ConfigurationError(f"initial state must be finite, got q={q}, qd={qd}")
+        q = vector(q, "initial joint position q", size=self.nq)
+        qd = (
+            np.zeros(self.nq)
+            if qd is None
+            else vector(qd, "initial joint velocity qd", size=self.nq)
+        )
         return q, qd

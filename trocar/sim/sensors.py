@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 from trocar.errors import ConfigurationError
 from trocar.robot.description import RobotDescription
 from trocar.robot.protocol import Robot
+from trocar.validate import number, vector
 
 ENCODER_COUNTS = 2**16
 """Counts per revolution of the reference scenario's encoders."""
@@ -91,11 +92,12 @@ def _per_joint(
     prismatic: np.ndarray,
     revolute_default: float,
     prismatic_default: float,
+    where: str,
 ) -> np.ndarray:
+    """``value`` per joint, >= 0 (one number for all joints, or the defaults when None)."""
     if value is None:
         return np.where(prismatic, prismatic_default, revolute_default).astype(float)
-    out = np.broadcast_to(np.asarray(value, dtype=float), prismatic.shape).copy()
-    return out
+    return vector(value, where, size=prismatic.size, scalar=True, nonnegative=True)
 
 
 class Sensor:
@@ -128,28 +130,28 @@ class Sensor:
         self.prismatic = np.asarray(prismatic, dtype=bool).reshape(-1)
         self.nq = self.prismatic.size
         self.quantization = _per_joint(
-            quantization, self.prismatic, REVOLUTE_QUANTIZATION, PRISMATIC_QUANTIZATION
+            quantization,
+            self.prismatic,
+            REVOLUTE_QUANTIZATION,
+            PRISMATIC_QUANTIZATION,
+            "encoder quantization [m, rad]",
         )
-        self.sigma = _per_joint(sigma, self.prismatic, REVOLUTE_SIGMA, PRISMATIC_SIGMA)
-        if np.any(~np.isfinite(self.quantization)) or np.any(self.quantization < 0):
-            raise ConfigurationError(
-                f"quantization must be >= 0 per joint, got {self.quantization}"
-            )
-        if np.any(~np.isfinite(self.sigma)) or np.any(self.sigma < 0):
-            raise ConfigurationError(f"sigma must be >= 0 per joint, got {self.sigma}")
+        self.sigma = _per_joint(
+            sigma, self.prismatic, REVOLUTE_SIGMA, PRISMATIC_SIGMA, "sensor sigma [m, rad]"
+        )
         if velocity not in ("finite-difference", "true"):
             raise ConfigurationError(
                 f"velocity must be 'finite-difference' or 'true', got {velocity!r}"
             )
         if filter not in FILTERS:
             raise ConfigurationError(f"filter must be one of {FILTERS}, got {filter!r}")
-        if filter_cutoff_hz is not None and not (
-            np.isfinite(filter_cutoff_hz) and filter_cutoff_hz > 0
-        ):
-            raise ConfigurationError(f"filter_cutoff_hz must be > 0 Hz, got {filter_cutoff_hz!r}")
         self.seed = seed
         self.velocity = velocity
-        self.filter_cutoff_hz = None if filter_cutoff_hz is None else float(filter_cutoff_hz)
+        self.filter_cutoff_hz = (
+            None
+            if filter_cutoff_hz is None
+            else number(filter_cutoff_hz, "filter_cutoff_hz [Hz]", positive=True)
+        )
         self.filter = filter
         self._quantized = self.quantization > 0
         self._step = np.where(self._quantized, self.quantization, 1.0)
@@ -237,9 +239,7 @@ class Sensor:
         ``qd0`` [m/s, rad/s] is the velocity reported at the first tick (default 0); ``q0`` is
         unused (the first measured position starts the finite difference).
         """
-        period = float(period)
-        if not (np.isfinite(period) and period > 0):
-            raise ConfigurationError(f"sensor period must be > 0 s, got {period!r}")
+        period = number(period, "sensor period [s]", positive=True)
         self._period = period
         self._coefficients = self._design(period)
         self._rng = np.random.default_rng(self.seed)
