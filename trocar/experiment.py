@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -22,6 +23,12 @@ from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment
     TROCAR_MOTIONS,
     RunConfig,
 )
+
+if TYPE_CHECKING:
+    from trocar.paths import Path
+    from trocar.robot.protocol import Robot
+    from trocar.scenario import Scenario
+    from trocar.trocar_motion import TrocarMotion
 
 RECOMMENDED = {
     "law": "hierarchical",
@@ -198,22 +205,51 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
     raised). ``robots``: optional cache dict of loaded robots, reused across runs.
     ``prefer_compiled``: run it on the compiled loop when it has one (``compiled_config``); the
     log's metadata says which loop ran (``loop``) and holds the configuration that ran."""
-    from trocar.robot import load_robot
-    from trocar.scenario import reference_scenario
     from trocar.sim.loop import simulate
 
     if prefer_compiled:
         config = compiled_config(config) or config
+    controller, plant_robot, operated = _robots(config, {} if robots is None else robots)
+    scenario, path, trocar = _task(config, operated)
+    law = build_law(config, controller)
+    plant = build_plant(config, plant_robot)
+    sensor = build_sensor(config, controller)
+    q0 = None
+    if config.check_reachable:
+        q0 = check_reachable(controller, path, trocar, scenario.q_nom)
+    if config.fast:
+        from trocar.fast.loop import simulate_fast as simulate
+    return simulate(
+        law,
+        plant,
+        path,
+        trocar,
+        sensor=sensor,
+        control_dt=config.control_dt,
+        q0=q0,
+        q_guess=scenario.q_nom,
+        max_steps=_max_steps(config),
+        log_path=log_path,
+        metadata={
+            "config": config.as_dict(),
+            "scenario": scenario.describe(),
+            "metrics_from_s": config.settle_s,
+        },
+    )
 
-    cache = {} if robots is None else robots
 
-    def robot_for(name):
+def _robots(config: RunConfig, cache: dict) -> tuple[Robot, Robot, Robot]:
+    """(the controller's model, the plant's robot with its model error and scaling, the operated
+    robot as its file describes it), loaded once per name into ``cache``."""
+    from trocar.robot import load_robot
+
+    def robot_for(name: str) -> Robot:
         if name not in cache:
             cache[name] = load_robot(name)
         return cache[name]
 
     controller = robot_for(config.controller_robot or config.robot)
-    plant_robot = robot_for(config.robot)
+    operated = plant_robot = robot_for(config.robot)
     if config.model_error_seed is not None:
         key = (config.robot, "model_error_seed", config.model_error_seed)
         if key not in cache:
@@ -223,9 +259,16 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
         plant_robot = cache[key]
     if config.mass_scale != 1.0 or config.inertia_scale != 1.0:
         plant_robot = plant_robot.scaled(config.mass_scale, config.inertia_scale)
-    # the scenario is the operated robot's (the plant's file): a controller model of another
-    # name (an identified model of the same robot) runs the same task
-    reference = reference_scenario(robot_for(config.robot))
+    return controller, plant_robot, operated
+
+
+def _task(config: RunConfig, operated: Robot) -> tuple[Scenario, Path, TrocarMotion]:
+    """The scenario (the trocar placed as ``config`` says), the path and the trocar motion, both
+    delayed by the settle phase. The scenario is the operated robot's (the plant's file): a
+    controller model of another name (an identified model of the same robot) runs the same task."""
+    from trocar.scenario import reference_scenario
+
+    reference = reference_scenario(operated)
     scenario = reference
     if config.trocar is not None:
         scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
@@ -253,32 +296,12 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
 
         path = DelayedPath(path, config.settle_s)
         trocar = DelayedTrocar(trocar, config.settle_s)
-    law = build_law(config, controller)
-    plant = build_plant(config, plant_robot)
-    sensor = build_sensor(config, controller)
-    max_steps = None
-    if config.duration is not None:
-        capped = config.duration + config.settle_s  # the cap counts path time
-        max_steps = int(np.floor(capped / config.control_dt + 1e-9)) + 1
-    q0 = None
-    if config.check_reachable:
-        q0 = check_reachable(controller, path, trocar, scenario.q_nom)
-    if config.fast:
-        from trocar.fast.loop import simulate_fast as simulate
-    return simulate(
-        law,
-        plant,
-        path,
-        trocar,
-        sensor=sensor,
-        control_dt=config.control_dt,
-        q0=q0,
-        q_guess=scenario.q_nom,
-        max_steps=max_steps,
-        log_path=log_path,
-        metadata={
-            "config": config.as_dict(),
-            "scenario": scenario.describe(),
-            "metrics_from_s": config.settle_s,
-        },
-    )
+    return scenario, path, trocar
+
+
+def _max_steps(config: RunConfig) -> int | None:
+    """The tick cap of ``config.duration`` [s] of path time (after the settle phase)."""
+    if config.duration is None:
+        return None
+    capped = config.duration + config.settle_s  # the cap counts path time
+    return int(np.floor(capped / config.control_dt + 1e-9)) + 1

@@ -11,6 +11,8 @@ second, different excitation (validation).
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from types import ModuleType
 from typing import TYPE_CHECKING, Any
@@ -169,79 +171,34 @@ def identify(
     the reference encoders when ``noise``. ``excitation``: reuse one (``FourierExcitation``)
     instead of optimising a new one (the regressor does not depend on the parameters, so one
     excitation serves every plant of the same geometry)."""
-    from trocar.symbolic.cache import compiled_model
-
     _check_same_geometry(model, plant_robot)
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
-    module, symbolic = compiled_model(model)
-    symbolic = _symbolic_model(model, symbolic)
-    if tuple(module.BASE_PARAMETER_NAMES) != symbolic.base.names:
-        raise ConfigurationError(
-            f"the cached model of {model.name!r} ({module.__file__}) has other base parameters "
-            "than the generator gives now; delete that folder (it is regenerated)"
-        )
-    K = est.base_map(symbolic)
-    timings["model_s"] = time.perf_counter() - t0
-    t = time.perf_counter()
-    if excitation is None:
-        excitation, _ = optimise_excitation(
-            model, module, period_s=period_s, harmonics=harmonics, seed=seed
-        )
-    else:  # its own period and harmonics
-        period_s, harmonics = excitation.period_s, excitation.harmonics
-    timings["excitation_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    rec = record_excitation(
-        excitation, plant_robot, model, duration_s=periods * period_s, plant=plant,
-        noise=noise, seed=seed,
-    )  # fmt: skip
-    prepared = est.prepare(rec, excitation.period_s)
-    W = est.stack(module, prepared)
-    fit = est.fit_base(W, prepared.tau, model.nq, names=symbolic.base.names)
-    timings["estimate_s"] = time.perf_counter() - t
-    t = time.perf_counter()
-    prior_robot = _prior(model)
-    prior = est.standard_vector(prior_robot.description)
-    pi, fit_info = est.consistent_fit(fit, K, prior, model.nq)
-    timings["consistent_fit_s"] = time.perf_counter() - t
+    with _timed(timings, "model_s"):
+        module, symbolic = _regressor_model(model)
+        K = est.base_map(symbolic)
+    with _timed(timings, "excitation_s"):
+        if excitation is None:
+            excitation = _optimised_excitation(model, module, period_s, harmonics, seed)
+        period_s, harmonics = excitation.period_s, excitation.harmonics  # a given one's own
+    with _timed(timings, "estimate_s"):
+        rec = record_excitation(
+            excitation, plant_robot, model, duration_s=periods * period_s, plant=plant,
+            noise=noise, seed=seed,
+        )  # fmt: skip
+        fit = _fit_base(module, symbolic, model.nq, est.prepare(rec, excitation.period_s))
+    with _timed(timings, "consistent_fit_s"):
+        pi, fit_info, repaired = _consistent_fit(fit, K, model)
     beta_c = K @ pi
-    # validation: another excitation (another seed, a few optimiser steps), the same plant
-    val_exc, _ = optimise_excitation(
-        model, module, period_s=period_s, harmonics=harmonics, seed=seed + 1000, starts=1,
-        maxiter=10,
+    beta_nominal = K @ est.standard_vector(model.description)
+    val = _validate_on_another_excitation(
+        model, module, plant_robot, plant, noise, seed, period_s, harmonics,
+        {"wls": fit.beta, "consistent": beta_c, "nominal": beta_nominal},
     )  # fmt: skip
-    val_rec = record_excitation(
-        val_exc, plant_robot, model, plant=plant, noise=noise, seed=seed + 1000
-    )
-    val = _validation(
-        module,
-        est.prepare(val_rec, val_exc.period_s),
-        {
-            "wls": fit.beta,
-            "consistent": beta_c,
-            "nominal": K @ est.standard_vector(model.description),
-        },
-    )
-    name = name or f"{model.name}-identified"
-    notes = [
-        f"Identified by trocar identify from {periods * period_s:g} s of excitation on the "
-        f"{plant!r} plant of {plant_robot.name!r} ({'reference encoders' if noise else 'exact measurements'}), "
-        f"seed {seed}; base-regressor condition number {fit.condition:.1f}.",
-        "Inertial parameters physically consistent by construction (log-Cholesky fit); the "
-        "directions the data cannot see come from the nominal file"
-        + (" (its nearest consistent repair)" if prior_robot is not model else "")
-        + ".",
-    ]
-    text = identified_robot_text(model, pi, name, notes)
-    from trocar.robot.description import LinkInertia
-    from trocar.robot.inertia import check_link
-    from trocar.symbolic.chain import STANDARD
-
-    links = [
-        check_link(LinkInertia(**dict(zip(STANDARD, pi[13 * j : 13 * j + 13], strict=True))), j)
-        for j in range(model.nq)
-    ]
+    notes = _notes(model, plant_robot, plant, noise, seed, periods * period_s, fit.condition,
+                   repaired=repaired)  # fmt: skip
+    text = identified_robot_text(model, pi, name or f"{model.name}-identified", notes)
+    consistent_links = _consistent_links(pi, model.nq)
     timings["total_s"] = time.perf_counter() - t0
     info = {
         "nominal": model.name,
@@ -255,24 +212,128 @@ def identify(
         "saturated_ticks": rec.saturated,
         "tracking_rms": rec.tracking_rms.tolist(),
         "consistent_fit": fit_info,
-        "prior_repaired": prior_robot is not model,
+        "prior_repaired": repaired,
         "timings": timings,
     }
+    # MuJoCo simulates the nearest consistent repair of an inconsistent file: that is its truth
+    truth = consistent_robot(plant_robot) if plant == "mujoco" else plant_robot
     return IdentificationResult(
         names=symbolic.base.names,
         beta_wls=fit.beta,
         beta_consistent=beta_c,
-        # MuJoCo simulates the nearest consistent repair of an inconsistent file: that is its truth
-        beta_truth=K
-        @ est.standard_vector(
-            (consistent_robot(plant_robot) if plant == "mujoco" else plant_robot).description
-        ),
-        beta_nominal=K @ est.standard_vector(model.description),
+        beta_truth=K @ est.standard_vector(truth.description),
+        beta_nominal=beta_nominal,
         relative_std=fit.relative_std,
         condition=fit.condition,
         standard=pi,
         validation=val,
-        consistent_links=[link.consistent for link in links],
+        consistent_links=consistent_links,
         robot_text=text,
         info=info,
     )
+
+
+def _regressor_model(model: Robot) -> tuple[ModuleType, SymbolicModel]:
+    """The compiled regressor of ``model`` and its symbolic model, checked to agree."""
+    from trocar.symbolic.cache import compiled_model
+
+    module, symbolic = compiled_model(model)
+    symbolic = _symbolic_model(model, symbolic)
+    if tuple(module.BASE_PARAMETER_NAMES) != symbolic.base.names:
+        raise ConfigurationError(
+            f"the cached model of {model.name!r} ({module.__file__}) has other base parameters "
+            "than the generator gives now; delete that folder (it is regenerated)"
+        )
+    return module, symbolic
+
+
+@contextmanager
+def _timed(timings: dict[str, float], key: str) -> Iterator[None]:
+    """Record the wall time of the block [s] as ``timings[key]``."""
+    t = time.perf_counter()
+    yield
+    timings[key] = time.perf_counter() - t
+
+
+def _consistent_fit(
+    fit: est.BaseEstimate, K: np.ndarray, model: Robot
+) -> tuple[np.ndarray, dict[str, Any], bool]:
+    """The consistent standard parameters of the fit, from the nominal ones (made consistent if
+    they are not) as the prior; the fit's report; whether the prior needed that repair."""
+    prior_robot = _prior(model)
+    pi, info = est.consistent_fit(fit, K, est.standard_vector(prior_robot.description), model.nq)
+    return pi, info, prior_robot is not model
+
+
+def _optimised_excitation(
+    model: Robot, module: ModuleType, period_s: float, harmonics: int, seed: int
+) -> FourierExcitation:
+    """An excitation of ``period_s`` [s] and ``harmonics`` optimised on the base regressor."""
+    return optimise_excitation(model, module, period_s=period_s, harmonics=harmonics, seed=seed)[0]
+
+
+def _fit_base(
+    module: ModuleType, symbolic: SymbolicModel, nq: int, prepared: est.Prepared
+) -> est.BaseEstimate:
+    """Weighted least squares of the base parameters on a prepared recording."""
+    W = est.stack(module, prepared)
+    return est.fit_base(W, prepared.tau, nq, names=symbolic.base.names)
+
+
+def _validate_on_another_excitation(
+    model: Robot,
+    module: ModuleType,
+    plant_robot: Robot,
+    plant: str,
+    noise: bool,
+    seed: int,
+    period_s: float,
+    harmonics: int,
+    betas: dict[str, np.ndarray],
+) -> dict[str, dict[str, Any]]:
+    """The torque prediction errors of ``betas`` on another excitation (another seed, a few
+    optimiser steps) of the same plant."""
+    val_exc, _ = optimise_excitation(
+        model, module, period_s=period_s, harmonics=harmonics, seed=seed + 1000, starts=1,
+        maxiter=10,
+    )  # fmt: skip
+    val_rec = record_excitation(
+        val_exc, plant_robot, model, plant=plant, noise=noise, seed=seed + 1000
+    )
+    return _validation(module, est.prepare(val_rec, val_exc.period_s), betas)
+
+
+def _notes(
+    model: Robot,
+    plant_robot: Robot,
+    plant: str,
+    noise: bool,
+    seed: int,
+    excitation_s: float,
+    condition: float,
+    *,
+    repaired: bool,
+) -> list[str]:
+    """The notes of the identified robot file: how it was identified."""
+    return [
+        f"Identified by trocar identify from {excitation_s:g} s of excitation on the "
+        f"{plant!r} plant of {plant_robot.name!r} ({'reference encoders' if noise else 'exact measurements'}), "
+        f"seed {seed}; base-regressor condition number {condition:.1f}.",
+        "Inertial parameters physically consistent by construction (log-Cholesky fit); the "
+        "directions the data cannot see come from the nominal file"
+        + (" (its nearest consistent repair)" if repaired else "")
+        + ".",
+    ]
+
+
+def _consistent_links(pi: np.ndarray, nq: int) -> list[bool]:
+    """Whether each link's 13 standard parameters of ``pi`` are physically consistent."""
+    from trocar.robot.description import LinkInertia
+    from trocar.robot.inertia import check_link
+    from trocar.symbolic.chain import STANDARD
+
+    links = [
+        check_link(LinkInertia(**dict(zip(STANDARD, pi[13 * j : 13 * j + 13], strict=True))), j)
+        for j in range(nq)
+    ]
+    return [link.consistent for link in links]

@@ -84,6 +84,42 @@ def replay_data(
     Only samples whose ``t``, ``q``, ``x``, ``x_d`` and ``p_tr`` are finite are shown (a diverged run is
     replayed up to its last finite sample).
     """
+    t, q, x, x_d, p_tr = _checked_arrays(log, robot)
+    n = t.shape[0]
+    e = log_array(log, "e", required=False)
+    if e is None:
+        e = np.linalg.norm(x - x_d, axis=1)
+    D = log_array(log, "D", required=False)
+
+    finite = (
+        np.isfinite(t)
+        & np.all(np.isfinite(q), axis=1)
+        & np.all(np.isfinite(np.hstack([x, x_d, p_tr])), axis=1)
+    )
+    if not finite.any():
+        raise ConfigurationError("the log has no sample with finite q, x, x_d and p_tr to replay")
+    keep = np.flatnonzero(finite)
+    idx = keep[frame_indices(t[keep], fps)]
+    origins, tip = _frames(robot, q[idx])
+    return {
+        "title": title or "trocar replay",
+        "subtitle": _subtitle(log, robot, f"{t[keep[-1]] - t[keep[0]]:.3f} s, {n} samples"),
+        "quantum_m": QUANTUM_M,
+        "frames": int(idx.size),
+        "origins_per_frame": int(origins.shape[1]),
+        "t_s": [round(float(v), 4) for v in t[idx]],
+        "e_mm": _mm(e[idx], idx.size),
+        "D_mm": _mm(None if D is None else D[idx], idx.size),
+        "origins": _quantised(origins),
+        "tip": _quantised(tip),
+        "x": _quantised(x[idx]),
+        "x_d": _quantised(x_d[idx]),
+        "p_tr": _quantised(p_tr[idx]),
+    }
+
+
+def _checked_arrays(log: Any, robot: Robot) -> tuple[np.ndarray, ...]:
+    """The log's t, q, x, x_d and p_tr, their shapes checked against each other and ``robot``."""
     t = log_array(log, "t")
     q = log_array(log, "q")
     n = t.shape[0]
@@ -100,64 +136,41 @@ def replay_data(
     for name, arr in (("x", x), ("x_d", x_d), ("p_tr", p_tr)):
         if arr.shape != (n, 3):
             raise ConfigurationError(f"the log's {name} must have shape ({n}, 3), got {arr.shape}")
-    e = log_array(log, "e", required=False)
-    if e is None:
-        e = np.linalg.norm(x - x_d, axis=1)
-    D = log_array(log, "D", required=False)
+    return t, q, x, x_d, p_tr
 
-    finite = (
-        np.isfinite(t)
-        & np.all(np.isfinite(q), axis=1)
-        & np.all(np.isfinite(np.hstack([x, x_d, p_tr])), axis=1)
-    )
-    if not finite.any():
-        raise ConfigurationError("the log has no sample with finite q, x, x_d and p_tr to replay")
-    keep = np.flatnonzero(finite)
-    idx = keep[frame_indices(t[keep], fps)]
 
+def _frames(robot: Robot, q_frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame, the joint origins (the base origin, then one per joint) and the tip, in the base
+    frame [m]: (frames, njoints, 3) and (frames, 3)."""
     model = robot.model
     data = robot.new_data()
     tip_id = robot.tip_frame_id
     n_origins = model.njoints  # the base (universe) origin, then one per joint
-    origins = np.empty((idx.size, n_origins, 3))
-    tip = np.empty((idx.size, 3))
-    for k, i in enumerate(idx):
-        pin.framesForwardKinematics(model, data, q[i])
+    origins = np.empty((len(q_frames), n_origins, 3))
+    tip = np.empty((len(q_frames), 3))
+    for k, q in enumerate(q_frames):
+        pin.framesForwardKinematics(model, data, q)
         for j in range(n_origins):
             origins[k, j] = data.oMi[j].translation
         tip[k] = data.oMf[tip_id].translation
+    return origins, tip
 
+
+def _subtitle(log: Any, robot: Robot, extent: str) -> str:
+    """'robot NAME · law NAME · path NAME · extent', from the log's metadata."""
     meta = log_metadata(log)
     law = meta.get("law")
     law_name = law.get("name", "") if isinstance(law, dict) else (law or "")
     path = meta.get("path")
     path_name = path.get("name", "") if isinstance(path, dict) else (path or "")
     robot_name = robot_name_for_log(log) or robot.name
-    subtitle = " · ".join(
-        s
-        for s in (
-            f"robot {robot_name}",
-            f"law {law_name}" if law_name else "",
-            f"path {path_name}" if path_name else "",
-            f"{t[keep[-1]] - t[keep[0]]:.3f} s, {n} samples",
-        )
-        if s
+    parts = (
+        f"robot {robot_name}",
+        f"law {law_name}" if law_name else "",
+        f"path {path_name}" if path_name else "",
+        extent,
     )
-    return {
-        "title": title or "trocar replay",
-        "subtitle": subtitle,
-        "quantum_m": QUANTUM_M,
-        "frames": int(idx.size),
-        "origins_per_frame": int(n_origins),
-        "t_s": [round(float(v), 4) for v in t[idx]],
-        "e_mm": _mm(e[idx], idx.size),
-        "D_mm": _mm(None if D is None else D[idx], idx.size),
-        "origins": _quantised(origins),
-        "tip": _quantised(tip),
-        "x": _quantised(x[idx]),
-        "x_d": _quantised(x_d[idx]),
-        "p_tr": _quantised(p_tr[idx]),
-    }
+    return " · ".join(s for s in parts if s)
 
 
 def _asset(name: str) -> str:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from trocar.control.opspace import DEFAULT_ALPHA, DEFAULT_KD, DEFAULT_KP
 from trocar.experiment import NOISE_CONDITIONS, RunConfig
 from trocar.report.batch import Row, run_batch
 from trocar.report.compare import loop_words, relative_increment, robot_tau_max
@@ -316,14 +317,42 @@ def render_report(
         "",
         "Reference scenario (docs/paper.md): Pinocchio plant with the published parameters and FV "
         "friction, integrated by RK4 at 0.1 ms; controller at 1 kHz with zero-order hold; paper "
-        "gains K_p = 3000, K_d = 25, α = −4600 unless stated. *literal*: eq. (15) as printed "
+        f"gains K_p = {DEFAULT_KP:g}, K_d = {DEFAULT_KD:g}, α = −{-DEFAULT_ALPHA:g} unless stated. "
+        "*literal*: eq. (15) as printed "
         "(Γ_null = α∇φ); *compensated*: Γ_null = α∇φ + b + g. Noise (reference scenario): 16-bit "
         "encoders + σ = 1e-4 rad (1e-5 m), velocity by finite difference; *+filter*: 2nd-order "
         "Butterworth low-pass on the velocity. Friction is not compensated in the grid (eq. 1 "
         "has none); it is in the *exact-model* rows.",
+    ]
+    lines += ["", "## The grid (all lengths in mm)", ""]
+    lines += _grid_table(rows)
+    lines += ["", "## Exact model, friction compensated (ideal sensing)", ""]
+    lines += _exact_table(rows)
+    lines += ["", "## Our numbers beside the paper's", ""]
+    lines += _comparison(rows, summary)
+    lines += ["", "## The α sweep (§3.4), line path", ""]
+    lines += _sweep_table(rows)
+    lines += ["", "### What the sweep says, reading by reading", ""]
+    lines += _trend_text(summary["trends"])
+    if figures_written:
+        lines += ["", "## Figures", ""]
+        lines += [f"- ![{f}]({f})" for f in figures_written]
+    failed = [r for r in rows if r["status"] != "ok"]
+    if failed:
+        lines += ["", "## Runs that did not finish", ""]
+        lines += [f"- `{r['label']}`: {r['status']}: {r.get('error')}" for r in failed]
+    lines += [
         "",
-        "## The grid (all lengths in mm)",
+        "Every number above comes from `metrics.json` in this folder, and every run's log is in "
+        "`logs/` (format: docs/log_format.md). Regenerate with `trocar reproduce --out DIR`.",
         "",
+    ]
+    return "\n".join(lines)
+
+
+def _grid_table(rows: Sequence[Row]) -> list[str]:
+    """The grid: path × reading × sensing, every metric in mm."""
+    lines = [
         "| path | reading | sensing | tracking max | tracking RMS | D max | D RMS | Σ RMS Δτ | "
         "saturations | status |",
         "|---|---|---|---|---|---|---|---|---|---|",
@@ -341,10 +370,13 @@ def render_report(
             f"{'—' if inc is None else f'{sum(inc):.3g}'} | {m.get('saturation_count', '—')} | "
             f"{r['status']}{': ' + r['error'] if r.get('error') else ''} |"
         )
-    lines += [
-        "",
-        "## Exact model, friction compensated (ideal sensing)",
-        "",
+    return lines
+
+
+def _exact_table(rows: Sequence[Row]) -> list[str]:
+    """The exact-model runs (with and without the zero-order-hold compensation), and what the
+    5 kHz run says about the remaining error."""
+    lines = [
         "| path | reading | zero-order hold | tracking max [mm] | D max [mm] | status |",
         "|---|---|---|---|---|---|",
     ]
@@ -372,26 +404,7 @@ def render_report(
             "the middle of the period it acts over (`trocar.control.zoh`, `+zoh` rows above) "
             "cancels that first-order term at 1 kHz.",
         ]
-    lines += ["", "## Our numbers beside the paper's", ""]
-    lines += _comparison(rows, summary)
-    lines += ["", "## The α sweep (§3.4), line path", ""]
-    lines += _sweep_table(rows)
-    lines += ["", "### What the sweep says, reading by reading", ""]
-    lines += _trend_text(summary["trends"])
-    if figures_written:
-        lines += ["", "## Figures", ""]
-        lines += [f"- ![{f}]({f})" for f in figures_written]
-    failed = [r for r in rows if r["status"] != "ok"]
-    if failed:
-        lines += ["", "## Runs that did not finish", ""]
-        lines += [f"- `{r['label']}`: {r['status']}: {r.get('error')}" for r in failed]
-    lines += [
-        "",
-        "Every number above comes from `metrics.json` in this folder, and every run's log is in "
-        "`logs/` (format: docs/log_format.md). Regenerate with `trocar reproduce --out DIR`.",
-        "",
-    ]
-    return "\n".join(lines)
+    return lines
 
 
 def _comparison(rows: Sequence[Row], summary: dict[str, Any]) -> list[str]:

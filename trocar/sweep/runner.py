@@ -168,13 +168,7 @@ def run_sweep(
         shutil.copyfile(src, out / "sweep.toml")
     runs = spec.runs()
     store = ResultsStore(out, table_schema(spec))
-    existing = store.read()
-    done: set[str] = set()
-    if existing is not None:
-        keys = existing.column("run_key").to_pylist()
-        status = existing.column("status").to_pylist()
-        done = {k for k, s in zip(keys, status, strict=True) if not (retry_failed and s == "error")}
-    pending = [r for r in runs if r.key not in done]
+    pending = [r for r in runs if r.key not in _stored_keys(store, retry_failed)]
     n_skipped = len(runs) - len(pending)
     if limit is not None:
         pending = pending[: max(int(limit), 0)]
@@ -182,32 +176,16 @@ def run_sweep(
     if own:
         robots = {spec.robot} | {spec.fixed.get("controller_robot") or spec.robot}
         executor = LocalExecutor(robot_names=sorted(robots))
-    by_index = {r.index: r for r in pending}
     try:
         if pending:
-            workers = executor.workers
-            est = (
-                sum(expected_simulated_time(r.config) for r in pending) / len(pending)
-            ) * ASSUMED_WALL_PER_SIM
-            size = chunk or chunk_size(len(pending), workers, est)
-            chunks = [
-                [Task(r.index, r.key, r.config, prefer_compiled) for r in pending[i : i + size]]
-                for i in range(0, len(pending), size)
-            ]
-            with Progress(len(pending), "runs", enabled=progress) as bar:
-                for outcomes in executor.map_chunks(chunks):
-                    rows = [make_row(by_index[o["run_index"]], o, spec) for o in outcomes]
-                    store.append(rows)
-                    for row in rows:
-                        bar.advance(f"{row['law']} {Path(row['path']).stem} #{row['run_index']}")
-                    if on_rows is not None:
-                        on_rows(rows)
+            _run_pending(spec, pending, executor, store, chunk, prefer_compiled, progress, on_rows)
     finally:
         if own:
             executor.close()
     table = store.read()
     complete = limit is None or len(pending) + n_skipped >= len(runs)
     table_path = figure_path = best = None
+    n_failed = 0
     if table is not None:
         table = _reindex(table, runs)
         best = best_settings(table, spec.report.tracking_bound_m)
@@ -217,8 +195,6 @@ def run_sweep(
                 from trocar.sweep.figures import plot_summary
 
                 figure_path = plot_summary(table, spec, out / "summary.png").path
-    n_failed = 0
-    if table is not None:
         n_failed = sum(s != "ok" for s in table.column("status").to_pylist())
     return SweepOutcome(
         out_dir=out,
@@ -232,6 +208,47 @@ def run_sweep(
         best=best,
         figure_path=figure_path,
     )
+
+
+def _stored_keys(store: ResultsStore, retry_failed: bool) -> set[str]:
+    """The run keys the results already hold (those that failed left out with
+    ``retry_failed``)."""
+    existing = store.read()
+    if existing is None:
+        return set()
+    keys = existing.column("run_key").to_pylist()
+    status = existing.column("status").to_pylist()
+    return {k for k, s in zip(keys, status, strict=True) if not (retry_failed and s == "error")}
+
+
+def _run_pending(
+    spec: SweepSpec,
+    pending: list[SweepRun],
+    executor,
+    store: ResultsStore,
+    chunk: int | None,
+    prefer_compiled: bool,
+    progress: bool,
+    on_rows: Callable[[list[dict]], None] | None,
+) -> None:
+    """Run ``pending`` on ``executor`` in chunks, storing each chunk's rows as it completes."""
+    by_index = {r.index: r for r in pending}
+    est = (
+        sum(expected_simulated_time(r.config) for r in pending) / len(pending)
+    ) * ASSUMED_WALL_PER_SIM
+    size = chunk or chunk_size(len(pending), executor.workers, est)
+    chunks = [
+        [Task(r.index, r.key, r.config, prefer_compiled) for r in pending[i : i + size]]
+        for i in range(0, len(pending), size)
+    ]
+    with Progress(len(pending), "runs", enabled=progress) as bar:
+        for outcomes in executor.map_chunks(chunks):
+            rows = [make_row(by_index[o["run_index"]], o, spec) for o in outcomes]
+            store.append(rows)
+            for row in rows:
+                bar.advance(f"{row['law']} {Path(row['path']).stem} #{row['run_index']}")
+            if on_rows is not None:
+                on_rows(rows)
 
 
 def _reindex(table, runs: list[SweepRun]):
