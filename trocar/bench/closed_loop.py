@@ -91,6 +91,10 @@ def _metric_diffs(m: Metrics, f: Metrics) -> dict[str, float]:
     return out
 
 
+Case = tuple[str, str, float]
+"""(plant, integrator, plant step [s]) of one closed-loop case."""
+
+
 class _Helix(NamedTuple):
     """What every closed-loop run of the benchmark shares."""
 
@@ -105,7 +109,7 @@ def bench_closed_loop(
     duration: float | None = None,
     repeats: int = 3,
     baseline_duration: float = 2.0,
-    cases: Iterable[tuple[str, str, float]] = CLOSED_LOOP_CASES,
+    cases: Iterable[Case] = CLOSED_LOOP_CASES,
 ) -> dict[str, Any]:
     """Real-time factor of the reference helix (D2M2, 1 kHz control, ideal sensor, torque limits)
     through ``trocar.fast.loop.simulate_fast``, per plant and plant step, each checked against the
@@ -142,18 +146,13 @@ def _steps(seconds: float | None) -> int | None:
 
 
 def _fast_run(
-    helix: _Helix,
-    fast_law: FastLaw,
-    kind: str,
-    integ: str,
-    dt: float,
-    duration: float | None,
-    n: int,
+    helix: _Helix, fast_law: FastLaw, case: Case, duration: float | None, n: int
 ) -> tuple[SimResult, Metrics, float, float]:
     """The last of ``n`` runs on a fresh plant, its metrics, the median RTF and CPU RTF."""
     from trocar.errors import TrocarError
     from trocar.fast.loop import simulate_fast
 
+    kind, integ, dt = case
     plant = _plant(kind, helix.robot, dt, integ)
     rtf, cpu = [], []
     for _ in range(n):
@@ -170,17 +169,12 @@ def _fast_run(
 
 
 def _case_row(
-    helix: _Helix,
-    fast_law: FastLaw,
-    kind: str,
-    integ: str,
-    dt: float,
-    duration: float | None,
-    repeats: int,
+    helix: _Helix, fast_law: FastLaw, case: Case, duration: float | None, repeats: int
 ) -> dict[str, Any]:
     """One plant and plant step: its RTF and metrics, and those at a ten times finer step."""
-    res, metrics, rtf, cpu = _fast_run(helix, fast_law, kind, integ, dt, duration, repeats)
-    _, fine_metrics, rtf_fine, _ = _fast_run(helix, fast_law, kind, integ, dt / 10, duration, 1)
+    kind, integ, dt = case
+    res, metrics, rtf, cpu = _fast_run(helix, fast_law, case, duration, repeats)
+    _, fine_metrics, rtf_fine, _ = _fast_run(helix, fast_law, (kind, integ, dt / 10), duration, 1)
     diffs = _metric_diffs(metrics, fine_metrics)
     return {
         "plant": kind,

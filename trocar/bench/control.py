@@ -269,19 +269,8 @@ def _baseline(
     """Eq. (15): the frozen ``StraightforwardDecoupling``; the other laws: the library's own."""
     if name.startswith("decoupling-"):
         base = StraightforwardDecoupling(robot, reading=name.split("-", 1)[1])
-
-        def eq15_fn(
-            q: np.ndarray,
-            qd: np.ndarray,
-            xd: np.ndarray,
-            xdd: np.ndarray,
-            xddd: np.ndarray,
-            p: np.ndarray,
-            _b: StraightforwardDecoupling = base,
-        ) -> np.ndarray:
-            return _b.torque(q, qd, xd, xdd, xddd, p)
-
-        return _Baseline(eq15_fn, cycle, "straightforward (frozen: Pinocchio calls + NumPy + inv)")
+        label = "straightforward (frozen: Pinocchio calls + NumPy + inv)"
+        return _Baseline(base.torque, cycle, label)
 
     def library_fn(
         q: np.ndarray, qd: np.ndarray, ref: Reference, _l: ControlLaw = library
