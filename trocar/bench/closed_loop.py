@@ -126,9 +126,7 @@ def bench_closed_loop(
 
     helix = _Helix(*_helix())
     fast_law = make_fast_law(law_name, helix.robot, tau_limit=helix.robot.tau_max)
-    rows = [
-        _case_row(helix, fast_law, kind, integ, dt, duration, repeats) for kind, integ, dt in cases
-    ]
+    rows = [_case_row(helix, fast_law, case, duration, repeats) for case in cases]
     return {
         "benchmark": "closed loop, reference helix (D2M2), 1 kHz control, ideal sensor",
         "law": law_name,
