@@ -10,8 +10,9 @@ import pytest
 
 import trocar
 from trocar.control.law import Reference
-from trocar.control.registry import make_law
+from trocar.control.registry import law_names, make_law
 from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
+from trocar.fast.registry import fast_law_names, make_fast_law
 
 
 @pytest.fixture(scope="module")
@@ -29,9 +30,7 @@ def _reference():
     )
 
 
-@pytest.mark.parametrize(
-    "law", ["decoupling-compensated", "hierarchical", "augmented", "damped-posture"]
-)
+@pytest.mark.parametrize("law", law_names())
 def test_straightforward_laws_raise_the_one_error(bad_robot, law):
     q = np.array([0.0, 0.3, -0.6, 0.2, 0.1])
     with pytest.raises(
@@ -42,13 +41,18 @@ def test_straightforward_laws_raise_the_one_error(bad_robot, law):
     assert isinstance(err.value, ConfigurationError) and isinstance(err.value, TrocarError)
 
 
-def test_compiled_law_and_plant_raise_the_one_error(bad_robot):
+@pytest.mark.parametrize("law", fast_law_names())
+def test_compiled_laws_raise_the_one_error(bad_robot, law):
+    q = np.array([0.0, 0.3, -0.6, 0.2, 0.1])
+    with pytest.raises(NotPositiveDefiniteError, match="not positive definite at q =") as err:
+        make_fast_law(law, bad_robot).compute(q, np.zeros(5), _reference())
+    assert err.value.q == pytest.approx(q.tolist())
+
+
+def test_compiled_plant_raises_the_one_error(bad_robot):
     from trocar.fast.plant import FastChainPlant
-    from trocar.fast.registry import make_fast_law
 
     q = np.array([0.0, 0.3, -0.6, 0.2, 0.1])
-    with pytest.raises(NotPositiveDefiniteError, match="not positive definite at q ="):
-        make_fast_law("hierarchical", bad_robot).compute(q, np.zeros(5), _reference())
     plant = FastChainPlant(bad_robot, dt=1e-4)
     plant.reset(q, np.zeros(5))
     with pytest.raises(NotPositiveDefiniteError, match="plant's inertial parameters"):

@@ -11,29 +11,16 @@ import numpy as np
 import pytest
 
 from tests.fast.conftest import random_state
+from tests.fast.parity import RTOL, random_reference
+from tests.fast.parity import rel as _rel
 from trocar.control.decoupling import DecouplingLaw
 from trocar.control.law import Reference
 from trocar.errors import ConfigurationError
 from trocar.fast import FastDecouplingLaw, fast_law_names, make_fast_law
 
-RTOL = 1e-9
-
-
-def _rel(a, b) -> float:
-    return float(np.linalg.norm(np.asarray(a) - np.asarray(b)) / max(np.linalg.norm(b), 1e-300))
-
 
 def _reference(robot, rng, q):
-    """A reference near the current tip, the trocar near the instrument."""
-    x = robot.tip_position(q)
-    line = robot.instrument_line(q)
-    return Reference(
-        x + rng.normal(scale=0.01, size=3),
-        rng.normal(scale=0.1, size=3),
-        rng.normal(scale=0.5, size=3),
-        line.origin_in_base + 0.6 * line.length * line.direction_in_base
-        + rng.normal(scale=0.005, size=3),
-    )  # fmt: skip
+    return random_reference(robot, rng, q, moving=False)
 
 
 OPTIONS = [

@@ -68,8 +68,11 @@ class FastLaw(ControlLaw):
         constants = kernels.constants.pack(reference, n)
         nk = int(constants.shape[0])
         o_p, o_k, o_s, o_t, o_w, total = K.buffer_layout(n, nk)
-        buf = np.zeros(total)
-        self._buffer = buf
+        head = K.ENTRY_WORDS
+        whole = np.zeros(head + total)
+        whole[:head].view(np.int64)[0] = int(kernels.step_at.address)
+        buf = whole[head:]
+        self._buffer = whole
         self._P = buf[o_p:o_k].reshape(n + 1, ROW)
         self._P[:] = pack_robot(robot).rows
         self._K = buf[o_k:o_s]
@@ -93,7 +96,8 @@ class FastLaw(ControlLaw):
         self._step = kernels.step
         self._step_at = kernels.step_at
         self.step_at_address = int(kernels.step_at.address)
-        """C entry point of the kernel's buffer twin (``STEP_AT``), for compiled callers."""
+        """C entry point of the kernel's buffer twin (``STEP_AT``), for compiled callers (also
+        in the word before the buffer, for ``step()``)."""
         self._run_step_at = K.run_step_at
         self._kernels = K
 
@@ -148,7 +152,7 @@ class FastLaw(ControlLaw):
     def step(self) -> float:
         """Torque of the state in ``self.state`` into ``self.tau``; returns D [m]. Allocates
         nothing."""
-        D = self._run_step_at(self.step_at_address, self._address, self.nq, self._nk)
+        D = self._run_step_at(self._address, self.nq, self._nk)
         if not D >= 0.0:
             ref = Reference(self.x_d, self.xd_d, self.xdd_d, self.p_tr, self.pd_tr)
             self._fail(D, self.q, self.qd, ref)

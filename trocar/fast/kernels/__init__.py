@@ -27,6 +27,7 @@ float64 array ``ws`` whose row blocks (``rows(nq)``) hold each quantity, indexed
 from __future__ import annotations
 
 from trocar.fast.kernels.buffer import (
+    ENTRY_WORDS,
     STEP_AT,
     _buffer_views,
     buffer_arguments,
@@ -96,6 +97,7 @@ from trocar.fast.kernels.linalg import _cho_solve, _cholesky, min_eigenvalue, ta
 
 __all__ = [
     "BAD_INPUT",
+    "ENTRY_WORDS",
     "BAD_SHAPE",
     "L_A",
     "L_F",

@@ -4,9 +4,10 @@ the workspace; and the law kernels' entry point over it.
 
 Every law kernel has a twin ``<kernel>_at(address, n, nk) -> D``: a C function (``numba.cfunc``
 of signature ``STEP_AT``) that views the buffer at ``address`` and runs the kernel on it. Its
-address is all a caller needs: ``FastLaw.step()`` and the compiled closed loop
-(``trocar.fast.loop_kernels.run_loop``) call it through ``call_step_at``, so neither has a list
-of laws to keep, and nothing is allocated per call.
+address is all a caller needs: ``FastLaw.step()`` (through ``run_step_at``, which reads it from
+the word before the buffer) and the compiled closed loop (``trocar.fast.loop_kernels.run_loop``)
+call it through ``call_step_at``, so neither has a list of laws to keep, and nothing is allocated
+per call.
 """
 
 from __future__ import annotations
@@ -55,9 +56,28 @@ def call_step_at(typingctx, fn, address, n, nk):
     return sig, codegen
 
 
+@intrinsic
+def _i64_pointer(typingctx, address):
+    """The integer ``address`` as an ``int64*``."""
+    sig = types.CPointer(types.int64)(address)
+
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
+
+    return sig, codegen
+
+
+ENTRY_WORDS = 1
+"""int64 words just before a law buffer: the address of its kernel's ``STEP_AT`` entry point
+(``FastLaw`` writes it), so that ``run_step_at`` needs only the three integers of the entry
+point itself (each argument of a call from Python costs numba's dispatcher ~30 ns)."""
+
+
 @njit(cache=True)
-def run_step_at(fn, address, n, nk):
-    """``call_step_at`` from Python: four integers in, D out, nothing allocated."""
+def run_step_at(address, n, nk):
+    """From Python: the law kernel on the buffer at ``address``, through the entry point whose
+    address the word before the buffer holds. Three integers in, D out, nothing allocated."""
+    fn = carray(_i64_pointer(address - 8 * ENTRY_WORDS), (ENTRY_WORDS,))[0]
     return call_step_at(fn, address, n, nk)
 
 
