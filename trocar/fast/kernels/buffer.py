@@ -24,15 +24,24 @@ STEP_AT = types.float64(types.int64, types.int64, types.int64)
 −status on failure)."""
 
 
-@intrinsic
-def _f64_pointer(typingctx, address):
-    """The integer ``address`` as a ``float64*`` (so that ``carray`` can view it)."""
-    sig = types.CPointer(types.float64)(address)
+def _pointer_cast(dtype):
+    """An intrinsic that casts an integer address to a ``dtype*`` (so that ``carray`` can view
+    it)."""
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    @intrinsic
+    def cast(typingctx, address):
+        sig = types.CPointer(dtype)(address)
 
-    return sig, codegen
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+
+        return sig, codegen
+
+    return cast
+
+
+_f64_pointer = _pointer_cast(types.float64)
+_i64_pointer = _pointer_cast(types.int64)
 
 
 @intrinsic
@@ -52,17 +61,6 @@ def call_step_at(typingctx, fn, address, n, nk):
             for v, t in zip(args[1:], signature.args[1:], strict=True)
         ]
         return builder.call(f, rest)
-
-    return sig, codegen
-
-
-@intrinsic
-def _i64_pointer(typingctx, address):
-    """The integer ``address`` as an ``int64*``."""
-    sig = types.CPointer(types.int64)(address)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
 
     return sig, codegen
 

@@ -51,7 +51,19 @@ from trocar.fast.kernels.layout import (
     V_NLE,
     rows,
 )
-from trocar.fast.kernels.vec3 import add, cross, dot, g3, p3, scale, sub
+from trocar.fast.kernels.vec3 import (
+    add,
+    cross,
+    dot,
+    g3,
+    g9,
+    mat_mul,
+    mat_mul_t,
+    mat_vec,
+    p3,
+    scale,
+    sub,
+)
 
 IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 """The base frame's rotation, row-major."""
@@ -83,29 +95,17 @@ def tip_and_origin(P, q):
     r = IDENTITY
     p = (0.0, 0.0, 0.0)
     for j in range(n):
-        r, p, z = joint_frame(P, j, r, p, q[j])
+        r, p, sw, sv = joint_frame(P, j, r, p, q[j])
     return tip_point(P, n, r, p), p
 
 
 @njit(cache=True, inline="always")
 def joint_frame(P, j, r, pp, qj):
     """Frame of joint ``j`` at joint value ``qj`` [m, rad] from its parent's rotation ``r``
-    (row-major 9-tuple) and origin ``pp`` [m]: (rotation, origin, z axis), base frame."""
+    (row-major 9-tuple) and origin ``pp`` [m]: (rotation, origin, motion subspace (angular,
+    linear) about the base origin), base frame."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
-    o = C.R0
-    a00, a01, a02 = P[j, o], P[j, o + 1], P[j, o + 2]
-    a10, a11, a12 = P[j, o + 3], P[j, o + 4], P[j, o + 5]
-    a20, a21, a22 = P[j, o + 6], P[j, o + 7], P[j, o + 8]
-    # Rt = Rparent @ R0
-    t00 = r00 * a00 + r01 * a10 + r02 * a20
-    t01 = r00 * a01 + r01 * a11 + r02 * a21
-    t02 = r00 * a02 + r01 * a12 + r02 * a22
-    t10 = r10 * a00 + r11 * a10 + r12 * a20
-    t11 = r10 * a01 + r11 * a11 + r12 * a21
-    t12 = r10 * a02 + r11 * a12 + r12 * a22
-    t20 = r20 * a00 + r21 * a10 + r22 * a20
-    t21 = r20 * a01 + r21 * a11 + r22 * a21
-    t22 = r20 * a02 + r21 * a12 + r22 * a22
+    t00, t01, t02, t10, t11, t12, t20, t21, t22 = mat_mul(r, g9(P, j, C.R0))  # Rparent R0
     px, py, pz = P[j, C.P0], P[j, C.P0 + 1], P[j, C.P0 + 2]
     p = (
         pp[0] + r00 * px + r01 * py + r02 * pz,
@@ -114,7 +114,8 @@ def joint_frame(P, j, r, pp, qj):
     )
     z = (t02, t12, t22)
     if P[j, C.SIGMA] != 0.0:  # prismatic: a translation along z
-        return (t00, t01, t02, t10, t11, t12, t20, t21, t22), add(p, scale(qj, z)), z
+        rt = (t00, t01, t02, t10, t11, t12, t20, t21, t22)
+        return rt, add(p, scale(qj, z)), (0.0, 0.0, 0.0), z
     c = math.cos(qj)
     s = math.sin(qj)
     rotated = (
@@ -128,7 +129,7 @@ def joint_frame(P, j, r, pp, qj):
         c * t21 - s * t20,
         t22,
     )
-    return rotated, p, z
+    return rotated, p, z, cross(p, z)
 
 
 @njit(cache=True, inline="always")
@@ -156,13 +157,7 @@ def _chain(P, q, qd, p_tr, ws, full):
     aw = (0.0, 0.0, 0.0)
     ao = (0.0, 0.0, 0.0)
     for j in range(n):
-        r, p, z = joint_frame(P, j, r, p, q[j])
-        if P[j, C.SIGMA] != 0.0:
-            sw = (0.0, 0.0, 0.0)
-            sv = z
-        else:
-            sw = z
-            sv = cross(p, z)
+        r, p, sw, sv = joint_frame(P, j, r, p, q[j])
         X[j, L_R + 0], X[j, L_R + 1], X[j, L_R + 2] = r[0], r[1], r[2]
         X[j, L_R + 3], X[j, L_R + 4], X[j, L_R + 5] = r[3], r[4], r[5]
         X[j, L_R + 6], X[j, L_R + 7], X[j, L_R + 8] = r[6], r[7], r[8]
@@ -202,35 +197,10 @@ def _link_inertia(P, j, r, e):
     """Link j's spatial inertia about the base origin, base axes, from its frame (rotation ``r``,
     origin ``e`` [m]): mass [kg], first moment [kg·m] and the rotational inertia's upper triangle
     ``(w00, w01, w02, w11, w12, w22)`` [kg·m²]."""
-    r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
     m = P[j, C.MASS]
-    hl = (P[j, C.FIRST], P[j, C.FIRST + 1], P[j, C.FIRST + 2])
-    h = (
-        r00 * hl[0] + r01 * hl[1] + r02 * hl[2],
-        r10 * hl[0] + r11 * hl[1] + r12 * hl[2],
-        r20 * hl[0] + r21 * hl[1] + r22 * hl[2],
-    )  # first moment about p_j, base axes
-    o = C.INERTIA
-    i00, i01, i02 = P[j, o], P[j, o + 1], P[j, o + 2]
-    i11, i12, i22 = P[j, o + 4], P[j, o + 5], P[j, o + 8]
-    i10, i20, i21 = P[j, o + 3], P[j, o + 6], P[j, o + 7]
-    # B = R I
-    b00 = r00 * i00 + r01 * i10 + r02 * i20
-    b01 = r00 * i01 + r01 * i11 + r02 * i21
-    b02 = r00 * i02 + r01 * i12 + r02 * i22
-    b10 = r10 * i00 + r11 * i10 + r12 * i20
-    b11 = r10 * i01 + r11 * i11 + r12 * i21
-    b12 = r10 * i02 + r11 * i12 + r12 * i22
-    b20 = r20 * i00 + r21 * i10 + r22 * i20
-    b21 = r20 * i01 + r21 * i11 + r22 * i21
-    b22 = r20 * i02 + r21 * i12 + r22 * i22
-    # R I Rᵀ (symmetric part)
-    w00 = b00 * r00 + b01 * r01 + b02 * r02
-    w01 = b00 * r10 + b01 * r11 + b02 * r12
-    w02 = b00 * r20 + b01 * r21 + b02 * r22
-    w11 = b10 * r10 + b11 * r11 + b12 * r12
-    w12 = b10 * r20 + b11 * r21 + b12 * r22
-    w22 = b20 * r20 + b21 * r21 + b22 * r22
+    h = mat_vec(r, (P[j, C.FIRST], P[j, C.FIRST + 1], P[j, C.FIRST + 2]))  # about p_j, base axes
+    rir = mat_mul_t(mat_mul(r, g9(P, j, C.INERTIA)), r)  # R I Rᵀ
+    w00, w01, w02, w11, w12, w22 = rir[0], rir[1], rir[2], rir[4], rir[5], rir[8]
     # shift from p_j to the base origin: + (2 h·e + m|e|²) 1 − h eᵀ − e hᵀ − m e eᵀ, e = p_j
     dd = 2.0 * dot(h, e) + m * dot(e, e)
     w00 += dd - 2.0 * h[0] * e[0] - m * e[0] * e[0]
@@ -246,29 +216,25 @@ def _link_inertia(P, j, r, e):
 @njit(cache=True, inline="always")
 def _link_force(m, hw, W, w, vo, aw, ao):
     """Newton–Euler force ``F = I a + V ×* (I V)`` (moment, force) of a link of inertia
-    ``(m, hw, W)`` (``_link_inertia``) at velocity ``(w, vo)`` and acceleration ``(aw, ao)``;
-    ``I (ω, v) = (I_O ω + h × v, m v − h × ω)``."""
-    w00, w01, w02, w11, w12, w22 = W
-    n_a = add(
-        (
-            w00 * aw[0] + w01 * aw[1] + w02 * aw[2],
-            w01 * aw[0] + w11 * aw[1] + w12 * aw[2],
-            w02 * aw[0] + w12 * aw[1] + w22 * aw[2],
-        ),
-        cross(hw, ao),
-    )
-    f_a = sub(scale(m, ao), cross(hw, aw))
-    n_v = add(
-        (
-            w00 * w[0] + w01 * w[1] + w02 * w[2],
-            w01 * w[0] + w11 * w[1] + w12 * w[2],
-            w02 * w[0] + w12 * w[1] + w22 * w[2],
-        ),
-        cross(hw, vo),
-    )
-    f_v = sub(scale(m, vo), cross(hw, w))
+    ``(m, hw, W)`` (``_link_inertia``) at velocity ``(w, vo)`` and acceleration ``(aw, ao)``."""
+    n_a, f_a = _inertia_times(m, hw, W, aw, ao)
+    n_v, f_v = _inertia_times(m, hw, W, w, vo)
     # V ×* (n, f) = (ω × n + v × f, ω × f)
     return add(n_a, add(cross(w, n_v), cross(vo, f_v))), add(f_a, cross(w, f_v))
+
+
+@njit(cache=True, inline="always")
+def _inertia_times(m, h, W, ang, lin):
+    """A spatial inertia (mass ``m``, first moment ``h``, rotational inertia's upper triangle
+    ``W``, all about the base origin) times the motion ``(ang, lin)``:
+    ``(I_O ω + h × v, m v − h × ω)`` (moment, force)."""
+    w00, w01, w02, w11, w12, w22 = W
+    moment = (
+        w00 * ang[0] + w01 * ang[1] + w02 * ang[2],
+        w01 * ang[0] + w11 * ang[1] + w12 * ang[2],
+        w02 * ang[0] + w12 * ang[1] + w22 * ang[2],
+    )
+    return add(moment, cross(h, lin)), sub(scale(m, lin), cross(h, ang))
 
 
 @njit(cache=True, inline="always")
@@ -301,15 +267,7 @@ def _backward_pass(X, n, rv):
         c11 += X[j, L_I + 7]
         c12 += X[j, L_I + 8]
         c22 += X[j, L_I + 9]
-        cn = add(
-            (
-                c00 * sw[0] + c01 * sw[1] + c02 * sw[2],
-                c01 * sw[0] + c11 * sw[1] + c12 * sw[2],
-                c02 * sw[0] + c12 * sw[1] + c22 * sw[2],
-            ),
-            cross(ch, sv),
-        )
-        cf = sub(scale(cm, sv), cross(ch, sw))
+        cn, cf = _inertia_times(cm, ch, (c00, c01, c02, c11, c12, c22), sw, sv)
         p3(X, j, L_FC, cn)
         p3(X, j, L_FC + 3, cf)
 

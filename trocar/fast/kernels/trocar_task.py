@@ -49,7 +49,7 @@ from trocar.fast.kernels.layout import (
     rows2,
 )
 from trocar.fast.kernels.linalg import _cho_solve, _cholesky, task_factor
-from trocar.fast.kernels.vec3 import add, cross, dot, g3, sub
+from trocar.fast.kernels.vec3 import add, cross, dot, g3, g9, mat_vec, sub
 
 CONSTANTS = ConstantLayout(
     "TrocarTask",
@@ -127,14 +127,11 @@ def trocar_task_terms(P, X, n, p_tr, pd_tr):
     r = sub(pt, pa)
     dv = sub((pd_tr[0], pd_tr[1], pd_tr[2]), va)
     norm2 = 0.0
+    rk = g9(X, k, L_R)  # the last joint frame's rotation
     for i in range(2):
         o = C.BASIS
         bl = (P[n, o + i], P[n, o + 3 + i], P[n, o + 6 + i])  # column i of the basis
-        b = (
-            X[k, L_R + 0] * bl[0] + X[k, L_R + 1] * bl[1] + X[k, L_R + 2] * bl[2],
-            X[k, L_R + 3] * bl[0] + X[k, L_R + 4] * bl[1] + X[k, L_R + 5] * bl[2],
-            X[k, L_R + 6] * bl[0] + X[k, L_R + 7] * bl[1] + X[k, L_R + 8] * bl[2],
-        )
+        b = mat_vec(rk, bl)
         wb = cross(w, b)
         e = dot(b, r)
         norm2 += e * e
@@ -229,16 +226,26 @@ def _end(X, n, status):
     return X[rs, S_D2]
 
 
+@njit(cache=True, inline="always")
+def _factor_first_task(X, K, n, m):
+    """``task_factor`` of the task Jacobian's first ``m`` rows, its damping λ² into the
+    workspace; False when the (damped) mobility has no Cholesky factor."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
+    lambda2 = task_factor(X, n, m, K[KI.singularity_damping], rj, ry, rm, rmc, rt + 4)
+    if lambda2 < 0.0:
+        return False
+    X[rs, S_DAMPED] = lambda2
+    return True
+
+
 # -- the augmented task ---------------------------------------------------------------------------
 @njit(cache=True, inline="always")
 def _augmented_torque(P, K, qd, X, tau):
     """The torque of ``augmented_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
-    lambda2 = task_factor(X, n, 5, K[KI.singularity_damping], rj, ry, rm, rmc, rt + 4)
-    if lambda2 < 0.0:
+    if not _factor_first_task(X, K, n, 5):
         return NOT_PD
-    X[rs, S_DAMPED] = lambda2
     ru = rv + V_T2
     for j in range(n):
         X[ru, j] = X[rv + V_T1, j]
@@ -370,10 +377,8 @@ def _damped_posture_torque(P, K, qd, X, tau):
     """The torque of ``damped_posture_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
-    l1 = task_factor(X, n, 3, K[KI.singularity_damping], rj, ry, rm, rmc, rt + 4)
-    if l1 < 0.0:
+    if not _factor_first_task(X, K, n, 3):
         return NOT_PD
-    X[rs, S_DAMPED] = l1
     alpha = K[KI.alpha]
     beta = K[KI.beta]
     o_pd = KI.joints + KI.posture_damping * n
