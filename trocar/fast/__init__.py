@@ -7,7 +7,8 @@ them from the on-disk cache.
 
 - ``FastDecouplingLaw(robot, reading="compensated"|"literal", kp=..., kd=..., alpha=...)``: eq. (15)
 - ``FastHierarchicalLaw``, ``FastAugmentedLaw``, ``FastDampedPostureLaw``: the laws beyond the paper
-- ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name
+- ``make_fast_law(name, robot, **options)``, ``fast_law_names()``: by registry name; a new fast
+  law is a ``LawSpec`` (``register_fast_law``), see docs/adding_a_law.md
 - ``pack_robot(robot)``: the robot as the kernels read it (``trocar.fast.chain``)
 - ``simulate_fast(law, plant, path, trocar, ...)``: the closed loop of ``trocar.sim.simulate`` in
   one compiled call (``trocar.fast.loop``); ``FastChainPlant``: the compiled twin of
@@ -24,9 +25,11 @@ __all__ = [
     "FastDampedPostureLaw",
     "FastDecouplingLaw",
     "FastHierarchicalLaw",
+    "LawSpec",
     "fast_law_names",
     "make_fast_law",
     "pack_robot",
+    "register_fast_law",
     "simulate_fast",
 ]
 
@@ -37,6 +40,8 @@ _LAZY = {
     "FastDampedPostureLaw": "trocar.fast.trocar_laws",
     "fast_law_names": "trocar.fast.registry",
     "make_fast_law": "trocar.fast.registry",
+    "register_fast_law": "trocar.fast.registry",
+    "LawSpec": "trocar.fast.spec",
     "pack_robot": "trocar.fast.chain",
     "simulate_fast": "trocar.fast.loop",
     "FastChainPlant": "trocar.fast.plant",
@@ -47,7 +52,8 @@ if TYPE_CHECKING:  # pragma: no cover
     from trocar.fast.decoupling import FastDecouplingLaw
     from trocar.fast.loop import simulate_fast
     from trocar.fast.plant import FastChainPlant
-    from trocar.fast.registry import fast_law_names, make_fast_law
+    from trocar.fast.registry import fast_law_names, make_fast_law, register_fast_law
+    from trocar.fast.spec import LawSpec
     from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
 

@@ -10,7 +10,7 @@ delete ``trocar/fast/**/__pycache__/*.nb[ic]`` so that every kernel is compiled 
 One concept per module:
 
 - ``layout``: the workspace (row blocks, ``V_*`` rows, ``S_*`` columns), the status codes;
-- ``vec3``: 3-vector algebra on tuples (in registers);
+- ``vec3``: 3-vector and 3×3 algebra on tuples (in registers);
 - ``dynamics``: kinematics, CRBA, RNEA, the tip, the instrument line and the trocar terms
   (``chain_terms``, ``chain_dynamics``, ``tip_and_origin``);
 - ``linalg``: Cholesky, solves, the smallest eigenvalue, the damped task mobility;

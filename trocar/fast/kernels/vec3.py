@@ -1,7 +1,7 @@
-"""3-vector algebra on tuples, for the kernels: inlined, so the vectors stay in registers.
+"""3-vector and 3×3 algebra on tuples, for the kernels: inlined, so the values stay in registers.
 
-``_g3`` / ``_p3`` read / write three consecutive columns of a 2-D array's row; ``_get3`` /
-``_put3`` the same on a 1-D array.
+3×3 matrices are row-major 9-tuples. ``g3`` / ``p3`` read / write three consecutive columns of a
+2-D array's row (``g9``: nine, a matrix); ``get3`` / ``put3`` the same on a 1-D array.
 """
 
 from __future__ import annotations
