@@ -1,7 +1,9 @@
 """The control laws by name, for the CLI, the comparison and the logs.
 
 ``make_law("decoupling-compensated", robot, alpha=-2000)`` builds a law; ``law_names()`` lists them.
-A new law adds one line to ``LAWS`` (or calls ``register_law`` from its own module).
+A new law adds one line to ``LAWS`` (or calls ``register_law`` from its own module); its compiled
+twin, if it has one, is registered under the same name in ``trocar.fast.registry``
+(docs/adding_a_law.md).
 """
 
 from __future__ import annotations
