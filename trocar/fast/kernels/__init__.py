@@ -10,7 +10,7 @@ delete ``trocar/fast/**/__pycache__/*.nb[ic]`` so that every kernel is compiled 
 One concept per module:
 
 - ``layout``: the workspace (row blocks, ``V_*`` rows, ``S_*`` columns), the status codes;
-- ``vec3``: 3-vector algebra on tuples (in registers);
+- ``vec3``: 3-vector and 3×3 algebra on tuples (in registers);
 - ``dynamics``: kinematics, CRBA, RNEA, the tip, the instrument line and the trocar terms
   (``chain_terms``, ``chain_dynamics``, ``tip_and_origin``);
 - ``linalg``: Cholesky, solves, the smallest eigenvalue, the damped task mobility;
@@ -27,6 +27,7 @@ float64 array ``ws`` whose row blocks (``rows(nq)``) hold each quantity, indexed
 from __future__ import annotations
 
 from trocar.fast.kernels.buffer import (
+    ENTRY_WORDS,
     STEP_AT,
     _buffer_views,
     buffer_arguments,
@@ -96,6 +97,7 @@ from trocar.fast.kernels.linalg import _cho_solve, _cholesky, min_eigenvalue, ta
 
 __all__ = [
     "BAD_INPUT",
+    "ENTRY_WORDS",
     "BAD_SHAPE",
     "L_A",
     "L_F",
