@@ -20,6 +20,7 @@ import math
 import numbers
 import re
 from collections.abc import Callable, Iterable
+from typing import Any, SupportsFloat, TypeGuard
 
 import numpy as np
 
@@ -43,7 +44,7 @@ def _message(text: str, fix: str) -> str:
     return f"{text}; {fix}" if fix else text
 
 
-def _is_real(value) -> bool:
+def _is_real(value: object) -> TypeGuard[SupportsFloat]:
     """A real scalar (Python or NumPy, a 0-d array included), not a bool and not a string."""
     if isinstance(value, bool | np.bool_):
         return False
@@ -53,7 +54,7 @@ def _is_real(value) -> bool:
 
 
 def number(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -82,7 +83,7 @@ def number(
     return int(out) if integer else out
 
 
-def _all_real(value) -> bool:
+def _all_real(value: object) -> bool:
     """Every entry of a (nested) list or tuple is a real scalar, or an array of numbers."""
     if isinstance(value, list | tuple):
         return all(_all_real(v) for v in value)
@@ -92,7 +93,7 @@ def _all_real(value) -> bool:
 
 
 def vector(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -122,7 +123,7 @@ def vector(
 
 
 def number_list(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -148,7 +149,7 @@ _PI_EXPRESSION = re.compile(
 
 
 def angle(
-    value, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
+    value: object, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
 ) -> float:
     """An angle [rad]: a finite number, or an expression ``"pi/2"``, ``"-pi/2"``, ``"2*pi/3"``
     (what a file may write for exact multiples of pi). Division by zero is refused."""
@@ -168,7 +169,7 @@ def angle(
 
 
 def string(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -186,7 +187,7 @@ def string(
 
 
 def notes(
-    value, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
+    value: object, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
 ) -> tuple[str, ...]:
     """Free-text notes: one string or a list of strings, as a tuple."""
     if isinstance(value, str):
@@ -197,14 +198,14 @@ def notes(
 
 
 def table(
-    value,
+    value: object,
     where: str,
     required: Iterable[str] = (),
     optional: Iterable[str] = (),
     *,
     fix: str = "",
     error: type[TrocarError] = ConfigurationError,
-) -> dict:
+) -> dict[str, Any]:
     """A table of a file (a dict) with every ``required`` key and no key outside ``required`` and
     ``optional``; an unknown key close to an allowed one is named as the likely typo."""
     required, allowed = set(required), set(required) | set(optional)
@@ -224,17 +225,19 @@ def table(
 
 
 # -- the argument order of the path constructors (trocar.paths): (name, value) ----------------
-def finite_number(name: str, value, *, positive: bool = False, nonnegative: bool = False) -> float:
+def finite_number(
+    name: str, value: object, *, positive: bool = False, nonnegative: bool = False
+) -> float:
     """``number(value, name, ...)``, in the older argument order its callers still use."""
     return number(value, name, positive=positive, nonnegative=nonnegative)
 
 
-def vector3(name: str, value) -> np.ndarray:
+def vector3(name: str, value: object) -> np.ndarray:
     """``vector(value, name)``, in the older argument order its callers still use."""
     return vector(value, name)
 
 
-def json_safe(value):
+def json_safe(value: object) -> Any:
     """``value`` with every non-finite float replaced by None (JSON ``null``), recursively:
     ``json.dumps(json_safe(x), allow_nan=False)`` then never writes a bare ``NaN``."""
     if isinstance(value, float | np.floating):

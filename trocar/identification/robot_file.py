@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.robot.description import dh_rows
 from trocar.robot.protocol import Robot
 from trocar.robot.urdf_robot import UrdfRobotDescription
 from trocar.symbolic.chain import STANDARD
@@ -91,6 +92,7 @@ def identified_robot_text(nominal: Robot, pi: np.ndarray, name: str, notes: Sequ
               for j in range(d.nq)]  # fmt: skip
     if isinstance(d, UrdfRobotDescription) and d.urdf:
         return _urdf_text(d, params, name, notes)
+    dh_joints, tool = dh_rows(d)
     joints: list[dict[str, Any]] = []
     data = {
         "robot": {
@@ -99,10 +101,10 @@ def identified_robot_text(nominal: Robot, pi: np.ndarray, name: str, notes: Sequ
             "notes": list(notes) + [f"nominal: {n}" for n in d.notes],
         },
         "joints": joints,
-        "tool": {"name": d.tool.name, "alpha": d.tool.alpha, "d": d.tool.d,
-                 "theta": d.tool.theta, "r": d.tool.r},
+        "tool": {"name": tool.name, "alpha": tool.alpha, "d": tool.d,
+                 "theta": tool.theta, "r": tool.r},
     }  # fmt: skip
-    for joint, p in zip(d.joints, params, strict=True):
+    for joint, p in zip(dh_joints, params, strict=True):
         joints.append(
             {
                 "name": joint.name,

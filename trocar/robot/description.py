@@ -19,12 +19,16 @@ import math
 import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from trocar import validate
 from trocar.errors import ConfigurationError, RobotFileError
 from trocar.robot.dh import joint_placement
+
+if TYPE_CHECKING:
+    from trocar.robot.urdf_robot import TipFrame, UrdfJoint
 
 INERTIA_KEYS: tuple[str, ...] = (
     "XX", "XY", "XZ", "YY", "YZ", "ZZ", "MX", "MY", "MZ", "M", "IA", "FV", "FS",
@@ -184,11 +188,14 @@ class ToolFrame:
 
 @dataclass(frozen=True)
 class RobotDescription:
-    """A validated robot file: a serial chain of ``DHJoint`` and a ``ToolFrame``. Immutable."""
+    """A validated robot file: a serial chain of ``DHJoint`` and a ``ToolFrame``. Immutable.
+
+    (Its subclass ``trocar.robot.urdf_robot.UrdfRobotDescription`` holds ``UrdfJoint`` and a
+    ``TipFrame`` instead: code that reads the DH rows checks which it has.)"""
 
     name: str
-    joints: tuple[DHJoint, ...]
-    tool: ToolFrame
+    joints: tuple[DHJoint | UrdfJoint, ...]
+    tool: ToolFrame | TipFrame
     gravity: tuple[float, float, float] = (0.0, 0.0, -9.81)
     notes: tuple[str, ...] = ()
     source: str = "<memory>"
@@ -320,6 +327,19 @@ class RobotDescription:
         )
 
 
+def dh_rows(description: RobotDescription) -> tuple[tuple[DHJoint, ...], ToolFrame]:
+    """The modified-DH joints and tool row of ``description``, or a ``ConfigurationError`` for a
+    robot described otherwise (a URDF robot: its joints and tool have a ``placement``)."""
+    joints = tuple(j for j in description.joints if isinstance(j, DHJoint))
+    tool = description.tool
+    if len(joints) != description.nq or not isinstance(tool, ToolFrame):
+        raise ConfigurationError(
+            f"robot {description.name!r} ({description.source}) is not described by modified-DH "
+            "rows; read its joints' and tool's placement instead"
+        )
+    return joints, tool
+
+
 _ROBOT_KEYS = {"name"}, {"gravity", "notes", "description"}
 _JOINT_KEYS = (
     {"name", "type", "alpha", "d", "theta", "r", "limits", "inertia"},
@@ -329,7 +349,7 @@ _LIMIT_KEYS = {"q_min", "q_max", "qd_max", "tau_max"}, {"notes"}
 _TOOL_KEYS = {"alpha", "d", "theta", "r"}, {"name", "notes"}
 
 
-def parse_robot_dict(data: dict, source: str = "<memory>") -> RobotDescription:
+def parse_robot_dict(data: dict[str, Any], source: str = "<memory>") -> RobotDescription:
     """Validate a parsed robot file; every error names ``source``, the link and the field."""
     _table(data, source, {"robot", "joints", "tool"})
     name, gravity, notes = parse_robot_table(data["robot"], f"{source}: [robot]")
@@ -355,21 +375,24 @@ def parse_robot_dict(data: dict, source: str = "<memory>") -> RobotDescription:
     )
 
 
-def parse_robot_table(rob, where: str) -> tuple[str, tuple[float, ...], tuple[str, ...]]:
+def parse_robot_table(
+    rob: Any, where: str
+) -> tuple[str, tuple[float, float, float], tuple[str, ...]]:
     """``[robot]`` (of a DH or a URDF robot file): its name, gravity [m/s²] (base frame) and
     notes (the description first)."""
     _table(rob, where, *_ROBOT_KEYS)
     name = _string(rob["name"], f"{where}.name", nonempty=True)
-    gravity = _number_list(
+    gx, gy, gz = _number_list(
         rob.get("gravity", [0.0, 0.0, -9.81]), f"{where}.gravity", "give 3 numbers [m/s²]", size=3
     )
+    gravity = (gx, gy, gz)
     notes = _notes(rob.get("notes", []), f"{where}.notes")
     if "description" in rob:
         notes = (_string(rob["description"], f"{where}.description"),) + notes
     return name, gravity, notes
 
 
-def _parse_joint(row, where: str) -> DHJoint:
+def _parse_joint(row: Any, where: str) -> DHJoint:
     """One ``[[joints]]`` table: the DH row, its type, limits and the link's inertia."""
     _table(row, where, *_JOINT_KEYS)
     jtype = row["type"]
@@ -404,7 +427,7 @@ def _parse_joint(row, where: str) -> DHJoint:
     )
 
 
-def _parse_limits(lim: dict, where: str) -> dict[str, float]:
+def _parse_limits(lim: dict[str, Any], where: str) -> dict[str, float]:
     """``q_min < q_max`` [m, rad], ``qd_max > 0`` [m/s, rad/s], ``tau_max > 0`` [N, N·m]."""
     q_min = _number(lim["q_min"], f"{where}.q_min")
     q_max = _number(lim["q_max"], f"{where}.q_max")
@@ -427,7 +450,7 @@ _PHYSICAL = {
 """The parameters that cannot be negative, and what they are."""
 
 
-def _parse_inertia(inert: dict, where: str) -> LinkInertia:
+def _parse_inertia(inert: dict[str, Any], where: str) -> LinkInertia:
     """The 13 SYMORO parameters; mass, rotor inertia and friction >= 0."""
     values = {
         key: _number(
@@ -438,7 +461,7 @@ def _parse_inertia(inert: dict, where: str) -> LinkInertia:
     return LinkInertia(**values)
 
 
-def _parse_tool(tool, where: str) -> ToolFrame:
+def _parse_tool(tool: Any, where: str) -> ToolFrame:
     """``[tool]``: the tip frame as a DH row on the last link; the instrument has a length."""
     _table(tool, where, *_TOOL_KEYS)
     frame = ToolFrame(

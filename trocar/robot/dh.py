@@ -7,8 +7,13 @@ the Pinocchio and MuJoCo models and, independently of both, as a reference forwa
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from trocar.robot.description import RobotDescription
 
 
 def mdh_transform(alpha: float, d: float, theta: float, r: float) -> np.ndarray:
@@ -34,15 +39,17 @@ def joint_placement(alpha: float, d: float, theta0: float, r0: float) -> np.ndar
     return mdh_transform(alpha, d, theta0, r0)
 
 
-def forward_kinematics(description, q) -> list[np.ndarray]:
+def forward_kinematics(description: RobotDescription, q: ArrayLike) -> list[np.ndarray]:
     """Frames 1..n and the tool frame in the base frame (list of 4×4), from the DH table alone."""
+    from trocar.robot.description import dh_rows
+
+    joints, tool = dh_rows(description)
     out = []
     T = np.eye(4)
-    for joint, qj in zip(description.joints, np.asarray(q, dtype=float), strict=True):
+    for joint, qj in zip(joints, np.asarray(q, dtype=float), strict=True):
         theta = joint.theta + (0.0 if joint.is_prismatic else qj)
         r = joint.r + (qj if joint.is_prismatic else 0.0)
         T = T @ mdh_transform(joint.alpha, joint.d, theta, r)
         out.append(T)
-    tool = description.tool
     out.append(T @ mdh_transform(tool.alpha, tool.d, tool.theta, tool.r))
     return out

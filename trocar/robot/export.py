@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import warnings
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from trocar.robot.description import RobotDescription, load_description
+
+if TYPE_CHECKING:
+    from trocar.robot.mjcf import MjcfModel
+    from trocar.robot.urdf import UrdfModel
 
 
 def export_robot(
@@ -28,6 +33,8 @@ def export_robot(
     for kind, target in (("MJCF", mjcf), ("URDF", urdf)):
         if target is None:
             continue
+        built: MjcfModel | UrdfModel
+        armature: tuple[float, ...] | None = None  # URDF only: it has no rotor inertia
         with warnings.catch_warnings():
             # the repair is reported in the returned lines, not as a bare warning
             warnings.simplefilter("ignore", RepairedParametersWarning)
@@ -39,13 +46,14 @@ def export_robot(
                 from trocar.robot.urdf import build_urdf
 
                 built = build_urdf(description)
+                armature = built.armature
         Path(target).write_text(built.xml, encoding="utf-8")
         params = "REPAIRED" if built.repair is not None else "published"
         lines.append(f"wrote {kind} {target} ({params} inertial parameters)")
-        if kind == "URDF":
+        if armature is not None:
             lines.append(
                 "  note: URDF has no rotor inertia; add IA = "
-                f"{list(built.armature)} to the diagonal of A when you load it"
+                f"{list(armature)} to the diagonal of A when you load it"
             )
         if built.repair is not None and not repair_shown:
             lines.append(

@@ -130,7 +130,9 @@ def _sym(M: np.ndarray) -> np.ndarray:
     return np.triu(M) + np.triu(M, 1).T
 
 
-def _dynamics_samples(description: RobotDescription, qs: np.ndarray, qds: np.ndarray):
+def _dynamics_samples(
+    description: RobotDescription, qs: np.ndarray, qds: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     import pinocchio as pin
 
     from trocar.robot.robot import build_model as build_pinocchio_model
@@ -365,12 +367,16 @@ def mass_matrix_inertia_regressor(description: RobotDescription, qs: np.ndarray)
 
 
 # symmetric basis of 3×3 matrices in the order (00, 01, 02, 11, 12, 22)
-_BASIS = []
-for _i, _j in _INERTIA_INDEX:
-    _E = np.zeros((3, 3))
-    _E[_i, _j] = _E[_j, _i] = 1.0
-    _BASIS.append(_E)
-_BASIS = np.array(_BASIS)
+def _symmetric_basis() -> np.ndarray:
+    basis = []
+    for i, j in _INERTIA_INDEX:
+        E = np.zeros((3, 3))
+        E[i, j] = E[j, i] = 1.0
+        basis.append(E)
+    return np.array(basis)
+
+
+_BASIS = _symmetric_basis()
 # Δ(inertia) = tr(ΔΣ) 1 − ΔΣ, in the same order: a fixed linear map of the 6 entries
 _SIGMA_TO_INERTIA = np.array([_inertia_vector(np.trace(E) * np.eye(3) - E) for E in _BASIS]).T
 
@@ -394,7 +400,9 @@ def _barrier_qp(
 
     eye = epsilon * np.eye(3)
 
-    def barrier(x, derivatives=True):
+    def barrier(
+        x: np.ndarray, derivatives: bool = True
+    ) -> tuple[float, np.ndarray | None, np.ndarray | None]:
         S = np.einsum("bk,kij->bij", x.reshape(nb, 6), _BASIS) - eye
         w, v = np.linalg.eigh(S)
         if w[:, 0].min() <= 0:
@@ -411,7 +419,7 @@ def _barrier_qp(
             hess[6 * k : 6 * k + 6, 6 * k : 6 * k + 6] = blocks[k]
         return val, grad, hess
 
-    def objective(x):
+    def objective(x: np.ndarray) -> float:
         d = x - x_ref
         return float(d @ Q @ d)
 
@@ -420,6 +428,8 @@ def _barrier_qp(
     while True:
         for _ in range(50):  # centering
             val, bg, bh = barrier(x)
+            if bg is None or bh is None:  # x_start is strictly feasible, the line search keeps it
+                raise RuntimeError("barrier QP: the iterate left the strictly feasible set")
             grad = 2.0 * t * Q @ (x - x_ref) + bg
             hess = 2.0 * t * Q + bh
             step = -np.linalg.solve(hess, grad)

@@ -77,10 +77,11 @@ def build_pinocchio_model(description: RobotDescription) -> pin.Model:
         parent = jid
     tool = description.tool
     mount = getattr(description, "mount_frame", "")
-    if mount and getattr(tool, "mount_rows", ()) and not model.existFrame(mount):
+    mount_rows = getattr(tool, "mount_rows", ())  # a URDF robot's mounting frame (TipFrame)
+    if mount and mount_rows and not model.existFrame(mount):
         model.addFrame(
             pin.Frame(
-                mount, parent, prev_frame, _se3(tool.mount_placement), pin.FrameType.OP_FRAME
+                mount, parent, prev_frame, _se3(np.array(mount_rows)), pin.FrameType.OP_FRAME
             ),
             False,
         )

@@ -22,6 +22,7 @@ if TYPE_CHECKING:
 
     from trocar.robot.description import RobotDescription
     from trocar.robot.inertia import LinkConsistency, RepairReport
+    from trocar.robot.mjcf import MjcfModel
     from trocar.robot.robot import InstrumentLine
 
 
@@ -195,8 +196,8 @@ class Robot(Protocol):
         """A robot whose link masses and inertias are scaled (scalar or per link) [-]."""
         ...
 
-    def mjcf(self, **kwargs: Any) -> str:
-        """MJCF text of this robot for MuJoCo."""
+    def mjcf(self, **kwargs: Any) -> MjcfModel:
+        """The MJCF model of this robot for MuJoCo (its text in ``.xml``)."""
         ...
 
 

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
-from trocar.robot.description import INERTIA_KEYS, RobotDescription, load_description
+from trocar.robot.description import INERTIA_KEYS, RobotDescription, dh_rows, load_description
 from trocar.robot.inertia import (
     check_description,
     mass_matrix_definiteness,
@@ -43,8 +43,9 @@ def _table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def dh_table_lines(description: RobotDescription) -> list[str]:
     """The modified-DH table with limits (q [m or rad], qd [m/s or rad/s], tau [N or N·m])."""
+    joints, t = dh_rows(description)
     rows = []
-    for k, j in enumerate(description.joints, start=1):
+    for k, j in enumerate(joints, start=1):
         theta = f"q{k}" if not j.is_prismatic else ""
         if j.theta != 0 or not theta:
             theta = (theta + ("+" if j.theta > 0 and theta else "") + _angle(j.theta)) or "0"
@@ -65,7 +66,6 @@ def dh_table_lines(description: RobotDescription) -> list[str]:
                 f"{j.tau_max:.4g}",
             ]
         )
-    t = description.tool
     rows.append(
         [
             t.name,
@@ -93,7 +93,7 @@ def parameter_lines(description: RobotDescription) -> list[str]:
     return _table(["link", *INERTIA_KEYS], rows)
 
 
-def placement_table_lines(description) -> list[str]:
+def placement_table_lines(description: RobotDescription) -> list[str]:
     """Joint placements (translation, RPY) and limits, for robots not described by DH rows."""
     import pinocchio as pin
 

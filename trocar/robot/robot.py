@@ -13,10 +13,11 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError, InconsistentInertiaError
 from trocar.robot.description import RobotDescription, load_description
@@ -27,6 +28,10 @@ from trocar.robot.inertia import (
     repair_inertias,
 )
 from trocar.robot.pinocchio_model import build_pinocchio_model
+
+if TYPE_CHECKING:
+    from trocar.robot.mjcf import MjcfModel
+    from trocar.robot.tool import Tool
 
 LWA = pin.ReferenceFrame.LOCAL_WORLD_ALIGNED
 
@@ -71,6 +76,9 @@ class Robot:
     model: pin.Model
     repair: RepairReport | None = None
     _data: pin.Data = field(init=False, repr=False, compare=False)
+    _tip_id: int = field(init=False, repr=False, compare=False)
+    _last_joint: int = field(init=False, repr=False, compare=False)
+    _tip_in_last: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.model.nq != self.description.nq or self.model.njoints != self.description.nq + 1:
@@ -149,45 +157,45 @@ class Robot:
         return self.model.createData()
 
     # -- kinematics --------------------------------------------------------------------------
-    def _vec(self, x, n: int, name: str) -> np.ndarray:
+    def _vec(self, x: ArrayLike, n: int, name: str) -> np.ndarray:
         """``x`` as a float vector of shape (n,), or a ``ConfigurationError`` naming it."""
         x = np.asarray(x, dtype=float)
         if x.shape != (n,):
             raise ConfigurationError(f"{name} must have shape ({n},), got {x.shape}")
         return x
 
-    def _q(self, q) -> np.ndarray:
+    def _q(self, q: ArrayLike) -> np.ndarray:
         return self._vec(q, self.nq, "q")
 
-    def _qd(self, qd) -> np.ndarray:
+    def _qd(self, qd: ArrayLike) -> np.ndarray:
         return self._vec(qd, self.nq, "qd")
 
-    def tip_pose(self, q) -> pin.SE3:
+    def tip_pose(self, q: ArrayLike) -> pin.SE3:
         """Pose of the tip frame in the base frame."""
         pin.framesForwardKinematics(self.model, self._data, self._q(q))
         return pin.SE3(self._data.oMf[self._tip_id])
 
-    def tip_position(self, q) -> np.ndarray:
+    def tip_position(self, q: ArrayLike) -> np.ndarray:
         """Tip position in the base frame [m]."""
         return self.tip_pose(q).translation.copy()
 
-    def tip_jacobian(self, q) -> np.ndarray:
+    def tip_jacobian(self, q: ArrayLike) -> np.ndarray:
         """3×nq linear Jacobian of the tip in the base frame: ``ẋ = J q̇`` [m/s per joint unit]."""
         J = pin.computeFrameJacobian(self.model, self._data, self._q(q), self._tip_id, LWA)
         return J[:3].copy()
 
-    def tip_velocity(self, q, qd) -> np.ndarray:
+    def tip_velocity(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """Tip linear velocity in the base frame [m/s]."""
         return self.tip_jacobian(q) @ self._qd(qd)
 
-    def tip_bias_acceleration(self, q, qd) -> np.ndarray:
+    def tip_bias_acceleration(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """``J̇ q̇``: the tip's classical linear acceleration at zero joint acceleration [m/s²]."""
         q = self._q(q)
         pin.forwardKinematics(self.model, self._data, q, self._qd(qd), np.zeros(self.nq))
         acc = pin.getFrameClassicalAcceleration(self.model, self._data, self._tip_id, LWA)
         return acc.linear.copy()
 
-    def instrument_line(self, q) -> InstrumentLine:
+    def instrument_line(self, q: ArrayLike) -> InstrumentLine:
         """The instrument: origin of the last joint frame and unit direction towards the tip."""
         pin.framesForwardKinematics(self.model, self._data, self._q(q))
         oMi = self._data.oMi[self._last_joint]
@@ -197,7 +205,7 @@ class Robot:
         length = float(np.linalg.norm(vec))
         return InstrumentLine(origin, vec / length, tip, length)
 
-    def point_jacobian(self, q, point_in_base) -> np.ndarray:
+    def point_jacobian(self, q: ArrayLike, point_in_base: ArrayLike) -> np.ndarray:
         """3×nq linear Jacobian, in the base frame, of the point of the last link that coincides
         with ``point_in_base`` [m] at configuration ``q``: ``ṗ = J q̇`` [m/s per joint unit].
 
@@ -213,33 +221,35 @@ class Robot:
         return J6[:3] + np.cross(J6[3:].T, r).T
 
     # -- dynamics ----------------------------------------------------------------------------
-    def mass_matrix(self, q) -> np.ndarray:
+    def mass_matrix(self, q: ArrayLike) -> np.ndarray:
         """Joint-space inertia A(q), rotor inertias IA included [kg, kg·m], symmetric."""
         M = pin.crba(self.model, self._data, self._q(q))
         M = np.triu(M) + np.triu(M, 1).T
         return M
 
-    def coriolis_centrifugal(self, q, qd) -> np.ndarray:
+    def coriolis_centrifugal(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """b(q, q̇): Coriolis and centrifugal joint forces [N, N·m]."""
         q, qd = self._q(q), self._qd(qd)
         tau = pin.rnea(self.model, self._data, q, qd, np.zeros(self.nq)).copy()
         return tau - self.gravity(q)
 
-    def gravity(self, q) -> np.ndarray:
+    def gravity(self, q: ArrayLike) -> np.ndarray:
         """g(q): joint forces that hold the robot against gravity [N, N·m]."""
         return pin.computeGeneralizedGravity(self.model, self._data, self._q(q)).copy()
 
-    def nonlinear_effects(self, q, qd) -> np.ndarray:
+    def nonlinear_effects(self, q: ArrayLike, qd: ArrayLike) -> np.ndarray:
         """b(q, q̇) + g(q) [N, N·m]."""
         return pin.nonLinearEffects(self.model, self._data, self._q(q), self._qd(qd)).copy()
 
-    def friction(self, qd) -> np.ndarray:
+    def friction(self, qd: ArrayLike) -> np.ndarray:
         """Joint friction force ``FV q̇ + FS sign(q̇)`` [N, N·m]; it opposes motion, so the plant
         applies ``tau − friction(q̇)``. Not part of eq. (1); Pinocchio's algorithms ignore it."""
         qd = self._qd(qd)
         return self.description.fv * qd + self.description.fs * np.sign(qd)
 
-    def inverse_dynamics(self, q, qd, qdd, with_friction: bool = False) -> np.ndarray:
+    def inverse_dynamics(
+        self, q: ArrayLike, qd: ArrayLike, qdd: ArrayLike, with_friction: bool = False
+    ) -> np.ndarray:
         """``A q̈ + b + g`` (+ ``friction(q̇)`` if asked) [N, N·m], by the RNEA.
 
         The rotor inertias are counted once: Pinocchio's RNEA adds ``armature · q̈`` itself (checked
@@ -254,7 +264,9 @@ class Robot:
             tau += self.friction(qd)
         return tau
 
-    def forward_dynamics(self, q, qd, tau, with_friction: bool = True) -> np.ndarray:
+    def forward_dynamics(
+        self, q: ArrayLike, qd: ArrayLike, tau: ArrayLike, with_friction: bool = True
+    ) -> np.ndarray:
         """``q̈ = A⁻¹ (τ − b − g − friction)`` [m/s², rad/s²] (ABA, armature included).
 
         ``tau`` [N, N·m]; ``with_friction=False`` leaves out ``friction(q̇)``.
@@ -265,12 +277,12 @@ class Robot:
             tau = tau - self.friction(qd)
         return pin.aba(self.model, self._data, q, qd, tau).copy()
 
-    def kinetic_energy(self, q, qd) -> float:
+    def kinetic_energy(self, q: ArrayLike, qd: ArrayLike) -> float:
         """½ q̇ᵀ A q̇ [J] (rotor inertias included)."""
         qd = self._qd(qd)
         return 0.5 * float(qd @ self.mass_matrix(q) @ qd)
 
-    def potential_energy(self, q) -> float:
+    def potential_energy(self, q: ArrayLike) -> float:
         """Gravitational potential energy [J] (zero at the base origin)."""
         return float(pin.computePotentialEnergy(self.model, self._data, self._q(q)))
 
@@ -283,13 +295,15 @@ class Robot:
         """A robot built from the repaired inertial parameters (reported; see ``repair``)."""
         return load_robot(self.description, repair=True, epsilon=epsilon)
 
-    def scaled(self, mass_scale=1.0, inertia_scale=1.0) -> Robot:
+    def scaled(
+        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
+    ) -> Robot:
         """Model mismatch: a robot whose link masses and inertias are scaled (scalar or per link)."""
         description = self.description.scaled(mass_scale, inertia_scale)
         return Robot(description, build_model(description), self.repair)
 
-    def mjcf(self, **kwargs) -> str:
-        """MJCF text of this robot for MuJoCo (``trocar.robot.mjcf.build_mjcf``)."""
+    def mjcf(self, **kwargs: Any) -> MjcfModel:
+        """The MJCF model of this robot for MuJoCo (``trocar.robot.mjcf.build_mjcf``)."""
         from trocar.robot.mjcf import build_mjcf
 
         return build_mjcf(self.description, **kwargs)
@@ -329,7 +343,7 @@ def consistent_robot(robot: Robot) -> Robot:
         return robot.repaired()
 
 
-def perturbed_description(robot: Robot, seed: int, **errors) -> RobotDescription:
+def perturbed_description(robot: Robot, seed: int, **errors: float) -> RobotDescription:
     """``robot``'s description with a random per-link model error
     (``RobotDescription.perturbed(seed, **errors)``), drawn around its nearest consistent repair
     when its own parameters are inconsistent (the published D2M2: a random change of inconsistent
@@ -343,7 +357,7 @@ def load_robot(
     repair: bool = False,
     epsilon: float = 1e-5,
     strict: bool = False,
-    tool=None,
+    tool: Tool | None = None,
 ) -> Robot:
     """Load a robot: a built-in name (``"d2m2"``, ``"panda"``), a path to a robot file (TOML:
     modified DH, or a ``[urdf]`` table pointing at a URDF), a path to a ``.urdf`` file with its
@@ -359,11 +373,16 @@ def load_robot(
     (``InconsistentInertiaError``). A URDF robot with inconsistent inertias is refused unless
     ``repair=True`` (MuJoCo could not simulate it).
     """
+    from trocar.robot.urdf_robot import (
+        UrdfRobotDescription,
+        check_urdf_consistency,
+        load_urdf_description,
+    )
+
+    description: RobotDescription
     if isinstance(name_or_path, RobotDescription):
         description = name_or_path
     elif str(name_or_path).lower().endswith(".urdf"):
-        from trocar.robot.urdf_robot import load_urdf_description
-
         if tool is None:
             raise ConfigurationError(
                 f"{name_or_path}: a URDF has no instrument: give it, e.g. load_robot(path, "
@@ -375,15 +394,13 @@ def load_robot(
     else:
         description = load_description(name_or_path)
     if tool is not None:
-        if not hasattr(description, "with_tool"):
+        if not isinstance(description, UrdfRobotDescription):
             raise ConfigurationError(
                 f"robot {description.name!r} is a modified-DH robot: its tool is the [tool] row of "
                 "its file; tool= applies to URDF robots"
             )
         description = description.with_tool(tool)
-    if hasattr(description, "build_model"):
-        from trocar.robot.urdf_robot import check_urdf_consistency
-
+    if isinstance(description, UrdfRobotDescription):
         published = description
         description, report = check_urdf_consistency(description, repair, epsilon)
         if report is None and repair:

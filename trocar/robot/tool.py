@@ -21,7 +21,7 @@ from trocar.validate import number, string, vector
 __all__ = ["Tool"]
 
 
-def _triple(value, what: str) -> tuple[float, float, float]:
+def _triple(value: object, what: str) -> tuple[float, float, float]:
     x, y, z = vector(value, f"tool {what}")
     return (float(x), float(y), float(z))
 

@@ -14,6 +14,7 @@ then gives the two normalisations that keep the conventions of the modified-DH r
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import NamedTuple
 
@@ -60,7 +61,7 @@ class NormalisedFrames(NamedTuple):
 
 
 def extract_chain(
-    full: pin.Model, tool: Tool, locked_joints: dict, where: str, path: Path
+    full: pin.Model, tool: Tool, locked_joints: Mapping[str, float], where: str, path: Path
 ) -> Chain:
     """The chain from the base to ``tool.mount_frame`` with every other joint locked."""
     if not full.existFrame(tool.mount_frame):
@@ -107,14 +108,14 @@ _AXES = {
 }
 
 
-def _joint_axis(jmodel, where: str) -> tuple[str, np.ndarray]:
+def _joint_axis(jmodel: pin.JointModel, where: str) -> tuple[str, np.ndarray]:
     kind = jmodel.shortname()
     if kind in _AXES:
         t, a = _AXES[kind]
         return t, np.array(a)
     if kind in ("JointModelRevoluteUnaligned", "JointModelPrismaticUnaligned"):
-        a = np.array(jmodel.axis, dtype=float)
-        return ("R" if "Revolute" in kind else "P"), a / np.linalg.norm(a)
+        axis = np.array(jmodel.axis, dtype=float)
+        return ("R" if "Revolute" in kind else "P"), axis / np.linalg.norm(axis)
     raise RobotFileError(
         f"{where}: joint type {kind} is not supported (trocar takes revolute and prismatic joints "
         "with limits; a URDF 'continuous' joint needs type 'revolute' and a <limit>)"

@@ -73,29 +73,31 @@ def _parse(path: Path) -> ET.Element:
     return root
 
 
-def _doomed(root: ET.Element, path: Path, remove_links: tuple[str, ...]):
+def _doomed(
+    root: ET.Element, path: Path, remove_links: tuple[str, ...]
+) -> tuple[list[str | None], set[str | None], list[ET.Element]]:
     """The links in ``remove_links`` and every link below them, and the joints that hold them."""
     links = [e.get("name") for e in root.findall("link")]
     joints = root.findall("joint")
-    children: dict[str, list[tuple[ET.Element, str]]] = {}
+    children: dict[str | None, list[tuple[ET.Element, str | None]]] = {}
     for j in joints:
         parent, child = j.find("parent"), j.find("child")
         if parent is not None and child is not None:
             children.setdefault(parent.get("link"), []).append((j, child.get("link")))
-    doomed_links: set[str] = set()
+    doomed_links: set[str | None] = set()
     doomed_joints: list[ET.Element] = []
     for name in remove_links:
         if name not in links:
             raise RobotFileError(
                 f"{path}: remove_links: no link {name!r} in the URDF; links: {links}"
             )
-        stack = [name]
+        stack: list[str | None] = [name]
         while stack:
             link = stack.pop()
             doomed_links.add(link)
-            for j, child in children.get(link, []):
+            for j, child_link in children.get(link, []):
                 doomed_joints.append(j)
-                stack.append(child)
+                stack.append(child_link)
     for j in joints:
         child = j.find("child")
         if child is not None and child.get("link") in doomed_links and j not in doomed_joints:
@@ -103,7 +105,7 @@ def _doomed(root: ET.Element, path: Path, remove_links: tuple[str, ...]):
     return links, doomed_links, doomed_joints
 
 
-def urdf_xml(path: Path, remove_links: tuple[str, ...]) -> tuple[str, list[str]]:
+def urdf_xml(path: Path, remove_links: tuple[str, ...]) -> tuple[str, list[str | None]]:
     """The URDF text without ``remove_links`` (and everything below them), without visuals and
     collisions (meshes play no part in the dynamics), and the names of its links."""
     root = _parse(path)

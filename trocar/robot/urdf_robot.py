@@ -33,11 +33,14 @@ from __future__ import annotations
 import math
 import tomllib
 import warnings
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from trocar import validate
 from trocar.errors import ConfigurationError, InconsistentInertiaError, RobotFileError
@@ -51,6 +54,9 @@ from trocar.robot.urdf_chain import (
     normalise_frames,
 )
 from trocar.robot.urdf_file import read_urdf_model, resolve_urdf_reference
+
+if TYPE_CHECKING:
+    from trocar.robot.inertia import RepairReport
 
 __all__ = [
     "INERTIA_OVERRIDE_KEYS",
@@ -180,12 +186,12 @@ def load_urdf_description(
     tool: Tool,
     *,
     name: str | None = None,
-    remove_links=(),
-    locked_joints: dict | None = None,
-    joint_defaults: dict | None = None,
-    joint_overrides: dict | None = None,
-    gravity=(0.0, 0.0, -9.81),
-    notes=(),
+    remove_links: Iterable[str] = (),
+    locked_joints: Mapping[str, float] | None = None,
+    joint_defaults: Mapping[str, Any] | None = None,
+    joint_overrides: Mapping[str, Mapping[str, Any]] | None = None,
+    gravity: ArrayLike = (0.0, 0.0, -9.81),
+    notes: Iterable[str] = (),
     source: str | None = None,
     urdf_reference: str | None = None,
     relative_to: Path | None = None,
@@ -223,7 +229,7 @@ def load_urdf_description(
         name=name or full.name or path.stem,
         joints=joints,
         tool=_tip_frame(tool, frames, chain.names, where),
-        gravity=tuple(float(x) for x in g),
+        gravity=(float(g[0]), float(g[1]), float(g[2])),
         notes=tuple(notes),
         source=where,
         urdf=str(path),
@@ -253,7 +259,7 @@ def _check_override_tables(
                 f"{where}: [joints.{jn}]: not a joint of the chain to {tool.mount_frame!r}; "
                 f"chain joints: {chain_names}"
             )
-    allowed = (*JOINT_OVERRIDE_KEYS, "notes")
+    allowed: tuple[str, ...] = (*JOINT_OVERRIDE_KEYS, "notes")
     validate.table(joint_defaults, f"{where}: [joint_defaults]", (), allowed, error=RobotFileError)
     if set(joint_defaults) & {"q_min", "q_max"}:
         raise RobotFileError(f"{where}: [joint_defaults]: give q_min/q_max per joint")
@@ -318,7 +324,12 @@ def _urdf_joint(
     )
 
 
-def _apply_overrides(values: dict, sources: dict, tables, where: str):
+def _apply_overrides(
+    values: dict[str, float],
+    sources: dict[str, str],
+    tables: Iterable[tuple[str, Mapping[str, Any]]],
+    where: str,
+) -> tuple[list[str], dict[str, float]]:
     """Write the robot file's values over the URDF's (``values`` and ``sources`` in place); the
     notes and the inertial parameters it gives."""
     notes: list[str] = []
@@ -358,7 +369,9 @@ def _check_limits(values: dict, sources: dict, jw: str, jn: str) -> None:
         validate.number(values[key], f"{jw}: {key}", nonnegative=True, error=RobotFileError)
 
 
-def _body_link(inertia: pin.Inertia, values: dict, inertial: dict, jn: str, where: str):
+def _body_link(
+    inertia: pin.Inertia, values: dict, inertial: dict, jn: str, where: str
+) -> tuple[LinkInertia, list[str]]:
     """The SYMORO parameters of the body (the URDF's, or all ten from the robot file) with IA,
     FV, FS, and the notes that say where they came from."""
     p = inertia.toDynamicParameters()
@@ -390,7 +403,9 @@ def _body_link(inertia: pin.Inertia, values: dict, inertial: dict, jn: str, wher
     return link, notes
 
 
-def _tip_frame(tool: Tool, frames: NormalisedFrames, chain_names: list[str], where: str):
+def _tip_frame(
+    tool: Tool, frames: NormalisedFrames, chain_names: list[str], where: str
+) -> TipFrame:
     """The instrument tip and the mounting frame in the (normalised) last joint frame."""
     if tool.name in chain_names or tool.name == tool.mount_frame:
         raise RobotFileError(
@@ -407,7 +422,9 @@ def _tip_frame(tool: Tool, frames: NormalisedFrames, chain_names: list[str], whe
     )
 
 
-def check_urdf_consistency(description: UrdfRobotDescription, repair: bool, epsilon: float):
+def check_urdf_consistency(
+    description: UrdfRobotDescription, repair: bool, epsilon: float
+) -> tuple[RobotDescription, RepairReport | None]:
     """``(description, report)``: the description as it is when every body is consistent;
     ``InconsistentInertiaError`` naming the bodies when not and ``repair`` is False; else the
     reported repair (``repair_urdf_inertias``)."""
@@ -428,7 +445,7 @@ def check_urdf_consistency(description: UrdfRobotDescription, repair: bool, epsi
     return report.description, report
 
 
-def repair_urdf_inertias(description: UrdfRobotDescription, epsilon: float = 1e-5):
+def repair_urdf_inertias(description: UrdfRobotDescription, epsilon: float = 1e-5) -> RepairReport:
     """The nearest consistent inertia of every inconsistent body (``method="nearest"``, masses and
     centres of mass kept), with the change of A(q) measured on 100 configurations within the
     joint limits (``RepairReport.mass_matrix_change``); a ``RepairedParametersWarning`` says so."""
@@ -500,7 +517,7 @@ def parse_urdf_robot_dict(data: dict, source: str = "<memory>") -> UrdfRobotDesc
     )
 
 
-def _parse_tool_table(table, where: str) -> tuple[Tool, tuple[str, ...]]:
+def _parse_tool_table(table: Any, where: str) -> tuple[Tool, tuple[str, ...]]:
     """``[tool]``: the instrument (``Tool``) and its notes."""
     t = validate.table(table, where, *_TOOL_KEYS, error=RobotFileError)
     try:

@@ -10,6 +10,7 @@ parameters when any link is inconsistent, and says so (a ``RepairedParametersWar
 from __future__ import annotations
 
 import warnings
+from collections.abc import Iterable
 
 from trocar.robot.description import RobotDescription
 from trocar.robot.inertia import RepairReport, check_description, repair_inertias
@@ -23,7 +24,7 @@ def number_text(x: float) -> str:
     return "0" if x == 0.0 else repr(x)
 
 
-def vector_text(v) -> str:
+def vector_text(v: Iterable[float]) -> str:
     """Numbers separated by spaces, each as ``number_text``."""
     return " ".join(number_text(x) for x in v)
 
@@ -43,10 +44,9 @@ def consistent_or_repaired(
     if all(c.consistent for c in check_description(description)):
         return description, None
     from trocar.robot.robot import RepairedParametersWarning
+    from trocar.robot.urdf_robot import UrdfRobotDescription, repair_urdf_inertias
 
-    if hasattr(description, "build_model"):  # a URDF robot: per-body repair, measured there
-        from trocar.robot.urdf_robot import repair_urdf_inertias
-
+    if isinstance(description, UrdfRobotDescription):  # per-body repair, measured there
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # warned below
             repair = repair_urdf_inertias(description, epsilon=epsilon)

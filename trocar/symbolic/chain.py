@@ -24,6 +24,7 @@ import numpy as np
 import sympy as sp
 
 from trocar.errors import ConfigurationError
+from trocar.robot.description import DHJoint, ToolFrame
 from trocar.robot.protocol import Robot
 
 __all__ = ["INERTIAL", "STANDARD", "SymbolicChain", "SymbolicJoint", "symbolic_chain"]
@@ -159,7 +160,7 @@ def symbolic_chain(robot: Robot) -> SymbolicChain:
                 f"{description.source}: joint {joint.name!r} has type {joint.type!r}; the symbolic "
                 "models know revolute (R) and prismatic (P) joints"
             )
-        if hasattr(joint, "alpha"):
+        if isinstance(joint, DHJoint):
             R, p = _dh_placement(consts, geometry, j, joint.alpha, joint.d, joint.theta, joint.r)
             dh_rows.append(
                 {
@@ -178,7 +179,7 @@ def symbolic_chain(robot: Robot) -> SymbolicChain:
         for key in STANDARD:
             consts[sp.Symbol(f"{key}{j}", real=True)] = float(getattr(link, key))
     tool = description.tool
-    if hasattr(tool, "alpha"):
+    if isinstance(tool, ToolFrame):
         tool_R, tool_p = _dh_placement(
             consts, geometry, len(joints) + 1, tool.alpha, tool.d, tool.theta, tool.r
         )
