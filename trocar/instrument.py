@@ -26,8 +26,10 @@ from typing import NamedTuple
 
 import numpy as np
 import pinocchio as pin
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 from trocar.validate import vector
 
 __all__ = [
@@ -61,7 +63,7 @@ class TrocarGeometry(NamedTuple):
     [m/s per joint unit/s]."""
     gradient: np.ndarray
     """∇φ = −2 J_lᵀ (x_Tr − p_l) (nq,) [m² per joint unit]."""
-    direction_in_base: np.ndarray | None = None
+    direction_in_base: np.ndarray
     """u (3,): unit instrument direction, from the last joint frame's origin towards the tip."""
     instrument_length: float = float("nan")
     """Length of the instrument segment, origin of the last joint frame to the tip [m]."""
@@ -76,7 +78,7 @@ class TrocarGeometry(NamedTuple):
         """True when the trocar projects beyond the tip (the instrument does not reach it)."""
         return self.depth > self.instrument_length
 
-    def rate(self, qd, pd_tr=None) -> float:
+    def rate(self, qd: ArrayLike, pd_tr: ArrayLike | None = None) -> float:
         """φ̇ = ∇φ·q̇ + ∂φ/∂x_Tr·ẋ_Tr [m²/s] for joint velocity ``qd`` and trocar velocity
         ``pd_tr`` [m/s] (None: fixed trocar)."""
         value = float(self.gradient @ np.asarray(qd, dtype=float))
@@ -109,11 +111,11 @@ class TrocarTask2D(NamedTuple):
         return float(np.linalg.norm(self.error))
 
 
-def _joint_vector(robot, value, what: str) -> np.ndarray:
+def _joint_vector(robot: Robot, value: ArrayLike, what: str) -> np.ndarray:
     return vector(value, what, f"one value per joint of robot {robot.name!r}", size=robot.nq)
 
 
-def trocar_geometry(robot, q, p_tr) -> TrocarGeometry:
+def trocar_geometry(robot: Robot, q: ArrayLike, p_tr: ArrayLike) -> TrocarGeometry:
     """D, φ, the projection p_l, J_l and ∇φ for joint position ``q`` and trocar point ``p_tr`` [m]."""
     q = _joint_vector(robot, q, "q")
     p_tr = vector(p_tr, "trocar point p_tr [m]")
@@ -138,7 +140,7 @@ def trocar_geometry(robot, q, p_tr) -> TrocarGeometry:
     )
 
 
-def trocar_distance(robot, q, p_tr) -> float:
+def trocar_distance(robot: Robot, q: ArrayLike, p_tr: ArrayLike) -> float:
     """D [m]: distance from the trocar point ``p_tr`` [m] to the instrument line at ``q``."""
     q = _joint_vector(robot, q, "q")
     p_tr = vector(p_tr, "trocar point p_tr [m]")
@@ -147,7 +149,7 @@ def trocar_distance(robot, q, p_tr) -> float:
     return float(np.linalg.norm(r - (r @ line.direction_in_base) * line.direction_in_base))
 
 
-def instrument_basis_in_last_link(robot) -> np.ndarray:
+def instrument_basis_in_last_link(robot: Robot) -> np.ndarray:
     """(3×3) orthonormal, right-handed ``[a, b, u]`` in the last joint frame: ``u`` along the
     instrument, ``a`` the frame axis most orthogonal to it (made orthogonal), ``b = u × a``."""
     vec = np.asarray(robot.tip_in_last_link, dtype=float)
@@ -179,7 +181,14 @@ def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def trocar_error_2d(
-    robot, q, p_tr, qd=None, pd_tr=None, pdd_tr=None, *, data: pin.Data | None = None
+    robot: Robot,
+    q: ArrayLike,
+    p_tr: ArrayLike,
+    qd: ArrayLike | None = None,
+    pd_tr: ArrayLike | None = None,
+    pdd_tr: ArrayLike | None = None,
+    *,
+    data: pin.Data | None = None,
 ) -> TrocarTask2D:
     """The trocar error as a 2-D task: error, Jacobian, basis; rate and bias acceleration if ``qd``.
 

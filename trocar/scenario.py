@@ -19,8 +19,10 @@ from __future__ import annotations
 import tomllib
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path as FilePath
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar import validate
 from trocar.errors import ConfigurationError
@@ -35,6 +37,7 @@ from trocar.paths import (
     solve_start_configuration,
     waypoint_path,
 )
+from trocar.robot.protocol import Robot
 from trocar.trocar_motion import (
     BreathingTrocar,
     FixedTrocar,
@@ -58,10 +61,16 @@ PATH_NAMES = ("line", "circle", "helix")
 """The reference paths every scenario defines."""
 
 
-def _frozen_vector(value, where: str, size: int | None = 3) -> np.ndarray:
+def _frozen_vector(value: ArrayLike, where: str, size: int | None = 3) -> np.ndarray:
     out = validate.vector(value, where, size=size)
     out.flags.writeable = False
     return out
+
+
+def _default(*xyz: float) -> Any:
+    """A field default: the vector ``xyz``, a new array per scenario (``__post_init__`` checks it
+    and makes it read-only)."""
+    return field(default_factory=lambda: np.array(xyz))
 
 
 @dataclass(frozen=True, eq=False)
@@ -79,23 +88,23 @@ class Scenario:
     name: str = "custom"
     robot: str | None = None
     """Name of the robot the scenario was written for (None: any)."""
-    line_start_from_trocar: np.ndarray = field(default=(-0.06, 0.0, -0.12))
-    line_direction: np.ndarray = field(default=(0.8, 0.0, -0.6))
+    line_start_from_trocar: np.ndarray = _default(-0.06, 0.0, -0.12)
+    line_direction: np.ndarray = _default(0.8, 0.0, -0.6)
     line_length: float = 0.20
     line_v_max: float = 0.16
     line_a_max: float = 0.25
-    circle_center_from_trocar: np.ndarray = field(default=(0.0, 0.0, -0.12))
+    circle_center_from_trocar: np.ndarray = _default(0.0, 0.0, -0.12)
     circle_radius: float = 0.05
     circle_period: float = 4.0
-    circle_normal: np.ndarray = field(default=(0.0, 0.0, 1.0))
+    circle_normal: np.ndarray = _default(0.0, 0.0, 1.0)
     circle_start_angle: float = 0.0
-    helix_center_from_trocar: np.ndarray = field(default=(0.0, 0.0, -0.12))
+    helix_center_from_trocar: np.ndarray = _default(0.0, 0.0, -0.12)
     helix_radius: float = 0.05
     helix_pitch: float = 0.02
     """Descent per turn [m]."""
     helix_turns: float = 2.0
     helix_duration: float = 8.0
-    helix_normal: np.ndarray = field(default=(0.0, 0.0, 1.0))
+    helix_normal: np.ndarray = _default(0.0, 0.0, 1.0)
     helix_start_angle: float = 0.0
     trocar_motion: TrocarMotion | None = None
     """How the trocar moves; None: fixed at ``p_tr``."""
@@ -133,7 +142,15 @@ class Scenario:
         return self.p_tr + self.helix_center_from_trocar
 
     # -- what the runs use -------------------------------------------------------------------
-    def path(self, name, *, speed=None, a_max=None, timing="rest", relative_to="base") -> Path:
+    def path(
+        self,
+        name: str | FilePath,
+        *,
+        speed: float | None = None,
+        a_max: float | None = None,
+        timing: str = "rest",
+        relative_to: str = "base",
+    ) -> Path:
         """``"line"``, ``"circle"``, ``"helix"``, or a waypoint CSV file (``speed``, ``a_max``,
         ``timing`` as in ``waypoint_path``; ``relative_to="trocar"`` adds ``p_tr`` to its points,
         ``"base"`` takes them as they are). Every path ends with a ``hold`` [s]."""
@@ -188,23 +205,24 @@ class Scenario:
         """The trocar motion (fixed at ``p_tr`` unless ``trocar_motion`` is set)."""
         return self.trocar_motion if self.trocar_motion is not None else FixedTrocar(self.p_tr)
 
-    def start_configuration(self, robot, path: Path, **options) -> np.ndarray:
-        """q [m, rad] with the tip at the path's start and D = 0 at t = 0, from ``q_nom``."""
+    def start_configuration(self, robot: Robot, path: Path, **options: Any) -> np.ndarray:
+        """q [m, rad] with the tip at the path's start and D = 0 at t = 0, from ``q_nom``
+        (``options``: ``tol``, ``max_iter``, ``null_gain`` of ``solve_start_configuration``)."""
         self._check_robot(robot)
         return solve_start_configuration(
             robot, path.start, self.trocar().position(0.0), self.q_nom, **options
         )
 
-    def check(self, robot, path: Path, n_samples=None) -> ReachabilityReport:
+    def check(self, robot: Robot, path: Path, n_samples: int | None = None) -> ReachabilityReport:
         """Solve the start configuration and follow the whole path (``check_path_reachable``)."""
         q0 = self.start_configuration(robot, path)
         return check_path_reachable(robot, path, self.trocar(), q0, n_samples)
 
-    def with_trocar(self, p_tr) -> Scenario:
+    def with_trocar(self, p_tr: ArrayLike) -> Scenario:
         """The same scenario with the trocar (and the paths with it) moved to ``p_tr`` [m]."""
-        return replace(self, p_tr=p_tr, trocar_motion=None)
+        return replace(self, p_tr=_frozen_vector(p_tr, "p_tr"), trocar_motion=None)
 
-    def _check_robot(self, robot) -> None:
+    def _check_robot(self, robot: Robot) -> None:
         if robot.nq != self.q_nom.size:
             raise ConfigurationError(
                 f"scenario {self.name!r} has q_nom with {self.q_nom.size} joints, robot "
@@ -233,7 +251,9 @@ def _table(data: dict, key: str, where: str, allowed: set[str]) -> dict:
     return validate.table(data.get(key, {}), f"{where}: [{key}]", (), allowed)
 
 
-def _place(table: dict, key: str, section: str, where: str, frames: dict[str, np.ndarray]):
+def _place(
+    table: dict, key: str, section: str, where: str, frames: dict[str, np.ndarray]
+) -> np.ndarray:
     """``table[key]`` expressed in the base frame, given ``relative_to`` (one of ``frames``)."""
     rel = table.get("relative_to", next(iter(frames)))
     if rel not in frames:
@@ -243,7 +263,7 @@ def _place(table: dict, key: str, section: str, where: str, frames: dict[str, np
     return frames[rel] + validate.vector(table[key], f"{where}: [{section}] {key}", "3 numbers [m]")
 
 
-def load_scenario(file, robot) -> Scenario:
+def load_scenario(file: str | FilePath, robot: Robot) -> Scenario:
     """Read a scenario TOML file for ``robot`` (a ``Robot``; the tip at ``q_nom`` places the
     trocar when ``[trocar] relative_to = "tip"``). Errors name the file, the table and the key."""
     path = FilePath(file)
@@ -313,7 +333,7 @@ def load_scenario(file, robot) -> Scenario:
         raise ConfigurationError(f"{where}: {exc}") from None
 
 
-def _motion(table, p_tr: np.ndarray, where: str) -> TrocarMotion:
+def _motion(table: object, p_tr: np.ndarray, where: str) -> TrocarMotion:
     w = f"{where}: [trocar.motion]"
     if not isinstance(table, dict) or "kind" not in table:
         raise ConfigurationError(f"{w} must be a table with kind = 'fixed'|'breathing'|'step'")
@@ -342,7 +362,7 @@ def builtin_scenarios() -> list[str]:
     return sorted(p.stem for p in BUILTIN_SCENARIO_DIR.glob("*.toml"))
 
 
-def reference_scenario(robot) -> Scenario:
+def reference_scenario(robot: Robot) -> Scenario:
     """The built-in reference scenario of ``robot`` (``trocar/data/scenarios/<name>.toml``);
     for D2M2 that is the paper's setup (docs/paper.md). A robot without one: write a scenario
     file and ``load_scenario``."""

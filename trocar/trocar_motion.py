@@ -16,6 +16,7 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.validate import number, vector
@@ -88,10 +89,10 @@ class TrocarMotion(ABC):
 class FixedTrocar(TrocarMotion):
     """A trocar point that does not move: ``p`` [m] (3,)."""
 
-    def __init__(self, p) -> None:
+    def __init__(self, p: ArrayLike) -> None:
         self.p0 = vector(p, "trocar position [m]")
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         z = np.zeros(3)
         return self.p0.copy(), z, z.copy()
 
@@ -111,7 +112,14 @@ class BreathingTrocar(TrocarMotion):
     starts at ``p0`` moving at its peak speed ``2π f · amplitude`` (7.9 mm/s by default).
     """
 
-    def __init__(self, p0, amplitude=0.005, frequency=0.25, direction=(0.0, 0.0, 1.0), phase=0.0):
+    def __init__(
+        self,
+        p0: ArrayLike,
+        amplitude: float = 0.005,
+        frequency: float = 0.25,
+        direction: ArrayLike = (0.0, 0.0, 1.0),
+        phase: float = 0.0,
+    ) -> None:
         self.p0 = vector(p0, "trocar position p0 [m]")
         self.amplitude = number(amplitude, "breathing amplitude [m]", nonnegative=True)
         self.frequency = number(frequency, "breathing frequency [Hz]", positive=True)
@@ -122,7 +130,7 @@ class BreathingTrocar(TrocarMotion):
             raise ConfigurationError("breathing direction must be a non-zero vector")
         self.direction = d / n
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         w = 2.0 * math.pi * self.frequency
         arg = w * t + self.phase
         a = self.amplitude * self.direction
@@ -158,7 +166,7 @@ class StepTrocar(TrocarMotion):
     spike and only the position jumps.
     """
 
-    def __init__(self, p0, offset, t_step, ramp=0.0) -> None:
+    def __init__(self, p0: ArrayLike, offset: ArrayLike, t_step: float, ramp: float = 0.0) -> None:
         self.p0 = vector(p0, "trocar position p0 [m]")
         self.offset = vector(offset, "trocar step offset [m]")
         self.t_step = number(t_step, "trocar step time t_step [s]", nonnegative=True)
@@ -169,7 +177,7 @@ class StepTrocar(TrocarMotion):
         """The jump [m] of a pure step (zero vector when ``ramp > 0``)."""
         return self.offset.copy() if self.ramp == 0.0 else np.zeros(3)
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         z = np.zeros(3)
         if t < self.t_step:
             return self.p0.copy(), z, z.copy()
@@ -207,7 +215,7 @@ class ComposedTrocar(TrocarMotion):
         self.others = tuple(others)
         self.p0 = base.p0.copy()
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         p, v, a = (x.copy() for x in self.base._evaluate(t))
         for m in self.others:
             pm, vm, am = m._evaluate(t)
@@ -235,7 +243,7 @@ def compose(base: TrocarMotion, *others: TrocarMotion) -> ComposedTrocar:
     return ComposedTrocar(base, *others)
 
 
-def as_trocar_motion(trocar) -> TrocarMotion:
+def as_trocar_motion(trocar: TrocarMotion | ArrayLike) -> TrocarMotion:
     """A ``TrocarMotion`` as is, or a fixed point from 3 numbers [m]."""
     if isinstance(trocar, TrocarMotion):
         return trocar
@@ -253,7 +261,7 @@ class DelayedTrocar(TrocarMotion):
         self.delay = number(delay, "settle delay [s]", nonnegative=True)
         self.p0 = inner.p0.copy()
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.inner._evaluate(t - self.delay)
 
     @property

@@ -12,6 +12,7 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.validate import finite_number as _number
@@ -22,7 +23,7 @@ DEFAULT_HOLD_S = 0.5
 
 
 # -- small validators ------------------------------------------------------------------------
-def _unit(name: str, value) -> np.ndarray:
+def _unit(name: str, value: ArrayLike) -> np.ndarray:
     v = _vec3(name, value)
     n = float(np.linalg.norm(v))
     if n < 1e-12:
@@ -30,7 +31,7 @@ def _unit(name: str, value) -> np.ndarray:
     return v / n
 
 
-def _fmt(v) -> str:
+def _fmt(v: ArrayLike) -> str:
     return "(" + ", ".join(f"{x:.5f}" for x in np.asarray(v, float).reshape(-1)) + ")"
 
 
@@ -68,7 +69,7 @@ class Path(ABC):
     @abstractmethod
     def _motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
 
-    def sample_many(self, t) -> PathSample:
+    def sample_many(self, t: ArrayLike) -> PathSample:
         """Position [m], velocity [m/s], acceleration [m/s²] at the times ``t`` [s], (n, 3) each."""
         t = np.atleast_1d(np.asarray(t, dtype=float))
         if t.ndim != 1:

@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.paths.base import DEFAULT_HOLD_S, Path, _unit
@@ -19,7 +21,14 @@ class LinePath(Path):
 
     kind = "line"
 
-    def __init__(self, start, direction, timing: TimingLaw, name="line", hold=DEFAULT_HOLD_S):
+    def __init__(
+        self,
+        start: ArrayLike,
+        direction: ArrayLike,
+        timing: TimingLaw,
+        name: str = "line",
+        hold: float = DEFAULT_HOLD_S,
+    ) -> None:
         self.start_point = _vec3("line start [m]", start)
         self.direction = _unit("line direction", direction)
         if not isinstance(timing, TimingLaw):
@@ -28,7 +37,7 @@ class LinePath(Path):
         self.length = timing.distance
         super().__init__(name, timing.duration, hold)
 
-    def _motion(self, t):
+    def _motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, sd, sdd = self.timing(t)
         d = self.direction
         return (
@@ -46,7 +55,14 @@ class LinePath(Path):
 
 
 def line_path(
-    start, direction, length, v_max, a_max, *, name="line", hold=DEFAULT_HOLD_S
+    start: ArrayLike,
+    direction: ArrayLike,
+    length: float,
+    v_max: float,
+    a_max: float,
+    *,
+    name: str = "line",
+    hold: float = DEFAULT_HOLD_S,
 ) -> LinePath:
     """A straight line from ``start`` [m] along ``direction`` (normalised) for ``length`` [m],
     trapezoidal speed profile with ``v_max`` [m/s] and ``a_max`` [m/s²] (triangular if too short).
@@ -86,17 +102,17 @@ class HelixPath(Path):
 
     def __init__(
         self,
-        center,
-        radius,
-        pitch,
-        turns,
-        duration,
+        center: ArrayLike,
+        radius: float,
+        pitch: float,
+        turns: float,
+        duration: float,
         *,
-        normal=(0.0, 0.0, 1.0),
-        start_angle=0.0,
-        name=None,
-        hold=DEFAULT_HOLD_S,
-    ):
+        normal: ArrayLike = (0.0, 0.0, 1.0),
+        start_angle: float = 0.0,
+        name: str | None = None,
+        hold: float = DEFAULT_HOLD_S,
+    ) -> None:
         self.center = _vec3(f"{self.kind} center [m]", center)
         self.radius = _number(f"{self.kind} radius [m]", radius, positive=True)
         self.pitch = _number(f"{self.kind} pitch [m/turn]", pitch, nonnegative=True)
@@ -109,7 +125,7 @@ class HelixPath(Path):
         )
         super().__init__(self.kind if name is None else name, duration, hold)
 
-    def _motion(self, t):
+    def _motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s, sd, sdd = self.timing(t)
         k = 2.0 * math.pi * self.turns
         th = self.start_angle + k * s
@@ -154,7 +170,7 @@ class CirclePath(HelixPath):
     kind = "circle"
 
 
-def circle_path(center, radius, period, **options) -> CirclePath:
+def circle_path(center: ArrayLike, radius: float, period: float, **options: Any) -> CirclePath:
     """One turn of a circle of ``radius`` [m] about ``center`` [m] in the plane ⟂ ``normal``, in
     ``period`` [s] with minimum-jerk timing of the angle; starts (and ends) at
     ``center + radius (cos a e1 + sin a e2)``, ``a = start_angle`` [rad] (0: along base x for a
@@ -163,7 +179,9 @@ def circle_path(center, radius, period, **options) -> CirclePath:
     return CirclePath(center, radius, 0.0, 1.0, period, **options)
 
 
-def helix_path(center, radius, pitch, turns, duration, **options) -> HelixPath:
+def helix_path(
+    center: ArrayLike, radius: float, pitch: float, turns: float, duration: float, **options: Any
+) -> HelixPath:
     """A helix of ``radius`` [m] about ``center`` [m] (its top), descending ``pitch`` [m] per turn
     along ``−normal`` for ``turns`` turns in ``duration`` [s], minimum-jerk timing of the angle.
     ``options``: ``normal`` (default base z), ``start_angle``, ``name`` (default ``"helix"``),
@@ -186,7 +204,7 @@ class DelayedPath(Path):
         self.inner = inner
         self.delay = d
 
-    def _motion(self, t):
+    def _motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         s = self.inner.sample_many(np.asarray(t, dtype=float) - self.delay)
         return s.position, s.velocity, s.acceleration
 

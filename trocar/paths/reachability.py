@@ -7,10 +7,12 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError, UnreachablePathError
 from trocar.paths.base import Path, _fmt
 from trocar.paths.start import _joint_names, _solve, _unit_of, _unreachable, _validate_solution
+from trocar.robot.protocol import Robot
 from trocar.trocar_motion import TrocarMotion, as_trocar_motion
 
 
@@ -60,15 +62,15 @@ class ReachabilityReport(NamedTuple):
 
 
 def check_path_reachable(
-    robot,
+    robot: Robot,
     path: Path,
-    trocar,
-    q_start,
+    trocar: TrocarMotion | ArrayLike,
+    q_start: ArrayLike,
     n_samples: int | None = None,
     *,
-    max_jump=0.5,
-    tol=1e-10,
-    null_gain=0.2,
+    max_jump: float = 0.5,
+    tol: float = 1e-10,
+    null_gain: float = 0.2,
 ) -> ReachabilityReport:
     """Follow ``path`` (motion and hold) with the instrument through ``trocar`` (a
     ``TrocarMotion`` or a fixed point [m]) by solving at ``n_samples`` evenly spaced times
@@ -121,7 +123,7 @@ def check_path_reachable(
     return _report(robot, path.name, times, qs, residuals, depths)
 
 
-def _checked_q_start(robot, q_start) -> np.ndarray:
+def _checked_q_start(robot: Robot, q_start: ArrayLike) -> np.ndarray:
     q = np.asarray(q_start, dtype=float)
     if q.shape != (robot.nq,) or not np.all(np.isfinite(q)):
         raise ConfigurationError(f"q_start must be {robot.nq} finite numbers, got {q_start!r}")
@@ -138,7 +140,16 @@ def _sample_times(total_duration: float, n_samples: int | None) -> np.ndarray:
     return np.linspace(0.0, total_duration, int(n_samples))
 
 
-def _check_jump(robot, q, q_prev, max_jump, where, t_prev, res, info) -> None:
+def _check_jump(
+    robot: Robot,
+    q: np.ndarray,
+    q_prev: np.ndarray,
+    max_jump: float,
+    where: str,
+    t_prev: float,
+    res: float,
+    info: dict[str, object],
+) -> None:
     """Refuse a jump of a joint larger than ``max_jump`` [rad or m] since the previous sample at
     ``t_prev`` [s]: a branch change or a singularity."""
     jump = np.abs(q - q_prev)
@@ -155,7 +166,14 @@ def _check_jump(robot, q, q_prev, max_jump, where, t_prev, res, info) -> None:
         )
 
 
-def _report(robot, name, times, qs, residuals, depths) -> ReachabilityReport:
+def _report(
+    robot: Robot,
+    name: str,
+    times: np.ndarray,
+    qs: np.ndarray,
+    residuals: np.ndarray,
+    depths: np.ndarray,
+) -> ReachabilityReport:
     """The per-joint summary of the configurations ``qs`` (n, nq) solved at ``times`` (n,) [s]."""
     margin = np.minimum(qs - robot.q_min, robot.q_max - qs).min(axis=0)
     dt = np.diff(times)

@@ -4,13 +4,16 @@ instrument through the trocar (D = 0), within the joint limits."""
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from collections.abc import Callable
+from typing import Literal, NamedTuple, overload
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError, UnreachablePathError
-from trocar.instrument import trocar_distance, trocar_geometry
+from trocar.instrument import TrocarGeometry, trocar_distance, trocar_geometry
 from trocar.paths.base import _fmt
+from trocar.robot.protocol import Robot
 from trocar.validate import vector3 as _vec3
 
 
@@ -30,7 +33,9 @@ def _perp_basis(u: np.ndarray) -> np.ndarray:
     return np.column_stack([b1, _cross(u, b1)])
 
 
-def _residual(robot, q, tip_target, p_tr):
+def _residual(
+    robot: Robot, q: np.ndarray, tip_target: np.ndarray, p_tr: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, TrocarGeometry]:
     """The 5-D residual [tip − target (3); Bᵀ(x_Tr − p_l) (2)] [m] and its 5×nq Jacobian."""
     tip = robot.tip_position(q)
     g = trocar_geometry(robot, q, p_tr)
@@ -57,25 +62,25 @@ class StartConfiguration(NamedTuple):
     """Gauss–Newton iterations used."""
 
 
-def _joint_names(robot) -> list[str]:
+def _joint_names(robot: Robot) -> list[str]:
     try:
         return [j.name for j in robot.description.joints]
     except AttributeError:
         return [f"q{k + 1}" for k in range(robot.nq)]
 
 
-def _revolute(robot) -> np.ndarray:
+def _revolute(robot: Robot) -> np.ndarray:
     try:
         return np.array([not j.is_prismatic for j in robot.description.joints], dtype=bool)
     except AttributeError:
         return np.zeros(robot.nq, dtype=bool)
 
 
-def _unit_of(robot, k: int) -> str:
+def _unit_of(robot: Robot, k: int) -> str:
     return "rad" if _revolute(robot)[k] else "m"
 
 
-def _wrap_into_limits(robot, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
+def _wrap_into_limits(robot: Robot, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     """Revolute joints shifted by multiples of 2π (same pose) into their limits if possible,
     otherwise nearest to ``q_ref``."""
     q = q.copy()
@@ -88,7 +93,7 @@ def _wrap_into_limits(robot, q: np.ndarray, q_ref: np.ndarray) -> np.ndarray:
     return q
 
 
-def _limit_violation(robot, q: np.ndarray) -> tuple[int, float, str] | None:
+def _limit_violation(robot: Robot, q: np.ndarray) -> tuple[int, float, str] | None:
     """The worst joint out of its limits: (index, amount, 'lower'|'upper'), or None."""
     below = robot.q_min - q
     above = q - robot.q_max
@@ -99,7 +104,7 @@ def _limit_violation(robot, q: np.ndarray) -> tuple[int, float, str] | None:
     return k, float(worst[k]), "lower" if below[k] > above[k] else "upper"
 
 
-def _describe_violation(robot, q, k: int, amount: float, side: str) -> str:
+def _describe_violation(robot: Robot, q: np.ndarray, k: int, amount: float, side: str) -> str:
     unit = _unit_of(robot, k)
     limit = robot.q_min[k] if side == "lower" else robot.q_max[k]
     return (
@@ -108,14 +113,26 @@ def _describe_violation(robot, q, k: int, amount: float, side: str) -> str:
     )
 
 
-def _unreachable(message: str, **info) -> UnreachablePathError:
+def _unreachable(message: str, **info: object) -> UnreachablePathError:
     err = UnreachablePathError(message)
     for key, value in info.items():
         setattr(err, key, value)
     return err
 
 
-def _lm(robot, tip_target, p_tr, q0, *, tol, max_iter):
+_Converged = tuple[np.ndarray, float, int, TrocarGeometry]
+"""What a solver step returns: q [m, rad], |residual| [m], iterations, the geometry at q."""
+
+
+def _lm(
+    robot: Robot,
+    tip_target: np.ndarray,
+    p_tr: np.ndarray,
+    q0: np.ndarray,
+    *,
+    tol: float,
+    max_iter: int,
+) -> _Converged:
     """Levenberg–Marquardt on the 5-D residual with the minimum-norm damped step
     ``−Jᵀ(JJᵀ + λI)⁻¹ r``, stopped at |r| < ``tol`` [m]. Returns (q, |r| [m], iterations,
     geometry)."""
@@ -140,18 +157,18 @@ def _lm(robot, tip_target, p_tr, q0, *, tol, max_iter):
 
 
 def _solve(
-    robot,
-    tip_target,
-    p_tr,
-    q0,
-    q_guess,
+    robot: Robot,
+    tip_target: np.ndarray,
+    p_tr: np.ndarray,
+    q0: np.ndarray,
+    q_guess: np.ndarray,
     *,
-    tol,
-    max_iter,
-    null_gain,
-    null_iters,
-    converge=_lm,
-):
+    tol: float,
+    max_iter: int,
+    null_gain: float,
+    null_iters: int,
+    converge: Callable[..., _Converged] = _lm,
+) -> _Converged:
     """``converge`` from ``q0``; then, for nq > 5, up to ``null_iters`` null-space steps
     ``(I − J⁺J)·null_gain·(q_guess − q)`` each followed by ``converge`` again, so the answer moves
     toward ``q_guess`` on the solution set (minimum-norm solution for ``null_gain = 1``).
@@ -177,17 +194,53 @@ def _solve(
     return q, res, it, g
 
 
+@overload
 def solve_start_configuration(
-    robot,
-    tip_target,
-    p_tr,
-    q_guess,
+    robot: Robot,
+    tip_target: ArrayLike,
+    p_tr: ArrayLike,
+    q_guess: ArrayLike,
     *,
-    tol=1e-12,
-    max_iter=100,
-    null_gain=0.5,
-    full_output=False,
-):
+    tol: float = ...,
+    max_iter: int = ...,
+    null_gain: float = ...,
+    full_output: Literal[False] = ...,
+) -> np.ndarray: ...
+@overload
+def solve_start_configuration(
+    robot: Robot,
+    tip_target: ArrayLike,
+    p_tr: ArrayLike,
+    q_guess: ArrayLike,
+    *,
+    tol: float = ...,
+    max_iter: int = ...,
+    null_gain: float = ...,
+    full_output: Literal[True],
+) -> StartConfiguration: ...
+@overload
+def solve_start_configuration(
+    robot: Robot,
+    tip_target: ArrayLike,
+    p_tr: ArrayLike,
+    q_guess: ArrayLike,
+    *,
+    tol: float = ...,
+    max_iter: int = ...,
+    null_gain: float = ...,
+    full_output: bool,
+) -> np.ndarray | StartConfiguration: ...
+def solve_start_configuration(
+    robot: Robot,
+    tip_target: ArrayLike,
+    p_tr: ArrayLike,
+    q_guess: ArrayLike,
+    *,
+    tol: float = 1e-12,
+    max_iter: int = 100,
+    null_gain: float = 0.5,
+    full_output: bool = False,
+) -> np.ndarray | StartConfiguration:
     """A configuration with the tip at ``tip_target`` [m] and the instrument through ``p_tr`` [m]
     (D = 0), within the joint limits, found from ``q_guess`` [m, rad].
 
@@ -238,7 +291,16 @@ def solve_start_configuration(
     return q
 
 
-def _validate_solution(robot, q, q_ref, res, it, g, tol, where):
+def _validate_solution(
+    robot: Robot,
+    q: np.ndarray,
+    q_ref: np.ndarray,
+    res: float,
+    it: int,
+    g: TrocarGeometry,
+    tol: float,
+    where: str,
+) -> np.ndarray:
     if not np.all(np.isfinite(q)) or res > max(tol, 1e-12) * 10.0:
         raise _unreachable(
             f"{where}: the solver failed: residual {res:.3e} m after {it} iterations (the target "

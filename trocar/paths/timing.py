@@ -7,6 +7,7 @@ from abc import ABC, abstractmethod
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.validate import finite_number as _number
 
@@ -28,7 +29,7 @@ class TimingLaw(ABC):
     distance: float
     duration: float
 
-    def __call__(self, t) -> TimingSample:
+    def __call__(self, t: ArrayLike) -> TimingSample:
         """Evaluate at ``t`` [s] (scalar or array); clamped to rest outside [0, duration]."""
         t = np.asarray(t, dtype=float)
         tc = np.clip(t, 0.0, self.duration)
@@ -65,7 +66,7 @@ class TrapezoidalTiming(TimingLaw):
     ``t = duration`` and after.
     """
 
-    def __init__(self, distance, v_max, a_max) -> None:
+    def __init__(self, distance: float, v_max: float, a_max: float) -> None:
         self.distance = _number("trapezoidal distance", distance, positive=True)
         self.v_max = _number("v_max [unit/s]", v_max, positive=True)
         self.a_max = _number("a_max [unit/s²]", a_max, positive=True)
@@ -80,7 +81,7 @@ class TrapezoidalTiming(TimingLaw):
             self.v_peak = self.v_max
             self.duration = self.distance / self.v_max + self.t_acc
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         a, ta, vp, T, L = self.a_max, self.t_acc, self.v_peak, self.duration, self.distance
         td = T - ta  # start of the deceleration
         acc_phase = t < ta
@@ -122,11 +123,11 @@ class MinimumJerkTiming(TimingLaw):
     ``(10/√3) L/T² ≈ 5.774 L/T²``. ``duration`` [s], ``distance`` [unit] (default 1).
     """
 
-    def __init__(self, duration, distance=1.0) -> None:
+    def __init__(self, duration: float, distance: float = 1.0) -> None:
         self.duration = _number("minimum-jerk duration [s]", duration, positive=True)
         self.distance = _number("minimum-jerk distance", distance, positive=True)
 
-    def _evaluate(self, t):
+    def _evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         T, L = self.duration, self.distance
         tau = t / T
         s = L * tau**3 * (10.0 - 15.0 * tau + 6.0 * tau**2)

@@ -8,6 +8,7 @@ from pathlib import Path as FilePath
 from typing import NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.paths.base import DEFAULT_HOLD_S, Path
@@ -29,7 +30,7 @@ class Waypoints(NamedTuple):
 _CSV_HELP = "the header must be 'x,y,z' (with a speed) or 't,x,y,z' (times in s, positions in m)"
 
 
-def load_waypoints(csv_file) -> Waypoints:
+def load_waypoints(csv_file: str | FilePath) -> Waypoints:
     """Read and validate a waypoint CSV. Blank lines and lines starting with ``#`` are skipped;
     the first other line is the header. Every error names the file, the line and the column."""
     where = str(FilePath(csv_file))
@@ -157,8 +158,15 @@ class WaypointPath(Path):
     kind = "waypoints"
 
     def __init__(
-        self, times, points, *, timing="rest", name="waypoints", source=None, hold=DEFAULT_HOLD_S
-    ):
+        self,
+        times: ArrayLike,
+        points: ArrayLike,
+        *,
+        timing: str = "rest",
+        name: str = "waypoints",
+        source: str | None = None,
+        hold: float = DEFAULT_HOLD_S,
+    ) -> None:
         times = np.asarray(times, dtype=float)
         points = np.asarray(points, dtype=float)
         if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] < 2:
@@ -185,7 +193,7 @@ class WaypointPath(Path):
             self._d2 = self._spline.derivative(2)
         super().__init__(name, float(self.times[-1]), hold)
 
-    def _motion(self, t):
+    def _motion(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if self.timing == "spline":
             return self._spline(t), self._d1(t), self._d2(t)
         k = np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2)
@@ -215,14 +223,14 @@ class WaypointPath(Path):
 
 
 def waypoint_path(
-    csv_file,
+    csv_file: str | FilePath,
     *,
-    speed=None,
-    a_max=None,
-    timing="rest",
-    offset=(0.0, 0.0, 0.0),
-    name=None,
-    hold=DEFAULT_HOLD_S,
+    speed: float | None = None,
+    a_max: float | None = None,
+    timing: str = "rest",
+    offset: ArrayLike = (0.0, 0.0, 0.0),
+    name: str | None = None,
+    hold: float = DEFAULT_HOLD_S,
 ) -> WaypointPath:
     """A path through the waypoints of a CSV file (see ``load_waypoints`` and ``docs/paths.md``).
 
