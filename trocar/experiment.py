@@ -10,8 +10,11 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
+from pathlib import Path as FilePath
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment is their public path
@@ -23,7 +26,17 @@ from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment
     RunConfig,
 )
 
-RECOMMENDED = {
+if TYPE_CHECKING:
+    from trocar.control.law import ControlLaw
+    from trocar.paths import Path
+    from trocar.robot.protocol import Robot
+    from trocar.robot.robot import Robot as LoadedRobot
+    from trocar.sim.loop import SimResult
+    from trocar.sim.plant import Plant
+    from trocar.sim.sensors import JointSensor
+    from trocar.trocar_motion import TrocarMotion
+
+RECOMMENDED: dict[str, Any] = {
     "law": "hierarchical",
     "config": {
         "observer": "auto",
@@ -50,7 +63,7 @@ errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on th
 model: worst 0.118 mm."""
 
 
-def law_variant(spec: str) -> dict:
+def law_variant(spec: str) -> dict[str, Any]:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
     compensation), or ``"recommended"``: the law, its options (``law_options``) and the run
@@ -73,7 +86,7 @@ def law_variant(spec: str) -> dict:
     )
 
 
-def build_trocar_motion(kind: str, p0):
+def build_trocar_motion(kind: str, p0: ArrayLike) -> TrocarMotion:
     """The trocar motion named ``kind`` around ``p0`` [m] (see ``RunConfig.trocar_motion``)."""
     from trocar.trocar_motion import BreathingTrocar, FixedTrocar, StepTrocar
 
@@ -86,7 +99,7 @@ def build_trocar_motion(kind: str, p0):
     raise ConfigurationError(f"unknown trocar motion {kind!r}; choose from {TROCAR_MOTIONS}")
 
 
-def build_sensor(config: RunConfig, robot):
+def build_sensor(config: RunConfig, robot: Robot) -> JointSensor:
     from trocar.sim.sensors import IdealSensor, Sensor
 
     if config.noise == "ideal":
@@ -101,7 +114,7 @@ def build_sensor(config: RunConfig, robot):
     return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff, sigma=sigma)
 
 
-def build_plant(config: RunConfig, plant_robot):
+def build_plant(config: RunConfig, plant_robot: Robot) -> Plant:
     if config.plant == "pinocchio" and config.fast:
         from trocar.fast.plant import FastChainPlant
 
@@ -117,7 +130,7 @@ def build_plant(config: RunConfig, plant_robot):
         return MujocoPlant(plant_robot.description, dt=config.plant_dt)
 
 
-def build_law(config: RunConfig, robot):
+def build_law(config: RunConfig, robot: Robot) -> ControlLaw:
     from trocar.control.guard import TrocarGuard
     from trocar.control.registry import make_law
 
@@ -138,7 +151,7 @@ def build_law(config: RunConfig, robot):
         from trocar.control.observer import ModelObserver, ObservedLaw
 
         sigma_d = None if config.observer == "auto" else config.observer
-        index = {}
+        index: dict[str, Any] = {}
         if config.observer_tracking_index is not None:
             index["tracking_index"] = config.observer_tracking_index
         observer = ModelObserver(robot, config.control_dt, sigma_disturbance=sigma_d, **index)
@@ -158,7 +171,9 @@ REACHABILITY_SAMPLE_S = 0.05
 the solution between samples, so a coarse sampling still catches a branch change)."""
 
 
-def check_reachable(robot, path, trocar, q_guess) -> np.ndarray:
+def check_reachable(
+    robot: Robot, path: Path, trocar: TrocarMotion, q_guess: ArrayLike
+) -> np.ndarray:
     """Start configuration of ``path`` (tip on its start, D = 0), after checking that the whole
     path can be followed within the joint limits with the instrument through the (possibly
     moving) trocar; ``UnreachablePathError`` says when, where and why otherwise."""
@@ -193,7 +208,12 @@ def compiled_config(config: RunConfig) -> RunConfig | None:
     return replace(config, fast=True)
 
 
-def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compiled: bool = False):
+def run_experiment(
+    config: RunConfig,
+    log_path: str | FilePath | None = None,
+    robots: dict[Any, LoadedRobot] | None = None,
+    prefer_compiled: bool = False,
+) -> SimResult:
     """Build and run ``config``; returns ``trocar.sim.loop.SimResult`` (divergence recorded, not
     raised). ``robots``: optional cache dict of loaded robots, reused across runs.
     ``prefer_compiled``: run it on the compiled loop when it has one (``compiled_config``); the
@@ -207,7 +227,7 @@ def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compile
 
     cache = {} if robots is None else robots
 
-    def robot_for(name):
+    def robot_for(name: str) -> LoadedRobot:
         if name not in cache:
             cache[name] = load_robot(name)
         return cache[name]

@@ -8,8 +8,10 @@ files derive their options from it. ``trocar.experiment.run_experiment`` runs on
 
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -369,10 +371,10 @@ class RunConfig:
                 "observer_compensation = true"
             )
 
-    def as_dict(self) -> dict:
+    def as_dict(self) -> dict[str, Any]:
         return asdict(self)
 
-    def with_options(self, **options) -> RunConfig:
+    def with_options(self, **options: Any) -> RunConfig:
         """A copy with law options merged in."""
         return replace(self, law_options={**self.law_options, **options})
 
@@ -382,7 +384,7 @@ class RunConfig:
         parts = [Path(self.path).stem, self.law, self.noise.replace("+", "-")]
         if self.mass_scale != 1.0 or self.inertia_scale != 1.0:
 
-            def fmt(v):
+            def fmt(v: float | tuple[float, ...]) -> str:
                 return "x".join(f"{x:g}" for x in v) if isinstance(v, tuple) else f"{v:g}"
 
             parts.append(f"m{fmt(self.mass_scale)}-i{fmt(self.inertia_scale)}")
@@ -399,7 +401,7 @@ class RunConfig:
         return "_".join(parts)
 
 
-def _all_numbers(v) -> bool:
+def _all_numbers(v: Iterable[Any]) -> bool:
     """Whether every item of ``v`` converts to a float."""
     try:
         return all(isinstance(float(x), float) for x in v)
@@ -407,7 +409,7 @@ def _all_numbers(v) -> bool:
         return False
 
 
-def served_config(**changes) -> RunConfig:
+def served_config(**changes: Any) -> RunConfig:
     """The ``RunConfig`` of ``trocar serve`` by default (the fields' ``serve_default``: a 1 ms
     plant step on the compiled plant), with ``changes``. In a served configuration ``fast`` means
     the compiled plant only: the law's implementation is chosen separately."""

@@ -15,11 +15,14 @@ import math
 import os
 from collections.abc import Mapping
 from dataclasses import MISSING, dataclass, fields
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    from _typeshed import DataclassInstance
 
 __all__ = [
     "BOOLEAN",
@@ -46,7 +49,7 @@ __all__ = [
 ]
 
 
-def _is_number(v) -> bool:
+def _is_number(v: object) -> bool:
     return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
         v, bool | np.bool_
     )
@@ -63,13 +66,13 @@ class Kind:
     sampleable = False
     """Whether a sweep may draw it from a low/high range."""
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return True
 
-    def from_file(self, value):
+    def from_file(self, value: Any) -> Any:
         return value
 
-    def from_text(self, text: str):
+    def from_text(self, text: str) -> Any:
         return text
 
 
@@ -96,7 +99,7 @@ class Number(Kind):
     def sampleable(self) -> bool:  # type: ignore[override]
         return not self.integer
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         if not _is_number(value) or not math.isfinite(value):
             return False
         if self.integer and not isinstance(value, int | np.integer):
@@ -105,14 +108,14 @@ class Number(Kind):
             return True
         return value > self.low if self.strict else value >= self.low
 
-    def from_file(self, value):
+    def from_file(self, value: Any) -> Any:
         if not _is_number(value):
             return value
         if self.integer:
             return int(value) if math.isfinite(value) and float(value).is_integer() else value
         return float(value)
 
-    def from_text(self, text: str):
+    def from_text(self, text: str) -> Any:
         return int(text) if self.integer else float(text)
 
 
@@ -127,7 +130,7 @@ class Choice(Kind):
     def requirement(self) -> str:  # type: ignore[override]
         return f"one of {', '.join(self.options)}"
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return isinstance(value, str) and value in self.options
 
 
@@ -135,7 +138,7 @@ class _Boolean(Kind):
     name = "bool"
     requirement = "true or false"
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return isinstance(value, bool | np.bool_)
 
 
@@ -143,7 +146,7 @@ class _Text(Kind):
     name = "str"
     requirement = "a name or a file"
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return isinstance(value, str | os.PathLike) and str(value) != ""
 
 
@@ -151,7 +154,7 @@ class _Point(Kind):
     name = "3 floats"
     requirement = "[x, y, z]: 3 finite numbers"
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         if isinstance(value, str | bytes | Mapping):
             return False
         try:
@@ -160,14 +163,14 @@ class _Point(Kind):
             return False
         return len(items) == 3 and all(_is_number(x) and math.isfinite(x) for x in items)
 
-    def from_file(self, value):
+    def from_file(self, value: Any) -> Any:
         return tuple(float(x) for x in value) if self.accepts(value) else value
 
-    def from_text(self, text: str):
+    def from_text(self, text: str) -> Any:
         return float(text)
 
 
-def _positive_numbers(value, allow_scalar: bool = True) -> bool:
+def _positive_numbers(value: Any, allow_scalar: bool = True) -> bool:
     """A finite number > 0, or a non-empty 1-D sequence of them."""
     if _is_number(value):
         return allow_scalar and math.isfinite(value) and value > 0
@@ -187,15 +190,15 @@ class _Factors(Kind):
     requirement = "finite and > 0 (a scalar or one factor per link)"
     sampleable = True
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return _positive_numbers(value)
 
-    def from_file(self, value):
+    def from_file(self, value: Any) -> Any:
         if isinstance(value, list):
             return [float(x) if _is_number(x) else x for x in value]
         return float(value) if _is_number(value) else value
 
-    def from_text(self, text: str):
+    def from_text(self, text: str) -> Any:
         return float(text)
 
 
@@ -204,10 +207,10 @@ class _ObserverRate(Kind):
     requirement = "'auto' or a disturbance rate σ_d > 0 (a scalar or one per joint)"
     sampleable = True
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return value == "auto" or _positive_numbers(value)
 
-    def from_text(self, text: str):
+    def from_text(self, text: str) -> Any:
         return text if text == "auto" else float(text)
 
 
@@ -215,7 +218,7 @@ class _Options(Kind):
     name = "law options"
     requirement = "a mapping of law option names to values"
 
-    def accepts(self, value) -> bool:
+    def accepts(self, value: Any) -> bool:
         return isinstance(value, Mapping)
 
 
@@ -245,7 +248,7 @@ class Flag(NamedTuple):
     name: str
     """'--plant-dt', or a name without dashes for a positional argument."""
     help: str
-    metavar: str | None = None
+    metavar: str | tuple[str, ...] | None = None
     factor: float = 1.0
     """The field's value = the flag's value × this (1e-3: a flag in mm for a field in m)."""
     const: Any = None
@@ -295,7 +298,7 @@ class Param:
         unit = f" [{self.unit}]" if self.unit not in ("", "-") else ""
         return f"{self.kind.requirement}{unit}"
 
-    def check(self, name: str, value) -> None:
+    def check(self, name: str, value: object) -> None:
         """``ConfigurationError`` naming ``name``, its unit and what it takes, if ``value`` is bad."""
         if value is None and self.none:
             return
@@ -304,17 +307,17 @@ class Param:
             raise ConfigurationError(f"{name} must be {self.requirement}{none}, got {value!r}")
 
 
-def declare(unit: str, kind: Kind, *flags: Flag, **more) -> dict:
+def declare(unit: str, kind: Kind, *flags: Flag, **more: Any) -> dict[str, Param]:
     """The ``metadata`` of a declared dataclass field: ``field(default=..., metadata=declare(...))``."""
     return {"param": Param(unit, kind, flags=tuple(flags), **more)}
 
 
-def declared(cls) -> dict[str, Param]:
+def declared(cls: type[DataclassInstance]) -> dict[str, Param]:
     """Field name → ``Param`` of every declared field of the dataclass ``cls``, in order."""
     return {f.name: f.metadata["param"] for f in fields(cls) if "param" in f.metadata}
 
 
-def default_of(cls, name: str):
+def default_of(cls: type[DataclassInstance], name: str) -> Any:
     """The default value of field ``name`` of the dataclass ``cls``."""
     for f in fields(cls):
         if f.name == name:
@@ -326,13 +329,13 @@ def default_of(cls, name: str):
     raise ConfigurationError(f"{cls.__name__} has no field {name!r}")
 
 
-def check_declared(obj) -> None:
+def check_declared(obj: DataclassInstance) -> None:
     """Check every declared field of the dataclass instance ``obj`` against its ``Param``."""
     for name, param in declared(type(obj)).items():
         param.check(name, getattr(obj, name))
 
 
-def non_default(obj) -> list[str]:
+def non_default(obj: DataclassInstance) -> list[str]:
     """The declared fields of ``obj`` whose value differs from the field's default."""
     cls = type(obj)
     return [n for n in declared(cls) if getattr(obj, n) != default_of(cls, n)]

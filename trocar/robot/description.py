@@ -22,6 +22,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar import validate
 from trocar.errors import ConfigurationError, RobotFileError
@@ -245,7 +246,7 @@ class RobotDescription:
         return replace(self, joints=joints, modifications=self.modifications + (modification,))
 
     def scaled(
-        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
+        self, mass_scale: ArrayLike = 1.0, inertia_scale: ArrayLike = 1.0
     ) -> RobotDescription:
         """Model mismatch: per link (a scalar for all, or one factor per link [-]), mass and first
         moments times ``mass_scale`` (centre of mass kept) and inertia about the origin times

@@ -16,6 +16,7 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -190,9 +191,7 @@ class Robot(Protocol):
         """The robot built from the nearest physically consistent inertial parameters."""
         ...
 
-    def scaled(
-        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
-    ) -> Robot:
+    def scaled(self, mass_scale: ArrayLike = 1.0, inertia_scale: ArrayLike = 1.0) -> Robot:
         """A robot whose link masses and inertias are scaled (scalar or per link) [-]."""
         ...
 

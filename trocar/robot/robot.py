@@ -295,9 +295,7 @@ class Robot:
         """A robot built from the repaired inertial parameters (reported; see ``repair``)."""
         return load_robot(self.description, repair=True, epsilon=epsilon)
 
-    def scaled(
-        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
-    ) -> Robot:
+    def scaled(self, mass_scale: ArrayLike = 1.0, inertia_scale: ArrayLike = 1.0) -> Robot:
         """Model mismatch: a robot whose link masses and inertias are scaled (scalar or per link)."""
         description = self.description.scaled(mass_scale, inertia_scale)
         return Robot(description, build_model(description), self.repair)
