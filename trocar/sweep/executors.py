@@ -23,9 +23,14 @@ import traceback
 import warnings
 from collections.abc import Iterable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, Self
 
 from trocar.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    import distributed
+
+    from trocar.run_config import RunConfig
 
 __all__ = [
     "DaskExecutor",
@@ -41,11 +46,11 @@ __all__ = [
 class Task(NamedTuple):
     """One run to execute."""
 
-    index: int
+    index: int  # type: ignore[assignment]  # the field shadows tuple.index, as it always did
     """The run's index in the sweep."""
     key: str
     """The run's key (``trocar.sweep.spec.run_key``)."""
-    config: object
+    config: RunConfig
     """Its ``trocar.experiment.RunConfig``."""
     prefer_compiled: bool = True
     """Run it on the compiled loop when its configuration has one (the same results to
@@ -55,7 +60,7 @@ class Task(NamedTuple):
 _LOCAL = threading.local()
 
 
-def _robots() -> dict:
+def _robots() -> dict[Any, Any]:
     """This thread's cache of loaded robots: a ``Robot`` holds Pinocchio scratch data, so threads
     (a Dask worker with several threads) must not share one."""
     cache = getattr(_LOCAL, "robots", None)
@@ -78,7 +83,7 @@ def _worker_name() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{threading.get_ident() % 10000}"
 
 
-def run_task(task: Task) -> dict:
+def run_task(task: Task) -> dict[str, Any]:
     """Run one task; returns its outcome row (never raises for a failing run): ``run_index``,
     ``run_key``, ``status`` ('ok', 'diverged', 'error'), ``error``, ``metrics`` (dict or None),
     ``simulated_time_s``, ``sim_wall_time_s``, ``wall_time_s``, ``cpu_time_s`` (CPU time of the
@@ -87,7 +92,7 @@ def run_task(task: Task) -> dict:
 
     t0 = time.perf_counter()
     c0 = time.thread_time()
-    row = {"run_index": task.index, "run_key": task.key, "worker": _worker_name()}
+    row: dict[str, Any] = {"run_index": task.index, "run_key": task.key, "worker": _worker_name()}
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
@@ -124,7 +129,7 @@ def run_task(task: Task) -> dict:
     return row
 
 
-def run_chunk(tasks: list[Task]) -> list[dict]:
+def run_chunk(tasks: list[Task]) -> list[dict[str, Any]]:
     """Run ``tasks`` in order in this process; one outcome row each."""
     return [run_task(t) for t in tasks]
 
@@ -135,17 +140,17 @@ class SerialExecutor:
     name = "serial"
     workers = 1
 
-    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict]]:
+    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict[str, Any]]]:
         for chunk in chunks:
             yield run_chunk(chunk)
 
     def close(self) -> None:
         """Nothing to release."""
 
-    def __enter__(self):
+    def __enter__(self) -> Self:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
 
@@ -177,7 +182,7 @@ class LocalExecutor(SerialExecutor):
             )
         return self._pool
 
-    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict]]:
+    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict[str, Any]]]:
         pool = self._ensure_pool()
         it = iter(chunks)
         pending = set()
@@ -209,7 +214,9 @@ class DaskExecutor(SerialExecutor):
 
     name = "dask"
 
-    def __init__(self, address: str | None = None, client=None) -> None:
+    def __init__(
+        self, address: str | None = None, client: distributed.Client | None = None
+    ) -> None:
         try:
             import distributed
         except ImportError as exc:
@@ -232,11 +239,11 @@ class DaskExecutor(SerialExecutor):
         self._distributed = distributed
 
     @property
-    def workers(self) -> int:
+    def workers(self) -> int:  # type: ignore[override]  # read from the cluster, not set
         """Threads of the cluster (for chunk sizes and the time estimate)."""
         return max(1, sum(self.client.nthreads().values()))
 
-    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict]]:
+    def map_chunks(self, chunks: Iterable[list[Task]]) -> Iterator[list[dict[str, Any]]]:
         it = iter(chunks)
         limit = 2 * self.workers
         futures = [self.client.submit(run_chunk, c, pure=False) for c in _take(it, limit)]
@@ -257,7 +264,7 @@ class DaskExecutor(SerialExecutor):
             self.client.close()
 
 
-def _take(it: Iterator, n: int) -> list:
+def _take(it: Iterator[Any], n: int) -> list[Any]:
     out = []
     for _ in range(n):
         x = next(it, None)
@@ -269,7 +276,7 @@ def _take(it: Iterator, n: int) -> list:
 
 def make_executor(
     workers: int | None = None, dask: str | None = None, robot_names: Iterable[str] = ()
-):
+) -> SerialExecutor:
     """The executor the CLI options name: Dask at ``dask``, else ``workers`` local processes
     (1: in this process)."""
     if dask:

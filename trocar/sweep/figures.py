@@ -14,10 +14,14 @@ Colour scales are logarithmic when the values span more than a factor 20.
 
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib import colormaps
+from matplotlib.axes import Axes
+from matplotlib.cm import ScalarMappable
 from matplotlib.colors import LogNorm, Normalize
 from matplotlib.figure import Figure
 
@@ -29,6 +33,12 @@ from trocar.sweep.results import (
     pareto_mask,
 )
 
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from trocar.report.figures import FigureFile
+    from trocar.sweep.spec import SweepSpec
+
 __all__ = ["choose_axes", "plot_summary"]
 
 _MAX_HEATMAP_CELLS = 60
@@ -38,7 +48,7 @@ def _column_for(name: str) -> str:
     return name if name in ("law", "path") else f"axis_{name}"
 
 
-def choose_axes(table, spec) -> tuple[str | None, str | None]:
+def choose_axes(table: pa.Table, spec: SweepSpec) -> tuple[str | None, str | None]:
     """The report's x and y axes: ``[report] x/y``, else the first axes whose values vary."""
     varying = []
     for a in spec.axes:
@@ -52,7 +62,7 @@ def choose_axes(table, spec) -> tuple[str | None, str | None]:
     return x, y
 
 
-def _norm(values):
+def _norm(values: Sequence[float] | np.ndarray) -> Normalize:
     v = np.asarray(values, dtype=float)
     v = v[np.isfinite(v)]
     if v.size and np.all(v > 0) and v.max() > 20 * v.min():
@@ -62,13 +72,13 @@ def _norm(values):
     return Normalize(0, 1)
 
 
-def _label(value) -> str:
+def _label(value: object) -> str:
     if isinstance(value, float):
         return f"{value:.4g}"
     return Path(str(value)).stem if "/" in str(value) else str(value)
 
 
-def _categories(values) -> list:
+def _categories(values: Iterable[Any]) -> list:
     uniq = list(dict.fromkeys(values))
     try:
         return sorted(uniq)
@@ -76,13 +86,23 @@ def _categories(values) -> list:
         return uniq
 
 
-def _is_grid(spec, name: str) -> bool:
+def _is_grid(spec: SweepSpec, name: str) -> bool:
     if name in ("law", "path"):
         return True
     return any(a.name == name and not a.sampled for a in spec.axes)
 
 
-def _panel(fig, ax, data: dict, metric: str, x, y, spec, title: str, scale: float) -> None:
+def _panel(
+    fig: Figure,
+    ax: Axes,
+    data: dict[str, np.ndarray],
+    metric: str,
+    x: str | None,
+    y: str | None,
+    spec: SweepSpec,
+    title: str,
+    scale: float,
+) -> None:
     values = data[metric] * scale
     ax.set_title(title, fontsize=9)
     if x is None:
@@ -109,6 +129,7 @@ def _panel(fig, ax, data: dict, metric: str, x, y, spec, title: str, scale: floa
         return
     ys = list(data[_column_for(y)])
     cx, cy = _categories(xs), _categories(ys)
+    im: ScalarMappable  # a heat map or a scatter
     if _is_grid(spec, x) and _is_grid(spec, y) and len(cx) * len(cy) <= _MAX_HEATMAP_CELLS**2:
         grid = np.full((len(cy), len(cx)), np.nan)
         for i, vy in enumerate(cy):
@@ -137,7 +158,13 @@ def _panel(fig, ax, data: dict, metric: str, x, y, spec, title: str, scale: floa
     fig.colorbar(im, ax=ax, shrink=0.85)
 
 
-def plot_summary(table, spec, path, x: str | None = None, y: str | None = None):
+def plot_summary(
+    table: pa.Table,
+    spec: SweepSpec,
+    path: str | Path,
+    x: str | None = None,
+    y: str | None = None,
+) -> FigureFile:
     """Write the summary figure of ``table`` (the sweep's results) to ``path`` (.png/.svg/.pdf);
     returns ``trocar.report.figures.FigureFile``."""
     from trocar.report.figures import save_figure

@@ -10,13 +10,17 @@ from __future__ import annotations
 import hashlib
 import json
 from functools import cache
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from trocar.run_config import RunConfig
 
 __all__ = ["derive_seed", "run_key"]
 
 
-def _canonical(obj):
+def _canonical(obj: object) -> Any:
     if isinstance(obj, dict):
         return {str(k): _canonical(v) for k, v in sorted(obj.items())}
     if isinstance(obj, list | tuple):
@@ -41,7 +45,7 @@ def _added_later() -> tuple[tuple[str, object], ...]:
     )
 
 
-def _config_dict(config) -> dict:
+def _config_dict(config: RunConfig) -> dict[str, Any]:
     d = config.as_dict()
     for name, default in _added_later():
         if name in d and d[name] == default:
@@ -49,14 +53,14 @@ def _config_dict(config) -> dict:
     return d
 
 
-def run_key(config) -> str:
+def run_key(config: RunConfig) -> str:
     """16 hex digits of SHA-256 of the canonical JSON of ``config.as_dict()``: the same
     parameters give the same key on every machine and in every order."""
     text = json.dumps(_canonical(_config_dict(config)), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def derive_seed(sweep_seed: int, config, replicate: int) -> int:
+def derive_seed(sweep_seed: int, config: RunConfig, replicate: int) -> int:
     """The noise seed of a run: a hash of the sweep seed, the run's parameters (its seed left out)
     and its replicate number, in [0, 2³²). Never depends on the order runs execute in."""
     d = _config_dict(config)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import difflib
 import math
 from functools import cache
-from typing import NamedTuple
+from typing import Any, Literal, NamedTuple, overload
 
 from trocar.errors import ConfigurationError
 from trocar.run_schema import POSITIVE, REAL, Kind, Param
@@ -99,7 +99,15 @@ def check_keys(data: dict, where: str, table: str, allowed: set[str]) -> None:
             )
 
 
-def number(where, table, key, v, *, integer=False) -> float | int:
+@overload
+def number(
+    where: str, table: str, key: str | None, v: object, *, integer: Literal[True]
+) -> int: ...
+@overload
+def number(
+    where: str, table: str, key: str | None, v: object, *, integer: Literal[False] = False
+) -> float: ...
+def number(where: str, table: str, key: str | None, v: object, *, integer: bool = False) -> float:
     """``v`` as a finite number (an int when ``integer``), else the error naming ``key``."""
     if isinstance(v, bool) or not isinstance(v, int | float):
         raise where_error(where, table, key, f"expected a number, got {v!r}")
@@ -113,7 +121,7 @@ def number(where, table, key, v, *, integer=False) -> float | int:
 # -- parameter values -----------------------------------------------------------------------------
 
 
-def check_value(where: str, table: str, key: str, name: str, v, robot_nq: int | None):
+def check_value(where: str, table: str, key: str, name: str, v: Any, robot_nq: int | None) -> Any:
     """Check one value of parameter ``name`` (at ``[table] key``); returns it normalised as the
     run gets it (floats as float, unless the field is ``as_written``)."""
     p = parameter(name)
@@ -121,18 +129,20 @@ def check_value(where: str, table: str, key: str, name: str, v, robot_nq: int | 
         if isinstance(v, dict):
             raise where_error(where, table, key, "a law option must be a value, not a table")
         return v
+    kind: Kind = p.kind
     if name in _SCALES:
         if isinstance(v, list) and table == "fixed":
             return _per_link(where, table, key, name, v, robot_nq)
-        p = Parameter(name, "config", POSITIVE, None)  # one factor for all links: a scalar
-    value = v if p.as_written else p.kind.from_file(v)
-    if not p.kind.accepts(value):
-        what = p.param.requirement if p.param is not None else p.kind.requirement
+        kind = POSITIVE  # one factor for all links: a scalar
+        p = Parameter(name, "config", kind, None)
+    value = v if p.as_written else kind.from_file(v)
+    if not kind.accepts(value):
+        what = p.param.requirement if p.param is not None else kind.requirement
         raise where_error(where, table, key, f"must be {what}, got {v!r}")
     return value
 
 
-def _per_link(where, table, key, name, v: list, robot_nq: int | None) -> list:
+def _per_link(where: str, table: str, key: str, name: str, v: list, robot_nq: int | None) -> list:
     """[fixed] mass_scale / inertia_scale as a list: one factor per link."""
     if robot_nq is not None and len(v) != robot_nq:
         raise where_error(

@@ -11,9 +11,11 @@ from __future__ import annotations
 import difflib
 import itertools
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from trocar.errors import TrocarError
 from trocar.sweep.parameters import (
+    SweepSpecError,
     check_keys,
     check_value,
     declarations,
@@ -25,6 +27,11 @@ from trocar.sweep.parameters import (
 )
 from trocar.sweep.sampling import grid_values
 from trocar.sweep.spec import Axis, ReportSpec, SweepSpec
+
+if TYPE_CHECKING:
+    from trocar.robot.protocol import Robot
+    from trocar.robot.robot import Robot as LoadedRobot
+    from trocar.scenario import Scenario
 
 __all__ = ["parse_sweep"]
 
@@ -60,7 +67,7 @@ def parse_sweep(data: dict, source: str = "<memory>", base_dir: Path | None = No
         axes=axes,
         report=_parse_report(data.get("report", {}), where, axes),
         nq=robot.nq,
-        p_tr=tuple(float(x) for x in scenario.p_tr),
+        p_tr=(float(scenario.p_tr[0]), float(scenario.p_tr[1]), float(scenario.p_tr[2])),
     )
     _check_timing(spec)
     _check_laws(spec, robot)
@@ -112,7 +119,7 @@ def _parse_head(sw: dict, where: str, base_dir: Path) -> tuple[str, dict]:
     }
 
 
-def _str_list(where, table, key, v) -> tuple[str, ...]:
+def _str_list(where: str, table: str, key: str, v: object) -> tuple[str, ...]:
     if isinstance(v, str):
         v = [v]
     if not isinstance(v, list) or not v or not all(isinstance(x, str) for x in v):
@@ -207,7 +214,9 @@ def _parse_fixed(table: dict, where: str, nq: int, base_dir: Path) -> tuple[dict
 # -- [axes] ---------------------------------------------------------------------------------------
 
 
-def _parse_axes(data: dict, where: str, robot: str, sampling: str, nq: int, fixed: dict):
+def _parse_axes(
+    data: dict, where: str, robot: str, sampling: str, nq: int, fixed: dict
+) -> tuple[Axis, ...]:
     """The [axes] tables, in the file's order."""
     table = data.get("axes", {})
     if "axes" in data and not table:
@@ -242,7 +251,7 @@ def _check_axis_name(where: str, key: str, robot_name: str, nq: int, fixed: dict
         raise where_error(where, "axes", key, "also in [fixed]: a parameter is fixed or swept")
 
 
-def _parse_axis(where: str, name: str, table, sampling: str, nq: int | None) -> Axis:
+def _parse_axis(where: str, name: str, table: object, sampling: str, nq: int | None) -> Axis:
     """One [axes.NAME] table: values = [...], or start/stop/num (+ scale), or low/high (+ scale)."""
     tname = f"axes.{name}"
     if not isinstance(table, dict):
@@ -272,7 +281,7 @@ def _parse_axis(where: str, name: str, table, sampling: str, nq: int | None) -> 
     return _range_axis(where, tname, name, table, scale, sampling, nq)
 
 
-def _values_axis(where: str, tname: str, name: str, table: dict, nq) -> Axis:
+def _values_axis(where: str, tname: str, name: str, table: dict, nq: int | None) -> Axis:
     values = table["values"]
     if not isinstance(values, list) or not values:
         raise where_error(where, tname, "values", "expected a non-empty list")
@@ -290,7 +299,7 @@ def _values_axis(where: str, tname: str, name: str, table: dict, nq) -> Axis:
     return Axis(name, tuple(checked), None, None, "linear")
 
 
-def _check_log_scale(where, tname, scale, a: float, b: float, what: str) -> None:
+def _check_log_scale(where: str, tname: str, scale: str, a: float, b: float, what: str) -> None:
     if scale == "log" and (a == 0 or b == 0 or (a > 0) != (b > 0)):
         raise where_error(
             where,
@@ -300,7 +309,7 @@ def _check_log_scale(where, tname, scale, a: float, b: float, what: str) -> None
         )
 
 
-def _grid_axis(where: str, tname: str, name: str, table: dict, scale: str, nq) -> Axis:
+def _grid_axis(where: str, tname: str, name: str, table: dict, scale: str, nq: int | None) -> Axis:
     missing = {"start", "stop", "num"} - set(table)
     if missing:
         raise where_error(where, tname, sorted(missing)[0], "start, stop and num go together")
@@ -317,7 +326,9 @@ def _grid_axis(where: str, tname: str, name: str, table: dict, scale: str, nq) -
     return Axis(name, checked, None, None, scale)
 
 
-def _range_axis(where, tname, name, table: dict, scale: str, sampling: str, nq) -> Axis:
+def _range_axis(
+    where: str, tname: str, name: str, table: dict, scale: str, sampling: str, nq: int | None
+) -> Axis:
     """low/high: a sampled axis."""
     missing = {"low", "high"} - set(table)
     if missing:
@@ -362,10 +373,12 @@ def _parse_report(rep: dict, where: str, axes: tuple[Axis, ...]) -> ReportSpec:
 
 # -- the robot, time steps and laws ---------------------------------------------------------------
 
-_ROBOT_CACHE: dict = {}
+_ROBOT_CACHE: dict[str, LoadedRobot] = {}
 
 
-def _load_robot(where, name, base_dir, table="sweep", key="robot"):
+def _load_robot(
+    where: str, name: str, base_dir: Path, table: str = "sweep", key: str = "robot"
+) -> tuple[LoadedRobot, Scenario]:
     from trocar.robot import load_robot
     from trocar.scenario import reference_scenario
 
@@ -384,7 +397,7 @@ def _load_robot(where, name, base_dir, table="sweep", key="robot"):
     return robot, scenario
 
 
-def _axis_values(spec: SweepSpec, name: str):
+def _axis_values(spec: SweepSpec, name: str) -> list[Any]:
     if name in spec.fixed:
         return [spec.fixed[name]]
     for a in spec.axes:
@@ -411,7 +424,7 @@ def _check_timing(spec: SweepSpec) -> None:
             )
 
 
-def _check_laws(spec: SweepSpec, robot) -> None:
+def _check_laws(spec: SweepSpec, robot: Robot) -> None:
     """Build every law at the corners of the swept option values: an unknown option or a value
     the law refuses is a spec error, before any run."""
     from trocar.control.registry import make_law
@@ -431,7 +444,9 @@ def _check_laws(spec: SweepSpec, robot) -> None:
                 raise _refused(spec, law, options, option_axes, exc) from exc
 
 
-def _refused(spec: SweepSpec, law: str, options: dict, option_axes, exc: Exception):
+def _refused(
+    spec: SweepSpec, law: str, options: dict, option_axes: list[Axis], exc: Exception
+) -> SweepSpecError:
     """The error for a law that refuses ``options``, at the option it names."""
     bad = [k for k in options if f"'{k}'" in str(exc) or f" {k} " in f" {exc} "] or sorted(options)
     table = "axes." + bad[0] if bad[0] in {a.name for a in option_axes} else "fixed"

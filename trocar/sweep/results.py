@@ -19,13 +19,20 @@ import math
 import os
 import time
 import uuid
+from collections.abc import Iterable, Sequence
 from dataclasses import fields
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, cast
 
 import numpy as np
 
 from trocar.errors import ConfigurationError
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from trocar.run_config import RunConfig
+    from trocar.sweep.spec import SweepRun, SweepSpec
 
 __all__ = [
     "NONDETERMINISTIC_COLUMNS",
@@ -70,7 +77,7 @@ D_MAX = "trocar_distance_max_m"
 TRACKING_MAX = "tracking_error_max_m"
 
 
-def _pa():
+def _pa() -> Any:
     try:
         import pyarrow as pa
     except ImportError as exc:
@@ -78,7 +85,7 @@ def _pa():
     return pa
 
 
-def _value_type(values) -> str:
+def _value_type(values: Iterable[Any]) -> str:
     vals = [v for v in values if v is not None]
     if vals and all(isinstance(v, bool) for v in vals):
         return "bool"
@@ -89,7 +96,7 @@ def _value_type(values) -> str:
     return "string"
 
 
-def table_columns(spec) -> list[tuple[str, str]]:
+def table_columns(spec: SweepSpec) -> list[tuple[str, str]]:
     """(name, type) of every column for ``spec``; type one of int, float, bool, string."""
     nq = spec.nq
     cols = [("run_index", "int"), ("run_key", "string"), ("replicate", "int")]
@@ -98,7 +105,7 @@ def table_columns(spec) -> list[tuple[str, str]]:
         values = [spec.fixed_law_options[name]] if name in spec.fixed_law_options else []
         for a in spec.axes:
             if a.name == name:
-                values = list(a.values) if a.values is not None else [float(a.low)]
+                values = list(a.values) if a.values is not None else [float(cast(float, a.low))]
         cols.append((f"law_{name}", _value_type(values)))
     cols += [
         ("plant", "string"),
@@ -122,7 +129,7 @@ def table_columns(spec) -> list[tuple[str, str]]:
         ("duration", "float"),
     ]
     for a in spec.axes:
-        cols.append((f"axis_{a.name}", "float" if a.sampled else _value_type(a.values)))
+        cols.append((f"axis_{a.name}", "float" if a.sampled else _value_type(a.values or ())))
     cols += [("status", "string"), ("error", "string")]
     cols += list(SCALAR_METRICS[:6])
     for m in JOINT_METRICS:
@@ -141,18 +148,18 @@ def table_columns(spec) -> list[tuple[str, str]]:
     return cols
 
 
-def table_schema(spec):
+def table_schema(spec: SweepSpec) -> pa.Schema:
     """The ``pyarrow.Schema`` of ``spec``'s results."""
     pa = _pa()
     types = {"int": pa.int64(), "float": pa.float64(), "bool": pa.bool_(), "string": pa.string()}
     return pa.schema([(n, types[t]) for n, t in table_columns(spec)])
 
 
-def _f(v) -> float:
+def _f(v: float | None) -> float:
     return float("nan") if v is None else float(v)
 
 
-def make_row(run, outcome: dict, spec) -> dict:
+def make_row(run: SweepRun, outcome: dict[str, Any], spec: SweepSpec) -> dict[str, Any]:
     """The table row of ``run`` (a ``SweepRun``) from its executor ``outcome``."""
     c = run.config
     nq = spec.nq
@@ -218,7 +225,7 @@ def make_row(run, outcome: dict, spec) -> dict:
 class ResultsStore:
     """The results directory of one sweep (see the module docstring)."""
 
-    def __init__(self, directory, schema) -> None:
+    def __init__(self, directory: str | Path, schema: pa.Schema) -> None:
         self.directory = Path(directory)
         self.parts = self.directory / "parts"
         self.final = self.directory / "results.parquet"
@@ -228,7 +235,7 @@ class ResultsStore:
     def _part_files(self) -> list[Path]:
         return sorted(self.parts.glob("part-*.parquet")) if self.parts.is_dir() else []
 
-    def read(self):
+    def read(self) -> pa.Table | None:
         """Every stored row (the last of each run key), ordered by run index; None if none."""
         pa = _pa()
         import pyarrow.parquet as pq
@@ -255,7 +262,7 @@ class ResultsStore:
         table = table.take(sorted(last.values()))
         return table.sort_by("run_index")
 
-    def append(self, rows: list[dict]) -> Path:
+    def append(self, rows: list[dict[str, Any]]) -> Path:
         """Write ``rows`` as a new part, atomically (temporary file, then rename)."""
         pa = _pa()
         import pyarrow.parquet as pq
@@ -267,7 +274,7 @@ class ResultsStore:
         os.replace(tmp, self.parts / name)
         return self.parts / name
 
-    def consolidate(self, table, csv: bool = True) -> Path:
+    def consolidate(self, table: pa.Table, csv: bool = True) -> Path:
         """Write ``table`` as ``results.parquet`` (and ``results.csv``), then drop the parts."""
         import pyarrow.parquet as pq
 
@@ -284,7 +291,7 @@ class ResultsStore:
         return self.final
 
 
-def write_csv(table, path) -> Path:
+def write_csv(table: pa.Table, path: str | Path) -> Path:
     """``table`` as CSV (header row; empty cells for missing values)."""
     import pyarrow.csv as pcsv
 
@@ -295,7 +302,7 @@ def write_csv(table, path) -> Path:
     return path
 
 
-def columns_as_numpy(table, names) -> dict[str, np.ndarray]:
+def columns_as_numpy(table: pa.Table, names: Iterable[str]) -> dict[str, np.ndarray]:
     """Some columns of ``table`` as numpy arrays (nulls as NaN for numbers)."""
     out = {}
     for n in names:
@@ -310,7 +317,7 @@ def columns_as_numpy(table, names) -> dict[str, np.ndarray]:
 # -- the best settings ------------------------------------------------------------------------
 
 
-def pareto_mask(a, b) -> np.ndarray:
+def pareto_mask(a: Sequence[float] | np.ndarray, b: Sequence[float] | np.ndarray) -> np.ndarray:
     """Rows not dominated when minimising both ``a`` and ``b`` (a row is dominated when another
     is ≤ in both and < in one). Non-finite rows are never on the front."""
     a = np.asarray(a, dtype=float)
@@ -345,7 +352,7 @@ class BestSettings(NamedTuple):
     """Rows with status 'ok'."""
 
 
-def best_settings(table, tracking_bound_m: float) -> BestSettings:
+def best_settings(table: pa.Table, tracking_bound_m: float) -> BestSettings:
     """``BestSettings`` of ``table``: the criterion is in the field docs."""
     cols = columns_as_numpy(table, ["status", D_MAX, TORQUE_INCREMENT, TRACKING_MAX, "run_index"])
     ok = cols["status"] == "ok"
@@ -362,7 +369,7 @@ def best_settings(table, tracking_bound_m: float) -> BestSettings:
     return BestSettings(tuple(int(i) for i in front), best, tracking_bound_m, int(np.sum(ok)))
 
 
-def _describe_row(row: dict, spec) -> str:
+def _describe_row(row: dict[str, Any], spec: SweepSpec) -> str:
     parts = []
     if len(spec.laws) > 1:
         parts.append(f"law={row['law']}")
@@ -376,7 +383,9 @@ def _describe_row(row: dict, spec) -> str:
     return ", ".join(parts) or row["law"]
 
 
-def format_best(table, best: BestSettings, spec, max_pareto: int = 10) -> str:
+def format_best(
+    table: pa.Table | None, best: BestSettings, spec: SweepSpec, max_pareto: int = 10
+) -> str:
     """The best settings as text for the terminal (mm for lengths)."""
     rows = table.to_pylist() if table is not None else []
     n = len(rows)
@@ -386,7 +395,7 @@ def format_best(table, best: BestSettings, spec, max_pareto: int = 10) -> str:
         f"{sum(r['status'] == 'error' for r in rows)} errors"
     ]
 
-    def metrics(r):
+    def metrics(r: dict[str, Any]) -> str:
         return (
             f"D max {r[D_MAX] * 1e3:.4f} mm, tracking max {r[TRACKING_MAX] * 1e3:.4f} mm, "
             f"torque increment {r[TORQUE_INCREMENT]:.4g}"
@@ -414,7 +423,7 @@ def format_best(table, best: BestSettings, spec, max_pareto: int = 10) -> str:
     return "\n".join(lines)
 
 
-def config_from_row(row: dict):
+def config_from_row(row: dict[str, Any]) -> RunConfig:
     """The ``RunConfig`` of a results row (from ``config_json``), to re-run it alone."""
     from trocar.experiment import RunConfig
 

@@ -8,7 +8,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from trocar.report.progress import Progress
 from trocar.sweep.executors import LocalExecutor, Task, run_task
@@ -20,6 +20,11 @@ from trocar.sweep.results import (
     table_schema,
 )
 from trocar.sweep.spec import SweepRun, SweepSpec
+
+if TYPE_CHECKING:
+    import pyarrow as pa
+
+    from trocar.run_config import RunConfig
 
 __all__ = [
     "Calibration",
@@ -79,10 +84,10 @@ def default_out_dir(spec: SweepSpec) -> Path:
     return src.parent / (spec.out or f"{src.stem}-results")
 
 
-_DURATIONS: dict = {}
+_DURATIONS: dict[tuple[str, str], float] = {}
 
 
-def expected_simulated_time(config) -> float:
+def expected_simulated_time(config: RunConfig) -> float:
     """Simulated time of a run that goes to the end [s]: the path and its hold, capped by
     ``config.duration``."""
     from trocar.robot import load_robot
@@ -138,13 +143,13 @@ def chunk_size(n_pending: int, workers: int, run_s: float) -> int:
 
 def run_sweep(
     spec: SweepSpec,
-    out_dir=None,
-    executor=None,
+    out_dir: str | Path | None = None,
+    executor: Any = None,  # a SerialExecutor (or subclass), None: LocalExecutor
     *,
     progress: bool = True,
     retry_failed: bool = False,
     limit: int | None = None,
-    on_rows: Callable[[list[dict]], None] | None = None,
+    on_rows: Callable[[list[dict[str, Any]]], None] | None = None,
     csv: bool = True,
     figure: bool = True,
     chunk: int | None = None,
@@ -234,7 +239,7 @@ def run_sweep(
     )
 
 
-def _reindex(table, runs: list[SweepRun]):
+def _reindex(table: pa.Table, runs: list[SweepRun]) -> pa.Table:
     """Run indices from the current sweep file for the stored rows it still contains."""
     import pyarrow as pa
 

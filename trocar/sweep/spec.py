@@ -32,9 +32,10 @@ from __future__ import annotations
 import itertools
 import math
 import tomllib
+from collections.abc import Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, cast
 
 import numpy as np
 
@@ -89,7 +90,7 @@ class ReportSpec(NamedTuple):
 class SweepRun(NamedTuple):
     """One run of an expanded sweep."""
 
-    index: int
+    index: int  # type: ignore[assignment]  # the field shadows tuple.index, as it always did
     """Position in the sweep's expansion order (laws, paths, grid, samples, replicates)."""
     key: str
     """``run_key(config)``: stable hash of every parameter of the run (resume looks it up)."""
@@ -139,7 +140,7 @@ class SweepSpec:
     @property
     def n_points(self) -> int:
         """Parameter points per law and path: grid size × samples."""
-        n = math.prod(len(a.values) for a in self.grid_axes)
+        n = math.prod(len(a.values or ()) for a in self.grid_axes)
         return n * (self.samples if self.sampled_axes else 1)
 
     @property
@@ -150,7 +151,7 @@ class SweepSpec:
         """One line of how the run count comes about."""
         parts = [f"{len(self.laws)} law(s)", f"{len(self.paths)} path(s)"]
         for a in self.grid_axes:
-            parts.append(f"{len(a.values)} {a.name}")
+            parts.append(f"{len(a.values or ())} {a.name}")
         if self.sampled_axes:
             names = ", ".join(a.name for a in self.sampled_axes)
             parts.append(f"{self.samples} {self.sampling} samples of ({names})")
@@ -175,8 +176,12 @@ class SweepSpec:
         if not axes:
             return np.zeros((1, 0))
         u = unit_samples(self.sampling, self.samples, len(axes), self.seed)
+        # a sampled axis has both bounds (parse checks it)
         return np.column_stack(
-            [scale_unit(u[:, j], a.low, a.high, a.scale) for j, a in enumerate(axes)]
+            [
+                scale_unit(u[:, j], cast(float, a.low), cast(float, a.high), a.scale)
+                for j, a in enumerate(axes)
+            ]
         )
 
     def runs(self) -> list[SweepRun]:
@@ -196,9 +201,9 @@ class SweepSpec:
                 runs.append(run)
         return runs
 
-    def _points(self):
+    def _points(self) -> Iterator[tuple[str, str, dict[str, Any]]]:
         """(law, path, {axis: value}) of every parameter point, in the expansion order."""
-        grid = [a.values for a in self.grid_axes]
+        grid = [a.values or () for a in self.grid_axes]
         grid_names = [a.name for a in self.grid_axes]
         sampled_names = [a.name for a in self.sampled_axes]
         points = self.sample_points()
@@ -255,7 +260,7 @@ class _LinkFactors:
 
     NAMES = ("mass_scale", "inertia_scale")
 
-    def __init__(self, mass, inertia, per_link: dict[str, bool]) -> None:
+    def __init__(self, mass: np.ndarray, inertia: np.ndarray, per_link: dict[str, bool]) -> None:
         self.values = {"mass_scale": mass, "inertia_scale": inertia}
         self.per_link = per_link
 
@@ -263,10 +268,10 @@ class _LinkFactors:
     def of(cls, kwargs: dict, nq: int) -> _LinkFactors:
         """From the fixed ``kwargs`` (their factors popped)."""
         per_link = {n: n in kwargs and np.ndim(kwargs[n]) > 0 for n in cls.NAMES}
-        arrays = [
+        mass, inertia = (
             np.broadcast_to(np.asarray(kwargs.pop(n, 1.0), float), (nq,)).copy() for n in cls.NAMES
-        ]
-        return cls(*arrays, per_link)
+        )
+        return cls(mass, inertia, per_link)
 
     def apply(self, name: str, target: str, v: float) -> None:
         """Multiply by an axis value: ``mass_scale`` (all links) or ``mass_scale_<j>`` (one)."""
@@ -292,7 +297,7 @@ def parse_sweep(data: dict, source: str = "<memory>", base_dir: Path | None = No
     return parse(data, source=source, base_dir=base_dir)
 
 
-def load_sweep(path) -> SweepSpec:
+def load_sweep(path: str | Path) -> SweepSpec:
     """Read and validate the sweep file ``path`` (errors: ``SweepSpecError``)."""
     path = Path(path)
     try:
