@@ -599,6 +599,8 @@ def _sweep_run(config_dict: dict[str, Any]) -> float:
     from trocar.experiment import RunConfig, run_experiment
 
     result = run_experiment(RunConfig(**config_dict), robots=_WORKER_ROBOTS)
+    if result.metrics is None:  # no tick reached the path
+        raise RuntimeError(f"the benchmark run {config_dict} has no metrics")
     return float(result.metrics.tracking_error_max_m)
 
 

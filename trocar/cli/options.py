@@ -10,8 +10,13 @@ the flag overrides it. A bad value is a ``ConfigurationError`` that names the fl
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, Any, cast
 
 from trocar.run_schema import BOOLEAN, Choice, Flag, Kind, Param
+
+if TYPE_CHECKING:
+    from trocar.run_config import RunConfig
 
 __all__ = ["HelpFormatter", "add_run_options", "config_from_args"]
 
@@ -20,7 +25,7 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
     """'(default: X)' after the help of an option with a default. The run options' parser default
     is None ('not given'): their help states RunConfig's default itself."""
 
-    def _get_help_string(self, action):
+    def _get_help_string(self, action: argparse.Action) -> str | None:
         if action.default is None or action.default is False:
             return action.help
         return super()._get_help_string(action)
@@ -37,7 +42,11 @@ def _dest(name: str, flag: Flag) -> str:
     return f"law_option_{flag.option}" if flag.option else name
 
 
-def add_run_options(parser, fields=None, defaults: dict | None = None) -> None:
+def add_run_options(
+    parser: argparse.ArgumentParser,
+    fields: Iterable[str] | None = None,
+    defaults: dict[str, Any] | None = None,
+) -> None:
     """Add the flags of the ``RunConfig`` fields ``fields`` (None: every field with a flag) to
     ``parser``. ``defaults``: field → the command's default where it differs from RunConfig's
     (shown in the help; ``config_from_args`` starts from it)."""
@@ -54,7 +63,9 @@ def add_run_options(parser, fields=None, defaults: dict | None = None) -> None:
     parser.set_defaults(run_fields=tuple(names), run_defaults=defaults)
 
 
-def _add_flag(parser, name: str, param: Param, flag: Flag, default) -> None:
+def _add_flag(
+    parser: argparse.ArgumentParser, name: str, param: Param, flag: Flag, default: Any
+) -> None:
     kind = flag.kind or param.kind
     dest = _dest(name, flag)
     text = _help(param, flag, kind, default)
@@ -78,7 +89,7 @@ def _add_flag(parser, name: str, param: Param, flag: Flag, default) -> None:
     )
 
 
-def _help(param: Param, flag: Flag, kind: Kind, default) -> str:
+def _help(param: Param, flag: Flag, kind: Kind, default: Any) -> str:
     text = flag.help
     takes_value = kind is not BOOLEAN and (flag.const is None or flag.nargs is not None)
     if takes_value and flag.factor == 1.0 and param.unit not in ("", "-") and not flag.option:
@@ -91,10 +102,10 @@ def _help(param: Param, flag: Flag, kind: Kind, default) -> str:
     return f"{text} (default: {f'{shown:g}' if isinstance(shown, float) else shown})"
 
 
-def _text_type(flag: Flag, kind: Kind):
+def _text_type(flag: Flag, kind: Kind) -> Callable[[str], Any]:
     """The argparse ``type`` of a flag: the kind's reading of the text, an error naming the flag."""
 
-    def parse(text: str):
+    def parse(text: str) -> Any:
         try:
             return kind.from_text(text)
         except ValueError:
@@ -106,7 +117,9 @@ def _text_type(flag: Flag, kind: Kind):
     return parse
 
 
-def config_from_args(args, path: str | None = None, **changes):
+def config_from_args(
+    args: argparse.Namespace, path: str | None = None, **changes: Any
+) -> RunConfig:
     """The ``RunConfig`` of the options ``add_run_options`` added: the command's defaults, the
     law variant of ``--law``, the flags given, then ``path`` (when given) and ``changes`` (what
     the command sets itself)."""
@@ -131,11 +144,11 @@ def config_from_args(args, path: str | None = None, **changes):
         raise _naming_the_flag(exc, names) from None
 
 
-def _given(args, names) -> dict:
+def _given(args: argparse.Namespace, names: Iterable[str]) -> dict[str, Any]:
     """Field → value of every flag given (law options aside); the fields a flag implies last."""
     params = _params()
-    given: dict = {}
-    implied: dict = {}
+    given: dict[str, Any] = {}
+    implied: dict[str, Any] = {}
     for name in names:
         for flag in params[name].flags:
             value = None if flag.option else getattr(args, _dest(name, flag), None)
@@ -148,18 +161,18 @@ def _given(args, names) -> dict:
     return {**given, **implied}
 
 
-def _law_options(args, names) -> dict:
+def _law_options(args: argparse.Namespace, names: Iterable[str]) -> dict[str, Any]:
     if "law_options" not in names:
         return {}
-    options = {}
+    options: dict[str, Any] = {}
     for flag in _params()["law_options"].flags:
         value = getattr(args, _dest("law_options", flag), None)
         if value is not None:
-            options[flag.option] = value
+            options[cast(str, flag.option)] = value  # every flag of law_options names its option
     return options
 
 
-def _variant(spec: str, given: dict) -> dict:
+def _variant(spec: str, given: dict[str, Any]) -> dict[str, Any]:
     """The fields of the law variant ``spec``; when ``--observer`` names another observer than
     the variant's, the variant's tuning of its observer (tracking index, cut-off) is dropped."""
     from trocar.experiment import law_variant
@@ -171,7 +184,7 @@ def _variant(spec: str, given: dict) -> dict:
     return variant
 
 
-def _naming_the_flag(exc: Exception, names) -> Exception:
+def _naming_the_flag(exc: Exception, names: Iterable[str]) -> Exception:
     """``exc`` with the flag of the field its message starts with in front."""
     from trocar.errors import ConfigurationError
 

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import argparse
+
 from trocar.cli.options import HelpFormatter, add_run_options, config_from_args
 
 __all__ = ["add_run_options", "config_from_args", "register"]
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "run",
         help="simulate one path in closed loop and print its metrics",
@@ -28,7 +30,7 @@ def register(sub) -> None:
     p.set_defaults(func=_run)
 
 
-def _run(args) -> int:
+def _run(args: argparse.Namespace) -> int:
     import json
 
     from trocar.errors import ConfigurationError

@@ -8,7 +8,15 @@ session, output) are the server's own.
 
 from __future__ import annotations
 
+import argparse
+from typing import TYPE_CHECKING
+
 from trocar.cli.options import HelpFormatter, add_run_options, config_from_args
+
+if TYPE_CHECKING:
+    from trocar.run_config import RunConfig
+    from trocar.teleop.safety import SafetyConfig
+    from trocar.teleop.stats import SessionStats
 
 EXIT_CODES = """exit status: 0 the session ended (its duration, or SIGINT / SIGTERM: statistics and log
 are written either way), 1 a bad option or the robot failed (the log is still written)."""
@@ -17,7 +25,7 @@ _OWN_FLAGS = ("plant", "control_dt")
 """Served fields with a flag of their own here: --plant (with the compiled twin), --rate."""
 
 
-def register(sub) -> None:
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "serve",
         help="run the robot side of teleoperation: 1 kHz control loop on the simulated plant",
@@ -34,7 +42,7 @@ def register(sub) -> None:
     p.set_defaults(func=_serve)
 
 
-def _add_network_options(p) -> None:
+def _add_network_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--host", default="127.0.0.1", help="bind address")
     p.add_argument("--port", type=int, default=47000, help="UDP port")
     p.add_argument(
@@ -56,7 +64,7 @@ def _served_fields() -> list[str]:
     ]
 
 
-def _add_run_options(p) -> None:
+def _add_run_options(p: argparse.ArgumentParser) -> None:
     """The run's options: the served RunConfig fields, the plant, the rates."""
     from trocar.experiment import PLANTS
     from trocar.run_config import COMPILED_PLANT, served_config
@@ -90,7 +98,7 @@ def _add_run_options(p) -> None:
     )
 
 
-def _add_safety_options(p) -> None:
+def _add_safety_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scale", type=float, default=1.0, help="motion scale master → robot [-]")
     p.add_argument("--v-max", type=float, default=0.25, help="tip speed limit [m/s]")
     p.add_argument("--a-max", type=float, default=3.0, help="tip acceleration limit [m/s²]")
@@ -130,7 +138,7 @@ def _add_safety_options(p) -> None:
     )
 
 
-def _add_output_options(p) -> None:
+def _add_output_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--log", metavar="FILE.npz", help="write the session log here (also on SIGINT / SIGTERM)"
     )
@@ -145,7 +153,7 @@ def _add_output_options(p) -> None:
     )
 
 
-def served_config_from_args(args):
+def served_config_from_args(args: argparse.Namespace) -> RunConfig:
     """The ``RunConfig`` ``trocar serve`` runs: the served options, the plant (``fast``: its
     compiled twin) and the control period 1/--rate."""
     import math
@@ -164,7 +172,7 @@ def served_config_from_args(args):
     )
 
 
-def _serve(args) -> int:
+def _serve(args: argparse.Namespace) -> int:
     from trocar.errors import SimulationDiverged
     from trocar.teleop.protocol import load_key
     from trocar.teleop.safety import SafetyConfig
@@ -200,15 +208,15 @@ def _serve(args) -> int:
                 stop=stop,
             )
         except SimulationDiverged as exc:
-            stats = getattr(exc, "stats", None)
-            if stats is not None:
-                _report(stats, args.json)
+            partial = getattr(exc, "stats", None)
+            if partial is not None:
+                _report(partial, args.json)
             raise
     _report(stats, args.json)
     return 0
 
 
-def _report(stats, json_path) -> None:
+def _report(stats: SessionStats, json_path: str | None) -> None:
     import json
 
     print(stats.summary())
@@ -217,7 +225,7 @@ def _report(stats, json_path) -> None:
             json.dump(stats.as_dict(), fh, indent=2, allow_nan=False)
 
 
-def _safety(SafetyConfig, args):
+def _safety(SafetyConfig: type[SafetyConfig], args: argparse.Namespace) -> SafetyConfig:
     """The safety options, each error naming its flag."""
     from trocar.errors import ConfigurationError
 

@@ -3,8 +3,15 @@ trocar placement) on all local cores or a Dask cluster; one results table, a fig
 
 from __future__ import annotations
 
+import argparse
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-def register(sub) -> None:
+if TYPE_CHECKING:
+    from trocar.sweep import SweepOutcome, SweepSpec
+
+
+def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "sweep",
         help="run a sweep file: many runs over gains, noise, mismatch, trocar (docs/sweeps.md)",
@@ -38,9 +45,7 @@ def _minutes(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _sweep(args) -> int:
-    from pathlib import Path
-
+def _sweep(args: argparse.Namespace) -> int:
     from trocar.sweep import default_out_dir
 
     spec = _load(args)
@@ -53,7 +58,7 @@ def _sweep(args) -> int:
     return 0
 
 
-def _load(args):
+def _load(args: argparse.Namespace) -> SweepSpec:
     """The sweep file, checked against the options (--workers/--dask, --x/--y axes)."""
     from dataclasses import replace
 
@@ -76,7 +81,7 @@ def _load(args):
     return spec
 
 
-def _dry_run(args, spec, out) -> int:
+def _dry_run(args: argparse.Namespace, spec: SweepSpec, out: Path) -> int:
     """Count what is stored and what is pending, and estimate the time; run nothing."""
     import os
 
@@ -99,7 +104,7 @@ def _dry_run(args, spec, out) -> int:
     return 0
 
 
-def _run(args, spec, out):
+def _run(args: argparse.Namespace, spec: SweepSpec, out: Path) -> SweepOutcome:
     """Run what ``out`` does not hold yet, on local processes or Dask."""
     from trocar.sweep import make_executor, run_sweep
 
@@ -127,7 +132,9 @@ def _run(args, spec, out):
         raise
 
 
-def _print_outcome(args, spec, outcome, out) -> None:
+def _print_outcome(
+    args: argparse.Namespace, spec: SweepSpec, outcome: SweepOutcome, out: Path
+) -> None:
     from trocar.sweep import format_best
 
     print(

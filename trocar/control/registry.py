@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from functools import partial
+from typing import Any
 
 from trocar.control.augmented import AugmentedTrocarLaw
 from trocar.control.damped_posture import DampedPostureLaw
@@ -15,6 +16,7 @@ from trocar.control.decoupling import DecouplingLaw
 from trocar.control.hierarchical import HierarchicalTrocarLaw
 from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 
 __all__ = ["LAWS", "law_names", "make_law", "register_law"]
 
@@ -45,7 +47,7 @@ def law_names() -> tuple[str, ...]:
     return tuple(LAWS)
 
 
-def make_law(name: str, robot, **options) -> ControlLaw:
+def make_law(name: str, robot: Robot, **options: Any) -> ControlLaw:
     """Build the law ``name`` for ``robot`` (the controller's model) with its ``options``
     (for the decoupling laws: kp, kd, alpha, friction_compensation, tau_limit,
     singularity_damping)."""
