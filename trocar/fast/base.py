@@ -25,11 +25,17 @@ step: tip, D, unsaturated torque, saturation count, A, b + g, J, ...
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 import numpy as np
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError, NotPositiveDefiniteError, TrocarError
 from trocar.fast.chain import ROW, pack_robot
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.fast.spec import LawKernels, LawSpec
 
 
 class FastLaw(ControlLaw):
@@ -43,7 +49,7 @@ class FastLaw(ControlLaw):
     law_name: str | None = None
     """The law of a subclass that is bound to one (None: given to the constructor)."""
 
-    def __init__(self, robot, *, law=None, **options) -> None:
+    def __init__(self, robot: Robot, *, law: str | LawSpec | None = None, **options: Any) -> None:
         from trocar.fast.registry import fast_law_spec
         from trocar.fast.spec import LawSpec
 
@@ -53,7 +59,7 @@ class FastLaw(ControlLaw):
         spec = law if isinstance(law, LawSpec) else fast_law_spec(law)
         self._build(spec.factory(robot, **options), spec.kernels())
 
-    def _build(self, reference: ControlLaw, kernels) -> None:
+    def _build(self, reference: ControlLaw, kernels: LawKernels) -> None:
         """Set up on the straightforward law ``reference`` (options validated) and the spec's
         ``LawKernels``."""
         from trocar.fast import kernels as K
@@ -106,7 +112,7 @@ class FastLaw(ControlLaw):
     def reset(self) -> None:
         self.reference.reset()
 
-    def compute(self, q, qd, ref: Reference) -> ControlOutput:
+    def compute(self, q: np.ndarray, qd: np.ndarray, ref: Reference) -> ControlOutput:
         """Joint torque [N, N·m] for measured ``q`` [m, rad], ``qd`` [m/s, rad/s]."""
         f = np.asarray
         tau = self.tau
@@ -131,7 +137,17 @@ class FastLaw(ControlLaw):
         )
 
     # -- fast entry points ---------------------------------------------------------------------
-    def compute_into(self, q, qd, x_d, xd_d, xdd_d, p_tr, tau_out, pd_tr=None) -> float:
+    def compute_into(
+        self,
+        q: np.ndarray,
+        qd: np.ndarray,
+        x_d: np.ndarray,
+        xd_d: np.ndarray,
+        xdd_d: np.ndarray,
+        p_tr: np.ndarray,
+        tau_out: np.ndarray,
+        pd_tr: np.ndarray | None = None,
+    ) -> float:
         """Torque into ``tau_out`` (nq,) [N, N·m], saturated; returns D [m].
 
         All arguments float64, C-contiguous: ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,); ``x_d``
@@ -160,7 +176,7 @@ class FastLaw(ControlLaw):
         return self.workspace.n_saturated
 
     # -- errors (off the fast path) ------------------------------------------------------------
-    def _fail(self, D, q, qd, ref) -> None:
+    def _fail(self, D: float, q: np.ndarray, qd: np.ndarray, ref: Reference) -> None:
         k = self._kernels
         code = -int(D) if D == D else k.NONFINITE
         if code in (k.BAD_SHAPE, k.BAD_INPUT):

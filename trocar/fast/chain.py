@@ -23,12 +23,17 @@ Layout of ``ChainParameters.rows`` (float64, shape (nq + 1, ROW)):
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
-from trocar.robot.dh import joint_placement
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.robot.description import DHJoint, ToolFrame
+    from trocar.robot.urdf_robot import TipFrame, UrdfJoint
 
 ROW = 32
 """Number of float64 per row of the packed parameters."""
@@ -68,16 +73,16 @@ def _instrument_basis(tip: np.ndarray) -> np.ndarray:
 
 
 def pack_chain(
-    placements,
-    sigma,
-    mass,
-    first_moment,
-    inertia_origin,
-    armature,
-    fv,
-    fs,
-    tool_placement,
-    gravity,
+    placements: ArrayLike,
+    sigma: ArrayLike,
+    mass: ArrayLike,
+    first_moment: ArrayLike,
+    inertia_origin: ArrayLike,
+    armature: ArrayLike,
+    fv: ArrayLike,
+    fs: ArrayLike,
+    tool_placement: ArrayLike,
+    gravity: ArrayLike,
     name: str = "chain",
 ) -> ChainParameters:
     """Pack a generic serial chain of z-axis joints.
@@ -119,7 +124,7 @@ def pack_chain(
     return ChainParameters(np.ascontiguousarray(rows), nq, name)
 
 
-def pack_robot(robot) -> ChainParameters:
+def pack_robot(robot: Robot) -> ChainParameters:
     """Pack a ``trocar.Robot`` for the kernels.
 
     Reads the description (the same source as the Pinocchio model): one placement per joint
@@ -130,10 +135,8 @@ def pack_robot(robot) -> ChainParameters:
     joints = desc.joints
     tool = desc.tool
 
-    def placement(item):
-        if hasattr(item, "placement"):
-            return np.asarray(item.placement, dtype=float)
-        return joint_placement(item.alpha, item.d, item.theta, item.r)
+    def placement(item: DHJoint | UrdfJoint | ToolFrame | TipFrame) -> np.ndarray:
+        return np.asarray(item.placement, dtype=float)
 
     return pack_chain(
         placements=np.array([placement(j) for j in joints]),

@@ -35,6 +35,10 @@ JOINTS = "joints"
 
 _RESERVED = frozenset({"joints", "count", "index"})
 
+_make_named_tuple: Callable[..., Any] = namedtuple
+"""``collections.namedtuple``, for the index types: their names are the layout's, known at run
+time only (so mypy types an index's attributes as Any)."""
+
 
 @dataclass(frozen=True)
 class Field:
@@ -79,16 +83,17 @@ class ConstantLayout:
         """The fixed-size fields, in layout order."""
         self.per_joint = tuple(f for f in fields if f.size == JOINTS)
         """The per-joint fields, in layout order."""
-        offsets, o = {}, 0
+        offsets: dict[str, int] = {}
+        o = 0
         for f in self.fixed:
             offsets[f.name] = o
-            o += f.size
+            o += int(f.size)
         self.fixed_size = o
         """Number of float64 before the per-joint block [count]."""
         for slot, f in enumerate(self.per_joint):
             offsets[f.name] = slot
-        index_type = namedtuple(f"{name}Index", ["joints", *offsets])
-        self.index = index_type(self.fixed_size, *offsets.values())
+        index_type = _make_named_tuple(f"{name}Index", ["joints", *offsets])
+        self.index: Any = index_type(self.fixed_size, *offsets.values())
         """Offsets (fixed-size fields), slots (per-joint fields) and ``joints`` (start of the
         per-joint block), for the kernel."""
 
@@ -114,7 +119,7 @@ class ConstantLayout:
             f"{', '.join(self.index._fields[1:])}"
         )
 
-    def pack(self, law, nq: int) -> np.ndarray:
+    def pack(self, law: object, nq: int) -> np.ndarray:
         """The constants of ``law`` (the straightforward law, validated) for its kernel."""
         out = np.zeros(self.size(nq))
         for f in (*self.fixed, *self.per_joint):

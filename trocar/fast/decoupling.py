@@ -9,6 +9,8 @@ zero-allocation entry points of ``trocar.fast.base.FastLaw``. The kernel is
 
 from __future__ import annotations
 
+from numpy.typing import ArrayLike
+
 from trocar.control.decoupling import (
     DEFAULT_ALPHA,
     DEFAULT_KD,
@@ -17,6 +19,7 @@ from trocar.control.decoupling import (
     DecouplingLaw,
 )
 from trocar.fast.base import FastLaw
+from trocar.robot.protocol import Robot
 
 __all__ = ["FastDecouplingLaw"]
 
@@ -32,14 +35,14 @@ class FastDecouplingLaw(FastLaw):
 
     def __init__(
         self,
-        robot,
+        robot: Robot,
         reading: str = "compensated",
         *,
-        kp=DEFAULT_KP,
-        kd=DEFAULT_KD,
+        kp: ArrayLike = DEFAULT_KP,
+        kd: ArrayLike = DEFAULT_KD,
         alpha: float = DEFAULT_ALPHA,
         friction_compensation: bool = False,
-        tau_limit=None,
+        tau_limit: ArrayLike | None = None,
         singularity_damping: float = DEFAULT_SINGULARITY_DAMPING,
     ) -> None:
         from trocar.fast.registry import fast_law_spec

@@ -48,16 +48,22 @@ import ctypes
 import glob
 import os
 import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
 from trocar.sim.log import Log
 from trocar.sim.loop import (
     LIMIT_MARGIN,
     RUNAWAY_FACTOR,
     Divergence,
+    PathSource,
     SimResult,
+    TrocarSource,
     _check_state,
     _finish,
     _guard_record,
@@ -66,8 +72,13 @@ from trocar.sim.loop import (
     prepare_run,
 )
 from trocar.sim.metrics import path_metrics
-from trocar.sim.plant import substep_count
-from trocar.sim.sensors import IdealSensor, Sensor
+from trocar.sim.plant import Plant, substep_count
+from trocar.sim.sensors import IdealSensor, JointSensor, Sensor
+
+if TYPE_CHECKING:
+    from trocar.control.guard import TrocarGuard
+    from trocar.control.observer import ObservedLaw
+    from trocar.control.zoh import ZohCompensated
 
 __all__ = ["simulate_fast", "supports"]
 
@@ -88,7 +99,10 @@ def _mj_step_address() -> int:
                 "MuJoCo plant through trocar.sim.simulate instead"
             )
         lib = ctypes.CDLL(libs[0])  # already loaded by the bindings: the same handle
-        _ADDRESSES["mj_step"] = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+        address = ctypes.cast(lib.mj_step, ctypes.c_void_p).value
+        if not address:
+            raise ConfigurationError(f"simulate_fast: no mj_step in {libs[0]}")
+        _ADDRESSES["mj_step"] = address
     return _ADDRESSES["mj_step"]
 
 
@@ -103,14 +117,20 @@ def _clock_address() -> int:
     return _ADDRESSES["clock"]
 
 
-def _split(law):
+def _split(
+    law: ControlLaw,
+) -> tuple[Any, ObservedLaw | None, ZohCompensated | None]:
     """(the fast law whose kernel runs, the ``ObservedLaw`` around it or None, the
     ``ZohCompensated`` around it or None, the ``TrocarGuard`` around everything or None): the
     compositions ``build_law`` makes."""
     return _layers(law)[:3]
 
 
-def _layers(law):
+def _layers(
+    law: ControlLaw,
+) -> tuple[Any, ObservedLaw | None, ZohCompensated | None, TrocarGuard | None]:
+    # the innermost law is Any: a FastLaw once _law_step_at accepted it, whose buffer
+    # simulate_fast reads
     from trocar.control.guard import TrocarGuard
     from trocar.control.observer import ObservedLaw
     from trocar.control.zoh import ZohCompensated
@@ -125,7 +145,7 @@ def _layers(law):
     return law, observed, zoh, guard
 
 
-def _guard_arrays(guard, nq) -> dict:
+def _guard_arrays(guard: TrocarGuard | None, nq: int) -> dict[str, Any]:
     """The ``TrocarGuard`` wrapper as the kernel reads it (dummies without one)."""
     from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
@@ -156,7 +176,7 @@ def _guard_arrays(guard, nq) -> dict:
     return out
 
 
-def _guard_after(guard, out: np.ndarray, q_hold: np.ndarray) -> None:
+def _guard_after(guard: TrocarGuard | None, out: np.ndarray, q_hold: np.ndarray) -> None:
     """Leave the ``TrocarGuard`` object as the straightforward loop would (trip step, reason)."""
     from trocar.fast import loop_kernels as LK
 
@@ -170,7 +190,7 @@ def _guard_after(guard, out: np.ndarray, q_hold: np.ndarray) -> None:
     )
 
 
-def _law_step_at(law) -> int:
+def _law_step_at(law: ControlLaw) -> int:
     """The C entry point of the fast law's kernel on its buffer (its spec's kernel id)."""
     from trocar.fast.base import FastLaw
 
@@ -183,7 +203,7 @@ def _law_step_at(law) -> int:
     return law.step_at_address
 
 
-def supports(law, plant) -> bool:
+def supports(law: ControlLaw, plant: Plant) -> bool:
     """Whether ``simulate_fast`` can run ``law`` on ``plant`` (else use ``trocar.sim.simulate``)."""
     from trocar.fast.base import FastLaw
     from trocar.fast.plant import FastChainPlant
@@ -193,7 +213,7 @@ def supports(law, plant) -> bool:
     return isinstance(inner, FastLaw) and isinstance(plant, MujocoPlant | FastChainPlant)
 
 
-def _zoh_arrays(zoh, nq) -> dict:
+def _zoh_arrays(zoh: ZohCompensated | None, nq: int) -> dict[str, Any]:
     """The ``ZohCompensated`` wrapper as the kernel reads it (dummies without one)."""
     from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
@@ -216,7 +236,9 @@ def _zoh_arrays(zoh, nq) -> dict:
     return out
 
 
-def _observer_arrays(observed, nq, law_P, zoh=None) -> dict:
+def _observer_arrays(
+    observed: ObservedLaw | None, nq: int, law_P: np.ndarray, zoh: ZohCompensated | None = None
+) -> dict[str, Any]:
     """The ``ObservedLaw`` wrapper (model observer, disturbance compensation) as the kernel reads
     it; the dummies of ``obs_kind = OBS_NONE`` without one."""
     from trocar.fast import kernels
@@ -262,7 +284,9 @@ def _observer_arrays(observed, nq, law_P, zoh=None) -> dict:
     return out
 
 
-def _sensor_arrays(sensor, n, nq, control_dt, q0, qd0) -> dict:
+def _sensor_arrays(
+    sensor: JointSensor, n: int, nq: int, control_dt: float, q0: np.ndarray, qd0: np.ndarray
+) -> dict[str, Any]:
     """The sensor's model as the kernel reads it (after ``sensor.reset``, as ``simulate``)."""
     from trocar.fast import loop_kernels as LK
 
@@ -310,7 +334,7 @@ def _sensor_arrays(sensor, n, nq, control_dt, q0, qd0) -> dict:
     return out
 
 
-def _plant_arrays(plant, law_nq, control_dt) -> dict:
+def _plant_arrays(plant: Plant, law_nq: int, control_dt: float) -> dict[str, Any]:
     from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
     from trocar.fast.plant import FastChainPlant
@@ -369,7 +393,17 @@ def _plant_arrays(plant, law_nq, control_dt) -> dict:
     )
 
 
-def _divergence_reason(kind, j, q, qd, lo, hi, qd_lim, names, tau) -> tuple[str, str]:
+def _divergence_reason(
+    kind: int,
+    j: int,
+    q: np.ndarray,
+    qd: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    qd_lim: np.ndarray,
+    names: list[str],
+    tau: np.ndarray,
+) -> tuple[str, str]:
     """The kind and message of ``trocar.sim.loop`` for a divergence found by the kernel: the state
     checks are ``trocar.sim.loop._check_state`` itself, so both loops word them identically."""
     from trocar.fast import loop_kernels as LK
@@ -385,19 +419,19 @@ def _divergence_reason(kind, j, q, qd, lo, hi, qd_lim, names, tau) -> tuple[str,
 
 
 def simulate_fast(
-    law,
-    plant,
-    path,
-    trocar,
+    law: ControlLaw,
+    plant: Plant,
+    path: PathSource,
+    trocar: TrocarSource,
     *,
-    sensor=None,
+    sensor: JointSensor | None = None,
     control_dt: float = 1e-3,
-    q0=None,
-    qd0=None,
-    q_guess=None,
+    q0: ArrayLike | None = None,
+    qd0: ArrayLike | None = None,
+    q_guess: ArrayLike | None = None,
     max_steps: int | None = None,
-    log_path=None,
-    metadata: dict | None = None,
+    log_path: str | Path | None = None,
+    metadata: dict[str, Any] | None = None,
     stop_on_divergence: bool = True,
     runaway_factor: float = RUNAWAY_FACTOR,
     limit_margin: float = LIMIT_MARGIN,

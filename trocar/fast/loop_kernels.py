@@ -15,6 +15,7 @@ so the machine code holds no process-specific address and can be cached.
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from llvmlite import ir
@@ -35,48 +36,61 @@ I_DONE, I_DIV_TICK, I_DIV_KIND, I_DIV_JOINT, I_LAW_STATUS, I_PLANT_STATUS = rang
 INFO_SIZE = 6
 
 
-@intrinsic
-def _call_mj_step(typingctx, fn, m, d):
-    """``((void (*)(void*, void*)) fn)(m, d)``: all three integers (addresses)."""
-    if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
-        return None
-    sig = types.void(fn, m, d)
+if TYPE_CHECKING:
+    # What compiled code calls. The intrinsics themselves (below) are typed by numba: their
+    # parameters are numba types and they return (signature, codegen).
 
-    def codegen(context, builder, signature, args):
-        i8p = ir.IntType(8).as_pointer()
-        fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
-        return context.get_dummy_value()
+    def _call_mj_step(fn: int, m: int, d: int) -> None:
+        """``mj_step`` at address ``fn`` on the ``mjModel`` / ``mjData`` at ``m`` / ``d``."""
+        ...
 
-    return sig, codegen
+    def _monotonic_ns(fn: int) -> int:
+        """``clock_gettime(CLOCK_MONOTONIC)`` [ns] through the function at ``fn``."""
+        ...
 
+else:
 
-@intrinsic
-def _monotonic_ns(typingctx, fn):
-    """``clock_gettime(CLOCK_MONOTONIC)`` [ns] through the function pointer ``fn`` (what
-    ``time.perf_counter_ns`` reads on Linux)."""
-    if not isinstance(fn, types.Integer):
-        return None
-    sig = types.int64(fn)
+    @intrinsic
+    def _call_mj_step(typingctx: Any, fn: Any, m: Any, d: Any) -> Any:
+        """``((void (*)(void*, void*)) fn)(m, d)``: all three integers (addresses)."""
+        if not all(isinstance(t, types.Integer) for t in (fn, m, d)):
+            return None
+        sig = types.void(fn, m, d)
 
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        i32 = ir.IntType(32)
-        ts_t = ir.LiteralStructType([i64, i64])
-        ts = cgutils.alloca_once(builder, ts_t)
-        fnty = ir.FunctionType(i32, [i32, ts_t.as_pointer()])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        builder.call(f, [ir.Constant(i32, 1), ts])  # CLOCK_MONOTONIC = 1 on Linux
-        sec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 0)]))
-        nsec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 1)]))
-        return builder.add(builder.mul(sec, ir.Constant(i64, 1_000_000_000)), nsec)
+        def codegen(context: Any, builder: Any, signature: Any, args: Any):
+            i8p = ir.IntType(8).as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [builder.inttoptr(args[1], i8p), builder.inttoptr(args[2], i8p)])
+            return context.get_dummy_value()
 
-    return sig, codegen
+        return sig, codegen
+
+    @intrinsic
+    def _monotonic_ns(typingctx: Any, fn: Any) -> Any:
+        """``clock_gettime(CLOCK_MONOTONIC)`` [ns] through the function pointer ``fn`` (what
+        ``time.perf_counter_ns`` reads on Linux)."""
+        if not isinstance(fn, types.Integer):
+            return None
+        sig = types.int64(fn)
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any):
+            i64 = ir.IntType(64)
+            i32 = ir.IntType(32)
+            ts_t = ir.LiteralStructType([i64, i64])
+            ts = cgutils.alloca_once(builder, ts_t)
+            fnty = ir.FunctionType(i32, [i32, ts_t.as_pointer()])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [ir.Constant(i32, 1), ts])  # CLOCK_MONOTONIC = 1 on Linux
+            sec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 0)]))
+            nsec = builder.load(builder.gep(ts, [ir.Constant(i32, 0), ir.Constant(i32, 1)]))
+            return builder.add(builder.mul(sec, ir.Constant(i64, 1_000_000_000)), nsec)
+
+        return sig, codegen
 
 
 @njit(cache=True, inline="always")
-def _friction(P, i, v, vc):
+def _friction(P: np.ndarray, i: int, v: float, vc: float) -> float:
     """Friction force of joint ``i`` at velocity ``v``: ``FV v + FS tanh(v / v_c)``, or
     ``FV v + FS sign(v)`` when ``vc`` is 0 (the model's ``Robot.friction``) [N, N·m]."""
     f = P[i, C.FV] * v
@@ -90,7 +104,16 @@ def _friction(P, i, v, vc):
 
 
 @njit(cache=True, inline="always")
-def _forward_dynamics(P, X, q, qd, tau, friction, vc, row_out):
+def _forward_dynamics(
+    P: np.ndarray,
+    X: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    tau: np.ndarray,
+    friction: bool,
+    vc: float,
+    row_out: int,
+) -> bool:
     """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into workspace row ``row_out``
     (``friction`` False: without it; ``vc``: see ``_friction``; 0 gives
     ``Robot.forward_dynamics``). False when A is not positive definite."""
@@ -107,7 +130,9 @@ def _forward_dynamics(P, X, q, qd, tau, friction, vc, row_out):
 
 
 @njit(cache=True, inline="always")
-def _saturate_raw(ws, tau, limit, has_limit, n):
+def _saturate_raw(
+    ws: np.ndarray, tau: np.ndarray, limit: np.ndarray, has_limit: bool, n: int
+) -> bool:
     """``tau`` = the raw torque of ``ws`` (its ``V_TAU_RAW`` row) clipped to ±``limit``; the
     saturation count into ``ws``. Returns False when the raw torque is not finite."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
@@ -140,7 +165,20 @@ GR_TRIPPED, GR_TICK, GR_D = range(3)
 
 
 @njit(cache=True, inline="always")
-def guard_hold(P, X, q, qd, q_hold, p_tr, tau, w, zeta, limit, has_limit, n):
+def guard_hold(
+    P: np.ndarray,
+    X: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    q_hold: np.ndarray,
+    p_tr: np.ndarray,
+    tau: np.ndarray,
+    w: float,
+    zeta: float,
+    limit: np.ndarray,
+    has_limit: bool,
+    n: int,
+) -> float:
     """``TrocarGuard``'s safe hold on the measured state: ``τ = b + g + A (ω² (q_hold − q) −
     2 ζ ω q̇)``, saturated; A, b + g, the tip and D (at ``p_tr``) from the model ``P`` into
     ``X``, the raw torque and the saturation count too. Returns D [m], NaN for a non-finite
@@ -161,7 +199,17 @@ Z_Q, Z_QD = range(2)
 
 
 @njit(cache=True, inline="always")
-def zoh_predict(P, X, zst, s, tau_prev, h, friction, first, n):
+def zoh_predict(
+    P: np.ndarray,
+    X: np.ndarray,
+    zst: np.ndarray,
+    s: np.ndarray,
+    tau_prev: np.ndarray,
+    h: float,
+    friction: bool,
+    first: bool,
+    n: int,
+) -> bool:
     """``ZohCompensated``: the state and the reference at mid-period, written over the law's
     input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
     being applied (zero on the ``first`` tick). ``X`` keeps A, b + g at the unshifted state (the
@@ -187,7 +235,19 @@ def zoh_predict(P, X, zst, s, tau_prev, h, friction, first, n):
 
 
 @njit(cache=True)
-def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint, Xprev, reuse):
+def observer_update(
+    P: np.ndarray,
+    X: np.ndarray,
+    st: np.ndarray,
+    gain: np.ndarray,
+    q_meas: np.ndarray,
+    tau_prev: np.ndarray,
+    T: float,
+    friction: bool,
+    midpoint: bool,
+    Xprev: np.ndarray,
+    reuse: bool,
+) -> bool:
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
     (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
     ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
@@ -239,7 +299,16 @@ def observer_update(P, X, st, gain, q_meas, tau_prev, T, friction, midpoint, Xpr
 
 
 @njit(cache=True, inline="always")
-def dob_compensate(ws, wa, st, tau, limit, has_limit, blend, n):
+def dob_compensate(
+    ws: np.ndarray,
+    wa: np.ndarray,
+    st: np.ndarray,
+    tau: np.ndarray,
+    limit: np.ndarray,
+    has_limit: bool,
+    blend: float,
+    n: int,
+) -> bool:
     """``ObservedLaw``'s disturbance compensation after the law's step: low-pass the disturbance
     estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``. ``wa``: a workspace whose
     rows ``ra`` hold A(q̂) (the law's own when it ran at q̂, the zero-order-hold prediction's
@@ -257,7 +326,16 @@ def dob_compensate(ws, wa, st, tau, limit, has_limit, blend, n):
 
 
 @njit(cache=True)
-def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
+def chain_rk4(
+    P: np.ndarray,
+    X: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    tau: np.ndarray,
+    h: float,
+    nstep: int,
+    vc: float,
+) -> int:
     """``nstep`` classical RK4 steps of ``h`` [s] under ``tau`` [N, N·m] held constant; ``q``,
     ``qd`` updated in place (the stages of ``PinocchioPlant``). ``X``: a workspace
     (``kernels.workspace(nq)``) used as scratch; ``vc``: Coulomb smoothing velocity. Returns
@@ -298,20 +376,20 @@ def chain_rk4(P, X, q, qd, tau, h, nstep, vc):
 
 @njit(cache=True)
 def run_loop(
-    n_ticks, law_step_at, law_address, nk,
-    plant_kind, mj_step_fn, m_address, d_address, qpos, qvel, actuation, qpos_adr, dof_adr,
-    act_idx, nstep, plant_P, plant_ws, plant_q, plant_qd, plant_h, plant_vc,
-    kin_P,
-    sensor_kind, sigma, quant_step, quantized, noise, noisy, has_filter, fb, fa, z1, z2, qd0,
-    q_prev, period,
-    ref, lo, hi, qd_lim, stop_on_divergence, clock_fn,
-    log_q, log_qd, log_qm, log_qdm, log_tau, log_tau_u, log_nsat, log_x, log_xm, log_D, log_Dm,
-    log_e, log_ct,
-    info,
-    obs_kind, obs_P, obs_ws, obs_state, obs_gain, obs_tau_prev, obs_limit, obs_opts,
-    zoh_opts, zoh_P, zoh_ws, zoh_state, zoh_tau_prev,
-    guard_opts, guard_P, guard_ws, guard_qhold, guard_limit, guard_out, log_holding,
-):  # fmt: skip
+    n_ticks: int, law_step_at: int, law_address: int, nk: int,
+    plant_kind: int, mj_step_fn: int, m_address: int, d_address: int, qpos: np.ndarray, qvel: np.ndarray, actuation: np.ndarray, qpos_adr: np.ndarray, dof_adr: np.ndarray,
+    act_idx: np.ndarray, nstep: int, plant_P: np.ndarray, plant_ws: np.ndarray, plant_q: np.ndarray, plant_qd: np.ndarray, plant_h: float, plant_vc: float,
+    kin_P: np.ndarray,
+    sensor_kind: int, sigma: np.ndarray, quant_step: np.ndarray, quantized: np.ndarray, noise: np.ndarray, noisy: bool, has_filter: bool, fb: np.ndarray, fa: np.ndarray, z1: np.ndarray, z2: np.ndarray, qd0: np.ndarray,
+    q_prev: np.ndarray, period: float,
+    ref: np.ndarray, lo: np.ndarray, hi: np.ndarray, qd_lim: np.ndarray, stop_on_divergence: bool, clock_fn: int,
+    log_q: np.ndarray, log_qd: np.ndarray, log_qm: np.ndarray, log_qdm: np.ndarray, log_tau: np.ndarray, log_tau_u: np.ndarray, log_nsat: np.ndarray, log_x: np.ndarray, log_xm: np.ndarray, log_D: np.ndarray, log_Dm: np.ndarray,
+    log_e: np.ndarray, log_ct: np.ndarray,
+    info: np.ndarray,
+    obs_kind: int, obs_P: np.ndarray, obs_ws: np.ndarray, obs_state: np.ndarray, obs_gain: np.ndarray, obs_tau_prev: np.ndarray, obs_limit: np.ndarray, obs_opts: np.ndarray,
+    zoh_opts: np.ndarray, zoh_P: np.ndarray, zoh_ws: np.ndarray, zoh_state: np.ndarray, zoh_tau_prev: np.ndarray,
+    guard_opts: np.ndarray, guard_P: np.ndarray, guard_ws: np.ndarray, guard_qhold: np.ndarray, guard_limit: np.ndarray, guard_out: np.ndarray, log_holding: np.ndarray,
+) -> int:  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
     the meaning of each step). ``law_step_at``: the address of the law kernel's buffer twin
     (``FastLaw.step_at_address``), called on the law buffer at ``law_address`` with ``nk``

@@ -15,8 +15,10 @@ ABA: ~1e-14 relative), which over a run stays far below any metric's resolution 
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError, NotPositiveDefiniteError
+from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState
 
 __all__ = ["FastChainPlant"]
@@ -30,7 +32,7 @@ class FastChainPlant(Plant):
     [m/s, rad/s]: v_c of the smoothed Coulomb friction (0: exact sign), as ``PinocchioPlant``.
     """
 
-    def __init__(self, robot, dt: float = 1e-4, *, coulomb_velocity: float = 1e-3) -> None:
+    def __init__(self, robot: Robot, dt: float = 1e-4, *, coulomb_velocity: float = 1e-3) -> None:
         from trocar.fast import kernels
         from trocar.fast.chain import pack_robot
 
@@ -66,7 +68,7 @@ class FastChainPlant(Plant):
     def time(self) -> float:
         return self._steps * self._dt
 
-    def reset(self, q, qd=None) -> None:
+    def reset(self, q: ArrayLike, qd: ArrayLike | None = None) -> None:
         q, qd = self._check_state(q, qd)
         self.q[:] = q
         self.qd[:] = qd
@@ -79,7 +81,7 @@ class FastChainPlant(Plant):
         q_out[:] = self.q
         qd_out[:] = self.qd
 
-    def step(self, tau, duration: float) -> None:
+    def step(self, tau: ArrayLike, duration: float) -> None:
         tau = np.ascontiguousarray(self._check_tau(tau), dtype=np.float64)
         n = self._substeps(duration)
         status = self._rk4(

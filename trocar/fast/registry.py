@@ -9,11 +9,14 @@ straightforward law of the same name: ``set(fast_law_names()) <= set(law_names()
 from __future__ import annotations
 
 from functools import partial
+from typing import Any
 
 from trocar.errors import ConfigurationError
+from trocar.fast.base import FastLaw
 from trocar.fast.decoupling import FastDecouplingLaw
 from trocar.fast.spec import LawSpec
 from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
+from trocar.robot.protocol import Robot
 
 __all__ = [
     "FAST_LAWS",
@@ -72,7 +75,7 @@ def fast_law_spec(name: str) -> LawSpec:
         ) from None
 
 
-def make_fast_law(name: str, robot, **options):
+def make_fast_law(name: str, robot: Robot, **options: Any) -> FastLaw:
     """The fast implementation of law ``name`` for ``robot`` with its ``options``."""
     spec = fast_law_spec(name)
     try:

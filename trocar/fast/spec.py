@@ -22,10 +22,14 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cache
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 from trocar.errors import ConfigurationError
 from trocar.fast.constants import ConstantLayout
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.fast.base import FastLaw
 
 __all__ = ["LawKernels", "LawSpec", "load_kernels"]
 
@@ -85,7 +89,7 @@ class LawSpec:
         """The layout of the kernel's constants (``kernels().constants``)."""
         return self.kernels().constants
 
-    def make(self, robot, **options):
+    def make(self, robot: Robot, **options: Any) -> FastLaw:
         """The fast law for ``robot`` with ``options`` (those of the straightforward law)."""
         if self.fast_factory is not None:
             return self.fast_factory(robot, **options)

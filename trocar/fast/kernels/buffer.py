@@ -11,6 +11,9 @@ of laws to keep, and nothing is allocated per call.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
 from llvmlite import ir
 from numba import carray, njit, types
 from numba.core.extending import intrinsic
@@ -23,46 +26,59 @@ STEP_AT = types.float64(types.int64, types.int64, types.int64)
 −status on failure)."""
 
 
-@intrinsic
-def _f64_pointer(typingctx, address):
-    """The integer ``address`` as a ``float64*`` (so that ``carray`` can view it)."""
-    sig = types.CPointer(types.float64)(address)
+if TYPE_CHECKING:
+    # What compiled code calls. The intrinsics themselves (below) are typed by numba: their
+    # parameters are numba types and they return (signature, codegen).
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    def _f64_pointer(address: int) -> Any:
+        """The integer ``address`` as a ``float64*``."""
+        ...
 
-    return sig, codegen
+    def call_step_at(fn: int, address: int, n: int, nk: int) -> float:
+        """D [m] (or −status) of the law entry point at ``fn`` on the buffer at ``address``."""
+        ...
 
+else:
 
-@intrinsic
-def call_step_at(typingctx, fn, address, n, nk):
-    """``((double (*)(int64, int64, int64)) fn)(address, n, nk)``: the law entry point whose
-    address is ``fn`` (a ``STEP_AT`` cfunc's ``.address``) on the buffer at ``address``."""
-    if not all(isinstance(t, types.Integer) for t in (fn, address, n, nk)):
-        return None
-    sig = types.float64(fn, address, n, nk)
+    @intrinsic
+    def _f64_pointer(typingctx: Any, address: Any) -> Any:
+        """The integer ``address`` as a ``float64*`` (so that ``carray`` can view it)."""
+        sig = types.CPointer(types.float64)(address)
 
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        fnty = ir.FunctionType(ir.DoubleType(), [i64, i64, i64])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        rest = [
-            context.cast(builder, v, t, types.int64)
-            for v, t in zip(args[1:], signature.args[1:], strict=True)
-        ]
-        return builder.call(f, rest)
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
 
-    return sig, codegen
+        return sig, codegen
+
+    @intrinsic
+    def call_step_at(typingctx: Any, fn: Any, address: Any, n: Any, nk: Any) -> Any:
+        """``((double (*)(int64, int64, int64)) fn)(address, n, nk)``: the law entry point whose
+        address is ``fn`` (a ``STEP_AT`` cfunc's ``.address``) on the buffer at ``address``."""
+        if not all(isinstance(t, types.Integer) for t in (fn, address, n, nk)):
+            return None
+        sig = types.float64(fn, address, n, nk)
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            i64 = ir.IntType(64)
+            fnty = ir.FunctionType(ir.DoubleType(), [i64, i64, i64])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            rest = [
+                context.cast(builder, v, t, types.int64)
+                for v, t in zip(args[1:], signature.args[1:], strict=True)
+            ]
+            return builder.call(f, rest)
+
+        return sig, codegen
 
 
 @njit(cache=True)
-def run_step_at(fn, address, n, nk):
+def run_step_at(fn: int, address: int, n: int, nk: int):
     """``call_step_at`` from Python: four integers in, D out, nothing allocated."""
     return call_step_at(fn, address, n, nk)
 
 
 @njit(cache=True, inline="always")
-def buffer_layout(n, nk):
+def buffer_layout(n: int, nk: int):
     """Offsets (float64) in a law buffer for ``n`` joints and ``nk`` law constants:
     parameters P, constants K, packed state s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr], torque τ,
     workspace; and the total size."""
@@ -76,7 +92,7 @@ def buffer_layout(n, nk):
 
 
 @njit(cache=True, inline="always")
-def _buffer_views(address, n, nk):
+def _buffer_views(address: int, n: int, nk: int):
     o_p, o_k, o_s, o_t, o_w, total = buffer_layout(n, nk)
     P = carray(_f64_pointer(address + 8 * o_p), (n + 1, C.ROW))
     K = carray(_f64_pointer(address + 8 * o_k), (nk,))
@@ -87,7 +103,7 @@ def _buffer_views(address, n, nk):
 
 
 @njit(cache=True, inline="always")
-def _unpack(s, n):
+def _unpack(s: np.ndarray, n: int):
     return (
         s[0:n],
         s[n : 2 * n],
@@ -100,7 +116,7 @@ def _unpack(s, n):
 
 
 @njit(cache=True, inline="always")
-def buffer_arguments(address, n, nk):
+def buffer_arguments(address: int, n: int, nk: int):
     """The arguments of a law kernel, ``(P, K, q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr, ws, τ)``, as
     views of the buffer at ``address`` (``buffer_layout``): the caller guarantees that it is a
     live, C-contiguous float64 buffer of that size."""

@@ -8,6 +8,7 @@ Pinocchio call, no NumPy temporaries.
 
 from __future__ import annotations
 
+import numpy as np
 from numba import cfunc, njit
 
 from trocar.fast.constants import JOINTS, ConstantLayout, Field
@@ -48,7 +49,19 @@ KI = CONSTANTS.index
 
 
 @njit(cache=True)
-def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def decoupling_step(
+    P: np.ndarray,
+    K: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """One step of eq. (15) (docs/paper.md), both readings; torque into ``tau`` (nq,) [N, N·m].
 
     Literal (``compensated`` 0): ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ (α∇φ − b − g)) + α∇φ``.
@@ -111,6 +124,6 @@ def decoupling_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @cfunc(STEP_AT, cache=True)
-def decoupling_step_at(address, n, nk):
+def decoupling_step_at(address: int, n: int, nk: int):
     """``decoupling_step`` on the law buffer at ``address`` (``trocar.fast.kernels.buffer``)."""
     return decoupling_step(*buffer_arguments(address, n, nk))

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from trocar.fast import chain as C
@@ -51,14 +52,14 @@ from trocar.fast.kernels.layout import (
     V_NLE,
     rows,
 )
-from trocar.fast.kernels.vec3 import add, cross, dot, g3, p3, scale, sub
+from trocar.fast.kernels.vec3 import Rot3, Sym3, Vec3Like, add, cross, dot, g3, p3, scale, sub
 
-IDENTITY = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+IDENTITY: Rot3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 """The base frame's rotation, row-major."""
 
 
 @njit(cache=True)
-def chain_terms(P, q, qd, p_tr, ws):
+def chain_terms(P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, ws: np.ndarray):
     """Fill ``ws`` with every model term at ``(q, q̇)`` and trocar point ``p_tr`` [m].
 
     ``P``: ``ChainParameters.rows``; ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,). Read the results
@@ -68,7 +69,7 @@ def chain_terms(P, q, qd, p_tr, ws):
 
 
 @njit(cache=True)
-def chain_dynamics(P, q, qd, ws):
+def chain_dynamics(P: np.ndarray, q: np.ndarray, qd: np.ndarray, ws: np.ndarray):
     """Only the joint-space dynamics of ``chain_terms``: A (rotor inertias included), b + g and
     g at ``(q, q̇)``; the tip, the Jacobians and the trocar terms are left as they were. What a
     forward dynamics needs (the plant's RK4, the observer's and the zero-order hold's
@@ -77,7 +78,7 @@ def chain_dynamics(P, q, qd, ws):
 
 
 @njit(cache=True, inline="always")
-def tip_and_origin(P, q):
+def tip_and_origin(P: np.ndarray, q: np.ndarray):
     """(tip, origin of the last joint frame) [m], base frame, as 3-tuples, at ``q``."""
     n = P.shape[0] - 1
     r = IDENTITY
@@ -88,7 +89,7 @@ def tip_and_origin(P, q):
 
 
 @njit(cache=True, inline="always")
-def joint_frame(P, j, r, pp, qj):
+def joint_frame(P: np.ndarray, j: int, r: Rot3, pp: Vec3Like, qj: float):
     """Frame of joint ``j`` at joint value ``qj`` [m, rad] from its parent's rotation ``r``
     (row-major 9-tuple) and origin ``pp`` [m]: (rotation, origin, z axis), base frame."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
@@ -132,7 +133,7 @@ def joint_frame(P, j, r, pp, qj):
 
 
 @njit(cache=True, inline="always")
-def tip_point(P, n, r, pa):
+def tip_point(P: np.ndarray, n: int, r: Rot3, pa: Vec3Like):
     """The tip [m], base frame, from the last joint frame's rotation ``r`` and origin ``pa``."""
     tl = (P[n, C.TIP], P[n, C.TIP + 1], P[n, C.TIP + 2])
     return (
@@ -143,7 +144,9 @@ def tip_point(P, n, r, pa):
 
 
 @njit(cache=True, inline="always")
-def _chain(P, q, qd, p_tr, ws, full):
+def _chain(
+    P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, ws: np.ndarray, full: bool
+):
     """The body of ``chain_terms``; ``full`` False stops after the CRBA (``chain_dynamics``)."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -198,7 +201,7 @@ def _chain(P, q, qd, p_tr, ws, full):
 
 
 @njit(cache=True, inline="always")
-def _link_inertia(P, j, r, e):
+def _link_inertia(P: np.ndarray, j: int, r: Rot3, e: Vec3Like):
     """Link j's spatial inertia about the base origin, base axes, from its frame (rotation ``r``,
     origin ``e`` [m]): mass [kg], first moment [kg·m] and the rotational inertia's upper triangle
     ``(w00, w01, w02, w11, w12, w22)`` [kg·m²]."""
@@ -244,7 +247,9 @@ def _link_inertia(P, j, r, e):
 
 
 @njit(cache=True, inline="always")
-def _link_force(m, hw, W, w, vo, aw, ao):
+def _link_force(
+    m: float, hw: Vec3Like, W: Sym3, w: Vec3Like, vo: Vec3Like, aw: Vec3Like, ao: Vec3Like
+):
     """Newton–Euler force ``F = I a + V ×* (I V)`` (moment, force) of a link of inertia
     ``(m, hw, W)`` (``_link_inertia``) at velocity ``(w, vo)`` and acceleration ``(aw, ao)``;
     ``I (ω, v) = (I_O ω + h × v, m v − h × ω)``."""
@@ -272,7 +277,7 @@ def _link_force(m, hw, W, w, vo, aw, ao):
 
 
 @njit(cache=True, inline="always")
-def _backward_pass(X, n, rv):
+def _backward_pass(X: np.ndarray, n: int, rv: int):
     """b + g and g (vector rows ``V_NLE``, ``V_GRAV``) and the composite inertias' CRBA columns
     ``IC_j S_j`` (link block, ``L_FC``), from the link forces of the forward pass."""
     fn = (0.0, 0.0, 0.0)
@@ -315,7 +320,7 @@ def _backward_pass(X, n, rv):
 
 
 @njit(cache=True, inline="always")
-def _crba(P, X, n, ra):
+def _crba(P: np.ndarray, X: np.ndarray, n: int, ra: int):
     """A (rows ``ra``) from the composite-inertia columns, rotor inertias on the diagonal."""
     for j in range(n):
         cn = g3(X, j, L_FC)
@@ -328,7 +333,21 @@ def _crba(P, X, n, ra):
 
 
 @njit(cache=True, inline="always")
-def _tip_and_trocar(P, X, n, rj, rv, rs, r, pa, w, vo, aw, ao, p_tr):
+def _tip_and_trocar(
+    P: np.ndarray,
+    X: np.ndarray,
+    n: int,
+    rj: int,
+    rv: int,
+    rs: int,
+    r: Rot3,
+    pa: Vec3Like,
+    w: Vec3Like,
+    vo: Vec3Like,
+    aw: Vec3Like,
+    ao: Vec3Like,
+    p_tr: np.ndarray,
+):
     """The tip (position, velocity, J̇ q̇, Jacobian), the last link's motion, the instrument
     line, the trocar's projection, D and ∇φ, from the last joint frame (rotation ``r``, origin
     ``pa``) and velocity ``(w, vo)`` / acceleration ``(aw, ao)`` of the forward pass."""

@@ -4,6 +4,7 @@ finiteness, saturation, the raw torque and the saturation count kept in the work
 
 from __future__ import annotations
 
+import numpy as np
 from numba import njit
 
 from trocar.fast import chain as C
@@ -21,7 +22,18 @@ from trocar.fast.kernels.layout import (
 
 
 @njit(cache=True, inline="always")
-def check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def check_inputs(
+    P: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """Status of the inputs: shapes (the kernels do not bounds-check) and finiteness."""
     n = P.shape[0] - 1
     if (
@@ -48,7 +60,17 @@ def check_inputs(P, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @njit(cache=True, inline="always")
-def finish_with(P, K, qd, tau, X, n, i_fric, i_haslim, i_lim):
+def finish_with(
+    P: np.ndarray,
+    K: np.ndarray,
+    qd: np.ndarray,
+    tau: np.ndarray,
+    X: np.ndarray,
+    n: int,
+    i_fric: int,
+    i_haslim: int,
+    i_lim: int,
+):
     """Friction compensation, finiteness, saturation; keeps the raw torque; returns the status.
     ``i_fric``, ``i_haslim``, ``i_lim``: where the law's constant layout keeps those options."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)

@@ -35,7 +35,7 @@ OK, BAD_INPUT, NOT_PD, NONFINITE, BAD_SHAPE = 0, 1, 2, 3, 4
 
 
 @njit(cache=True, inline="always")
-def rows(n):
+def rows(n: int) -> tuple[int, ...]:
     """First rows of the workspace blocks for ``n`` joints, and the number of rows.
 
     Link block at row 0 (n rows, ``LK`` columns), then A (n rows), its Cholesky factor L (n),
@@ -56,7 +56,7 @@ def rows(n):
 
 
 @njit(cache=True, inline="always")
-def rows2(n):
+def rows2(n: int) -> tuple[int, ...]:
     """First rows of the second task block (after ``rows(n)``): Jacobian (MT rows),
     Y = A⁻¹ Jᵀ (n), mobility (MT), its factor (MT); and the total number of workspace rows."""
     rj2 = rows(n)[-1]

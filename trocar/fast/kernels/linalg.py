@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 from trocar.fast.kernels.layout import rows
 
 
 @njit(cache=True, inline="always")
-def _cholesky(X, ra, rl, n):
+def _cholesky(X: np.ndarray, ra: int, rl: int, n: int) -> bool:
     """Lower Cholesky factor of the n×n block at rows ``ra`` into rows ``rl`` (upper part zeroed);
     False when the block is not positive definite. Reads only the lower triangle."""
     for j in range(n):
@@ -34,7 +35,7 @@ def _cholesky(X, ra, rl, n):
 
 
 @njit(cache=True, inline="always")
-def _cho_solve(X, rl, n, r0, c0, dr, dc):
+def _cho_solve(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: int) -> None:
     """Solve ``L Lᵀ y = x`` in place, L the factor at rows ``rl``; element i of x is
     ``X[r0 + i·dr, c0 + i·dc]`` (a column: dr = 1, dc = 0; a row: dr = 0, dc = 1)."""
     for i in range(n):
@@ -50,7 +51,7 @@ def _cho_solve(X, rl, n, r0, c0, dr, dc):
 
 
 @njit(cache=True)
-def min_eigenvalue(X, rm, m, rw):
+def min_eigenvalue(X: np.ndarray, rm: int, m: int, rw: int) -> float:
     """Smallest eigenvalue of the symmetric m×m block at rows ``rm`` (cyclic Jacobi, to round-off;
     rows ``rw`` hold an m×m scratch copy). Used only near singularities."""
     for i in range(m):
@@ -92,7 +93,9 @@ def min_eigenvalue(X, rm, m, rw):
 
 
 @njit(cache=True, inline="always")
-def task_factor(X, n, m, eps, rj, ry, rm, rmc, rw):
+def task_factor(
+    X: np.ndarray, n: int, m: int, eps: float, rj: int, ry: int, rm: int, rmc: int, rw: int
+) -> float:
     """For the m-row task Jacobian at rows ``rj`` and A's factor (rows ``rows(n)[1]``):
     ``Y = A⁻¹ Jᵀ`` (rows ``ry``, n×m), the mobility ``M = J A⁻¹ Jᵀ`` (rows ``rm``, symmetrised)
     and the Cholesky factor (rows ``rmc``) of its damped version: when the smallest eigenvalue

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import cfunc, njit
 
 from trocar.fast import chain as C
@@ -74,7 +75,19 @@ KI = CONSTANTS.index
 
 
 @njit(cache=True)
-def augmented_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def augmented_step(
+    P: np.ndarray,
+    K: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """Tip (3) and trocar error (2) as one task (``trocar.control.augmented``):
     ``q̈ = J̄_z (z̈* − J̇_z q̇) + N_z A⁻¹ Γ_posture``, ``Γ = A q̈ + b + g`` (+ friction);
     computed as ``u = A⁻¹ Γ_posture``, ``q̈ = Y Λ_z (z̈* − J̇_z q̇ − J_z u) + u``. Returns D [m]."""
@@ -85,7 +98,19 @@ def augmented_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @njit(cache=True)
-def hierarchical_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def hierarchical_step(
+    P: np.ndarray,
+    K: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """Tip first, trocar second, posture third (``trocar.control.hierarchical``):
     ``q̈₁ = J̄₁ (ẍ₁* − J̇₁ q̇)``, ``J₂|₁ = J₂ N₁``,
     ``q̈ = q̈₁ + J̄₂|₁ (ë* − J̇₂ q̇ − J₂ q̈₁) + (N₁ − J̄₂|₁ J₂|₁) A⁻¹ Γ_posture``,
@@ -97,7 +122,19 @@ def hierarchical_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @njit(cache=True)
-def damped_posture_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def damped_posture_step(
+    P: np.ndarray,
+    K: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """Eq. (15), compensated, with trocar-error-rate damping (``trocar.control.damped_posture``):
     ``Γ_null = 2α J_eᵀ e − β J_eᵀ ė − D_q q̇ + b + g``,
     ``Γ = J₁ᵀ Λ₁ (ẍ₁* − J̇₁ q̇ + Y₁ᵀ (b + g) − Y₁ᵀ Γ_null) + Γ_null`` (+ friction). Returns D [m]."""
@@ -109,7 +146,7 @@ def damped_posture_step(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 # -- the trocar as a 2-D operational task (trocar.instrument.trocar_error_2d) -----------------
 @njit(cache=True, inline="always")
-def trocar_task_terms(P, X, n, p_tr, pd_tr):
+def trocar_task_terms(P: np.ndarray, X: np.ndarray, n: int, p_tr: np.ndarray, pd_tr: np.ndarray):
     """The 2-D trocar error ``e = Bᵀ (x_Tr − p_a)`` (B: the first two columns of the instrument
     basis, fixed to the last link), its Jacobian ``J_e = −Bᵀ J_Tr`` into task rows 3–4 (so task
     rows 0–4 are the augmented Jacobian), ``ė = J_e q̇ + Bᵀ ẋ_Tr`` and its bias acceleration at
@@ -152,7 +189,19 @@ def trocar_task_terms(P, X, n, p_tr, pd_tr):
 
 # -- the steps' common parts ------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
+def _trocar_law_common(
+    P: np.ndarray,
+    K: np.ndarray,
+    q: np.ndarray,
+    qd: np.ndarray,
+    x_d: np.ndarray,
+    xd_d: np.ndarray,
+    xdd_d: np.ndarray,
+    p_tr: np.ndarray,
+    pd_tr: np.ndarray,
+    ws: np.ndarray,
+    tau: np.ndarray,
+):
     """Checks, model terms, trocar task, A's factor, the tip PD ẍ₁* (task row rt, 0:3), the trocar
     PD ë* (rt, 3:5) and the posture torque (vector row V_T1). Returns the status."""
     n = P.shape[0] - 1
@@ -190,7 +239,9 @@ def _trocar_law_common(P, K, q, qd, x_d, xd_d, xdd_d, p_tr, pd_tr, ws, tau):
 
 
 @njit(cache=True, inline="always")
-def _trocar_law_finish(P, K, qd, tau, X, n):
+def _trocar_law_finish(
+    P: np.ndarray, K: np.ndarray, qd: np.ndarray, tau: np.ndarray, X: np.ndarray, n: int
+):
     """``finish_with`` for the trocar-law constant layout."""
     return finish_with(
         P,
@@ -206,7 +257,7 @@ def _trocar_law_finish(P, K, qd, tau, X, n):
 
 
 @njit(cache=True, inline="always")
-def _torque_from_qdd(X, n, rq, tau):
+def _torque_from_qdd(X: np.ndarray, n: int, rq: int, tau: np.ndarray):
     """τ = A q̈ + b + g, q̈ in vector row ``rq``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for i in range(n):
@@ -217,7 +268,7 @@ def _torque_from_qdd(X, n, rq, tau):
 
 
 @njit(cache=True, inline="always")
-def _end(X, n, status):
+def _end(X: np.ndarray, n: int, status: int):
     """The kernel's return value for ``status`` (D [m] when OK), the status into the workspace
     (unless its shape is wrong)."""
     if status == BAD_SHAPE:
@@ -231,7 +282,7 @@ def _end(X, n, status):
 
 # -- the augmented task ---------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _augmented_torque(P, K, qd, X, tau):
+def _augmented_torque(P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray):
     """The torque of ``augmented_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -262,7 +313,9 @@ def _augmented_torque(P, K, qd, X, tau):
 
 # -- the hierarchy: tip, trocar, posture ----------------------------------------------------------
 @njit(cache=True, inline="always")
-def _hierarchical_torque(P, K, qd, X, tau):
+def _hierarchical_torque(
+    P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray
+):
     """The torque of ``hierarchical_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -286,7 +339,7 @@ def _hierarchical_torque(P, K, qd, X, tau):
 
 
 @njit(cache=True, inline="always")
-def _primary_qdd(X, n, rq):
+def _primary_qdd(X: np.ndarray, n: int, rq: int):
     """``q̈₁ = Y₁ Λ₁ (ẍ₁* − J̇₁ q̇)`` into vector row ``rq``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for a in range(3):
@@ -299,7 +352,7 @@ def _primary_qdd(X, n, rq):
 
 
 @njit(cache=True, inline="always")
-def _restricted_second_task(X, n, rj2):
+def _restricted_second_task(X: np.ndarray, n: int, rj2: int):
     """``J₂|₁ = J₂ − (J₂ Y₁) Λ₁ J₁`` (the trocar task in the tip's null space) into rows ``rj2``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for i in range(2):
@@ -316,7 +369,7 @@ def _restricted_second_task(X, n, rj2):
 
 
 @njit(cache=True, inline="always")
-def _add_second_task_qdd(X, n, rq):
+def _add_second_task_qdd(X: np.ndarray, n: int, rq: int):
     """``q̈ += Y₂ Λ₂ (ë* − J̇₂ q̇ − J₂ q̈₁)`` (vector row ``rq``)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     rj2, ry2, rm2, rmc2, total2 = rows2(n)
@@ -331,7 +384,7 @@ def _add_second_task_qdd(X, n, rq):
 
 
 @njit(cache=True, inline="always")
-def _add_posture_qdd(X, n, rq):
+def _add_posture_qdd(X: np.ndarray, n: int, rq: int):
     """Posture in both null spaces: ``u = A⁻¹ Γ_posture``; ``q̈ += u − Y₁ Λ₁ J₁ u − Y₂ Λ₂ J₂|₁ u``
     (vector row ``rq``)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -366,7 +419,9 @@ def _add_posture_qdd(X, n, rq):
 
 # -- eq. (15) with trocar-rate damping --------------------------------------------------------
 @njit(cache=True, inline="always")
-def _damped_posture_torque(P, K, qd, X, tau):
+def _damped_posture_torque(
+    P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray
+):
     """The torque of ``damped_posture_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -403,18 +458,18 @@ def _damped_posture_torque(P, K, qd, X, tau):
 
 # -- the entry points on the law buffer (cfuncs compile at import: they come last) -------------
 @cfunc(STEP_AT, cache=True)
-def augmented_step_at(address, n, nk):
+def augmented_step_at(address: int, n: int, nk: int):
     """``augmented_step`` on the law buffer at ``address`` (``trocar.fast.kernels.buffer``)."""
     return augmented_step(*buffer_arguments(address, n, nk))
 
 
 @cfunc(STEP_AT, cache=True)
-def hierarchical_step_at(address, n, nk):
+def hierarchical_step_at(address: int, n: int, nk: int):
     """``hierarchical_step`` on the law buffer at ``address``."""
     return hierarchical_step(*buffer_arguments(address, n, nk))
 
 
 @cfunc(STEP_AT, cache=True)
-def damped_posture_step_at(address, n, nk):
+def damped_posture_step_at(address: int, n: int, nk: int):
     """``damped_posture_step`` on the law buffer at ``address``."""
     return damped_posture_step(*buffer_arguments(address, n, nk))
