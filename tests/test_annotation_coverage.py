@@ -6,6 +6,8 @@ import importlib.util
 import sys
 from pathlib import Path
 
+import pytest
+
 TOOL = Path(__file__).resolve().parents[1] / "tools" / "annotation_coverage.py"
 _spec = importlib.util.spec_from_file_location("annotation_coverage", TOOL)
 assert _spec is not None and _spec.loader is not None
@@ -46,3 +48,20 @@ def test_min_fails_below_the_threshold(capsys: object) -> None:
     assert coverage_tool.main([target, "--min", "100.5"]) == 1
     parts = coverage_tool.coverage([Path(target)], exclude="errors")
     assert parts == {}
+
+
+def test_min_fails_when_one_part_is_below_it(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    package = tmp_path / "trocar"
+    (package / "good").mkdir(parents=True)
+    params = ", ".join(f"p{i}: int" for i in range(10))
+    (package / "good" / "many.py").write_text(f"def f({params}) -> None: ...\n")
+    (package / "bad.py").write_text("def g(x) -> None: ...\n")
+    monkeypatch.setattr(coverage_tool, "ROOT", tmp_path)
+    monkeypatch.setattr(coverage_tool, "PACKAGE", package)
+    parts = coverage_tool.coverage([package])
+    assert parts["trocar/good"].fraction == 1.0 and parts["trocar/bad.py"].fraction == 0.0
+    assert sum(c.annotated for c in parts.values()) / sum(c.params for c in parts.values()) > 0.9
+    assert coverage_tool.main([str(package), "--min", "90"]) == 1  # overall 10/11, bad.py 0 %
+    assert coverage_tool.main([str(package / "good"), "--min", "90"]) == 0

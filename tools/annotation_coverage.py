@@ -7,7 +7,7 @@ other functions alike).
 
     python tools/annotation_coverage.py                 # every part of trocar/
     python tools/annotation_coverage.py trocar/control  # only these files or folders
-    python tools/annotation_coverage.py --min 90         # exit 1 below 90 % overall
+    python tools/annotation_coverage.py --min 90         # exit 1 below 90 % overall or in a part
     python tools/annotation_coverage.py --exclude 'trocar/fast/'  # leave out matching files
     python tools/annotation_coverage.py --missing        # also list the unannotated parameters
 """
@@ -118,7 +118,9 @@ def coverage(targets: list[Path], exclude: str | None = None) -> dict[str, Count
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("paths", nargs="*", type=Path, default=[PACKAGE])
-    parser.add_argument("--min", type=float, default=None, help="fail below this overall [%%]")
+    parser.add_argument(
+        "--min", type=float, default=None, help="fail below this overall or in any part [%%]"
+    )
     parser.add_argument("--missing", action="store_true", help="list unannotated parameters")
     parser.add_argument("--exclude", default=None, help="leave out files matching this regex")
     args = parser.parse_args(argv)
@@ -140,10 +142,14 @@ def main(argv: list[str] | None = None) -> int:
     )
     if args.missing:
         print("\n".join(total.missing))
-    if args.min is not None and 100 * total.fraction < args.min:
-        print(f"annotated parameters {100 * total.fraction:.1f} % < {args.min} %", file=sys.stderr)
-        return 1
-    return 0
+    if args.min is None:
+        return 0
+    low = [(n, c) for n, c in [*parts.items(), ("overall", total)] if 100 * c.fraction < args.min]
+    for name, c in low:
+        print(
+            f"{name}: annotated parameters {100 * c.fraction:.1f} % < {args.min} %", file=sys.stderr
+        )
+    return 1 if low else 0
 
 
 if __name__ == "__main__":
