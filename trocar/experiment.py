@@ -140,7 +140,7 @@ def build_law(config: RunConfig, robot: Robot) -> ControlLaw:
     if config.fast:
         from trocar.fast.registry import make_fast_law
 
-        law = make_fast_law(config.law, robot, **options)
+        law: ControlLaw = make_fast_law(config.law, robot, **options)
     else:
         law = make_law(config.law, robot, **options)
     if config.zoh_compensation:

@@ -16,7 +16,7 @@ them from the on-disk cache.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 __all__ = [
     "FastAugmentedLaw",
@@ -51,7 +51,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from trocar.fast.trocar_laws import FastAugmentedLaw, FastDampedPostureLaw, FastHierarchicalLaw
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in _LAZY:
         import importlib
 

@@ -57,7 +57,7 @@ else:
             return None
         sig = types.void(fn, m, d)
 
-        def codegen(context: Any, builder: Any, signature: Any, args: Any):
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
             i8p = ir.IntType(8).as_pointer()
             fnty = ir.FunctionType(ir.VoidType(), [i8p, i8p])
             f = builder.inttoptr(args[0], fnty.as_pointer())
@@ -74,7 +74,7 @@ else:
             return None
         sig = types.int64(fn)
 
-        def codegen(context: Any, builder: Any, signature: Any, args: Any):
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
             i64 = ir.IntType(64)
             i32 = ir.IntType(32)
             ts_t = ir.LiteralStructType([i64, i64])

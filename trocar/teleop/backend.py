@@ -9,9 +9,16 @@ the model of the safe-hold torque). ``SimulatedBackend`` wraps a ``trocar.sim`` 
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from typing import Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
+
+from trocar.robot.protocol import Robot
+
+if TYPE_CHECKING:
+    from trocar.sim.plant import Plant
+    from trocar.sim.sensors import JointSensor
 
 
 class Observation(NamedTuple):
@@ -60,7 +67,14 @@ class Backend(ABC):
 class SimulatedBackend(Backend):
     """A ``trocar.sim`` plant with a sensor: ``step`` integrates one control period."""
 
-    def __init__(self, plant, q0, *, period_s: float = 1e-3, sensor=None) -> None:
+    def __init__(
+        self,
+        plant: Plant,
+        q0: ArrayLike,
+        *,
+        period_s: float = 1e-3,
+        sensor: JointSensor | None = None,
+    ) -> None:
         from trocar.sim.plant import substep_count
         from trocar.sim.sensors import IdealSensor
 
@@ -83,7 +97,7 @@ class SimulatedBackend(Backend):
         m = self.sensor.measure(self._q, self._qd)
         return Observation(m.q, m.qd, self._q.copy(), self._qd.copy())
 
-    def step(self, tau, periods: int = 1) -> None:
+    def step(self, tau: np.ndarray, periods: int = 1) -> None:
         self.plant.step(tau, self.period_s * int(periods))
 
     def describe(self) -> dict:
@@ -98,7 +112,9 @@ HOLD_DAMPING_PER_S = 20.0
 constant of 1 / 20 s = 50 ms."""
 
 
-def hold_torque(robot, q, qd, tau_max=None) -> np.ndarray:
+def hold_torque(
+    robot: Robot, q: ArrayLike, qd: ArrayLike, tau_max: np.ndarray | None = None
+) -> np.ndarray:
     """The safe-hold torque when the control law failed: gravity compensation and joint damping,
     ``τ = g(q) − c · A(q) · q̇`` with ``c = HOLD_DAMPING_PER_S``, clipped to ``tau_max`` [N, N·m].
     Independent of the law. Zero when the model gives a non-finite value (the state itself is then

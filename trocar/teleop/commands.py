@@ -9,28 +9,32 @@ cannot stall the loop.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
-from trocar.teleop.protocol import Accepted
+from trocar.teleop.protocol import Accepted, CommandPacket
 from trocar.teleop.safety import TeleopSafety
-from trocar.teleop.session import SessionGate
+from trocar.teleop.session import Address, SessionGate
+from trocar.teleop.sockets import DatagramSocket
 
 
 class CommandReader:
     """Reads the socket once per tick; remembers the last accepted command of the active session."""
 
-    def __init__(self, sock, gate: SessionGate, safety: TeleopSafety, max_datagrams: int) -> None:
+    def __init__(
+        self, sock: DatagramSocket, gate: SessionGate, safety: TeleopSafety, max_datagrams: int
+    ) -> None:
         self.sock, self.gate, self.safety = sock, gate, safety
         self.max_datagrams = max_datagrams
         self.received = 0
         """Datagrams read (not those discarded before the first tick)."""
-        self.last: Accepted | None = None
+        self.last: Accepted[CommandPacket] | None = None
         """The last accepted command of the active session."""
         self.new_session = False
         """The last ``receive`` opened a new active session."""
         self._v1_reported = False
         self.mono = time.monotonic_ns
 
-    def receive(self, t_robot: float) -> Accepted | None:
+    def receive(self, t_robot: float) -> Accepted[CommandPacket] | None:
         """Read what is pending; returns the newest accepted command of this tick (or None)."""
         newest = None
         self.new_session = False
@@ -57,13 +61,13 @@ class CommandReader:
             self.last = newest
         return newest
 
-    def _reply(self, reply: bytes, addr) -> None:
+    def _reply(self, reply: bytes, addr: Address) -> None:
         try:
             self.sock.sendto(reply, addr)
         except OSError:
             pass
 
-    def report_v1(self, announce) -> None:
+    def report_v1(self, announce: Callable[[str], None] | None) -> None:
         """Say once (through ``announce``) that a protocol-version-1 master was heard."""
         if not self._v1_reported and self.gate.v1_address is not None and announce:
             self._v1_reported = True
@@ -74,7 +78,7 @@ class CommandReader:
             )
 
 
-def _address(address) -> str:
+def _address(address: Address) -> str:
     try:
         return f"{address[0]}:{address[1]}"
     except (TypeError, IndexError):

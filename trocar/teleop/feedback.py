@@ -9,14 +9,27 @@ beyond the wire's bounds skips that one packet.
 from __future__ import annotations
 
 import time
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 
-from trocar.teleop.protocol import FaultCode, FeedbackPacket, RobotState
-from trocar.teleop.session import SessionGate
+from trocar.robot.protocol import Robot
+from trocar.teleop.protocol import (
+    Accepted,
+    CommandPacket,
+    FaultCode,
+    FeedbackPacket,
+    RobotState,
+    Vec3,
+)
+from trocar.teleop.session import Address, SessionGate, _Active
+from trocar.teleop.sockets import DatagramSocket
+
+if TYPE_CHECKING:
+    from trocar.teleop.safety import TeleopSafety
 
 
-def trocar_force(kin, q, p_tr, k_wall) -> np.ndarray:
+def trocar_force(kin: Robot, q: np.ndarray, p_tr: np.ndarray, k_wall: float) -> np.ndarray:
     """Virtual lateral force of the instrument on the abdominal wall, k_wall · (p_l − p_tr) [N]:
     ``p_l`` the point of the instrument line nearest the trocar point ``p_tr`` [m]."""
     line = kin.instrument_line(q)
@@ -29,7 +42,17 @@ class FeedbackSender:
     """Sends feedback every ``every`` ticks to the address of the active session's last accepted
     command. ``k_wall``: stiffness of the virtual abdominal wall [N/m]."""
 
-    def __init__(self, gate: SessionGate, sock, safety, kin, p_tr, *, every: int, k_wall: float):
+    def __init__(
+        self,
+        gate: SessionGate,
+        sock: DatagramSocket,
+        safety: TeleopSafety,
+        kin: Robot,
+        p_tr: np.ndarray,
+        *,
+        every: int,
+        k_wall: float,
+    ):
         self.gate, self.sock, self.safety, self.kin = gate, sock, safety, kin
         self.p_tr = p_tr
         self.every = every
@@ -43,14 +66,22 @@ class FeedbackSender:
     def new_session(self) -> None:
         self.sequence = 0
 
-    def due(self, k: int):
+    def due(self, k: int) -> _Active | None:
         """The active session when tick ``k`` sends feedback (else None)."""
         active = self.gate.active
         if active is None or active.address is None or k % self.every:
             return None
         return active
 
-    def send(self, active, q_measured, reference_in_base, tip_in_base, distance, last) -> None:
+    def send(
+        self,
+        active: _Active,
+        q_measured: np.ndarray,
+        reference_in_base: np.ndarray,
+        tip_in_base: np.ndarray,
+        distance: float,
+        last: Accepted[CommandPacket] | None,
+    ) -> None:
         """The feedback of this tick to the ``active`` session (``due``). ``last``: its last
         accepted command (``Accepted``) or None; ``tip_in_base`` [m], ``distance`` D [m]."""
         force = trocar_force(self.kin, q_measured, self.p_tr, self.k_wall)
@@ -60,26 +91,28 @@ class FeedbackSender:
             self.mono(),
             last.packet.sequence if last else 0,
             last.packet.master_time_ns if last else 0,
-            tuple(float(v) for v in tip_in_base),
-            tuple(float(v) for v in reference_in_base),
+            cast(Vec3, tuple(float(v) for v in tip_in_base)),  # 3-vectors (the wire packs 3)
+            cast(Vec3, tuple(float(v) for v in reference_in_base)),
             float(distance),
-            tuple(float(v) for v in force),
+            cast(Vec3, tuple(float(v) for v in force)),
             self.safety.state,
             self.safety.fault,
             active.session,
         )
         try:
-            self.sock.sendto(self.gate.codec.encode(pkt), active.address)
+            self.sock.sendto(self.gate.codec.encode(pkt), cast(Address, active.address))  # (due)
             self.sent += 1
         except Exception:  # noqa: BLE001 — OSError, or a value beyond the wire's bounds: skip it
             pass
 
 
-def send_fault(gate: SessionGate, sock, safety) -> None:
+def send_fault(gate: SessionGate, sock: DatagramSocket, safety: TeleopSafety) -> None:
     """Best effort on the way out: tell the active session that the robot stopped (state
     ``fault``), with the last smoothed reference as the tip."""
-    x = tuple(float(np.clip(v, -10.0, 10.0)) for v in safety.smoother.x)
+    x = cast(Vec3, tuple(float(np.clip(v, -10.0, 10.0)) for v in safety.smoother.x))
     active = gate.active
+    if active is None or active.address is None:  # no master to tell
+        return
     pkt = FeedbackPacket(
         2**63,
         time.monotonic_ns(),

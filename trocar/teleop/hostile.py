@@ -17,9 +17,11 @@ from __future__ import annotations
 import collections
 import os
 import time
-from typing import NamedTuple
+from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.teleop.protocol import (
     COMMAND_PAYLOAD,
@@ -39,6 +41,9 @@ from trocar.teleop.protocol import (
     WelcomePacket,
 )
 
+if TYPE_CHECKING:
+    from trocar.teleop.stats import SessionStats
+
 _REENABLE_ON = frozenset((FaultCode.WATCHDOG, FaultCode.WORKSPACE, FaultCode.CONTROL))
 
 ABSURD = (1e308, -1e308, 1e155, -1e155, 5e-324, -5e-324, 2.2e-308, 10.000001, -10.5, 9.99, 1e20)
@@ -50,7 +55,7 @@ def raw_command(
     session: int,
     sequence: int,
     time_ns: int,
-    values,
+    values: Iterable[float],
     flags: int = FLAG_ENABLE,
     padding: bytes = bytes(7),
     version: int = VERSION,
@@ -82,13 +87,13 @@ class HostileMaster:
     def __init__(
         self,
         key: bytes,
-        start_position,
+        start_position: ArrayLike,
         *,
         seed: int = 0,
         hostile_per_tick: int = 40,
         radius_m: float = 0.01,
         period_s: float = 2.0,
-        kinds=None,
+        kinds: Iterable[str] | None = None,
     ):
         self.codec = Codec(key)
         self.wrong = Codec(b"a-wrong-key-0123456789")
@@ -103,7 +108,7 @@ class HostileMaster:
         self.enable_after = 5  # commands with enable off first: the robot wants a rising edge
         self.history: collections.deque = collections.deque(maxlen=256)
         self.hellos: dict[bytes, int] = {}
-        self.sent = collections.Counter()
+        self.sent: collections.Counter[str] = collections.Counter()
         self.welcomes = 0
         self.reenables = 0
         self.feedback = 0
@@ -138,6 +143,7 @@ class HostileMaster:
         if (
             self.session is not None
             and not self.feedback_in_session
+            and self._welcome_ns is not None  # (set with the session)
             and now_ns - self._welcome_ns > 200_000_000
         ):
             self.session = None  # no feedback 0.2 s after the WELCOME: ask again (as CommandSender)
@@ -188,10 +194,10 @@ class HostileMaster:
         return self.session if self.session is not None else int(self.rng.integers(1, 2**63))
 
     # one method per hostile kind ------------------------------------------------------------------
-    def _random_bytes(self, now_ns):
+    def _random_bytes(self, now_ns: int) -> bytes:
         return self.rng.bytes(int(self.rng.integers(0, 600)))
 
-    def _bit_flip(self, now_ns):
+    def _bit_flip(self, now_ns: int) -> bytes:
         if not self.history:
             return self._random_bytes(now_ns)
         b = bytearray(self.history[-1])
@@ -200,7 +206,7 @@ class HostileMaster:
             b[i] ^= int(self.rng.integers(1, 256))
         return bytes(b)
 
-    def _truncated(self, now_ns):
+    def _truncated(self, now_ns: int) -> bytes:
         if not self.history:
             return b"TRCR"
         d = self.history[-1]
@@ -209,29 +215,29 @@ class HostileMaster:
             d[:n] if self.rng.random() < 0.5 else d + self.rng.bytes(int(self.rng.integers(1, 64)))
         )
 
-    def _wrong_key(self, now_ns):
+    def _wrong_key(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         return raw_command(self.wrong, s, self.sequence + 1, now_ns, self._values())
 
-    def _old_version(self, now_ns):
+    def _old_version(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         return raw_command(self.codec, s, self.sequence + 1, now_ns, [0.0] * 6, version=1)
 
-    def _absurd_values(self, now_ns):
+    def _absurd_values(self, now_ns: int) -> bytes:
         # authenticated, in the live session, next sequence: only the bounds stop it
         s = self._session_or_random()
         self.sequence += 1
         flags = FLAG_ENABLE | (FLAG_VELOCITY_VALID if self.rng.random() < 0.5 else 0)
         return raw_command(self.codec, s, self.sequence, now_ns, self._values(), flags)
 
-    def _non_finite(self, now_ns):
+    def _non_finite(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         self.sequence += 1
         vals = list(self.rng.uniform(-0.1, 0.1, 6))
         vals[int(self.rng.integers(6))] = float(self.rng.choice([np.nan, np.inf, -np.inf]))
         return raw_command(self.codec, s, self.sequence, now_ns, vals)
 
-    def _bad_fields(self, now_ns):
+    def _bad_fields(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         choice = int(self.rng.integers(4))
         vals = [0.0] * 6
@@ -243,19 +249,19 @@ class HostileMaster:
             return raw_command(self.codec, s, self.sequence + 1, now_ns, vals, reserved=7)
         return raw_command(self.codec, s, 0, now_ns, vals)  # sequence 0
 
-    def _sequence_jump(self, now_ns):
+    def _sequence_jump(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         seq = int(self.rng.choice([2**64 - 1, 2**63, self.sequence + MAX_SEQUENCE_JUMP + 1]))
         return raw_command(self.codec, s, seq, now_ns, [0.0] * 6)
 
-    def _clock_jump(self, now_ns):
+    def _clock_jump(self, now_ns: int) -> bytes:
         s = self._session_or_random()
         self.sequence += 1
         jump = int(self.rng.choice([10**10, -(10**10), 2**62, -(2**62), 10**9, -(10**9)]))
         p = self.p0 + self.rng.uniform(-0.005, 0.005, 3)
         return raw_command(self.codec, s, self.sequence, now_ns + jump, [*p, 0.0, 0.0, 0.0])
 
-    def _replay(self, now_ns):
+    def _replay(self, now_ns: int) -> bytes:
         if self.old_session_datagrams and self.rng.random() < 0.5:
             return self.old_session_datagrams[
                 int(self.rng.integers(len(self.old_session_datagrams)))
@@ -264,18 +270,18 @@ class HostileMaster:
             return self._random_bytes(now_ns)
         return self.history[int(self.rng.integers(len(self.history)))]
 
-    def _foreign_session(self, now_ns):
+    def _foreign_session(self, now_ns: int) -> bytes:
         s = int(self.rng.integers(1, 2**63))
         return raw_command(self.codec, s, 1, now_ns, [0.0] * 6)
 
-    def _hello_flood(self, now_ns):
+    def _hello_flood(self, now_ns: int) -> bytes:
         # fresh HELLOs need the key: a second master gone wrong, not a network attacker
         nonce = self.rng.bytes(16)
         if self.hellos and self.rng.random() < 0.5:
             nonce = next(iter(self.hellos))  # a replayed HELLO
         return self.codec.encode(HelloPacket(1, now_ns, nonce))
 
-    def _hello_replay(self, now_ns):
+    def _hello_replay(self, now_ns: int) -> bytes:
         # what a network attacker can do: replay HELLOs captured in earlier sessions
         if not self.captured_hellos:
             self.captured_hellos = [
@@ -310,7 +316,9 @@ class FuzzSocket:
 
     ADDRESS = ("127.0.0.1", 40001)
 
-    def __init__(self, master: HostileMaster, total: int, *, clock=time.monotonic_ns):
+    def __init__(
+        self, master: HostileMaster, total: int, *, clock: Callable[[], int] = time.monotonic_ns
+    ):
         self.master = master
         self.total = int(total)
         self.clock = clock
@@ -325,7 +333,7 @@ class FuzzSocket:
         """Start producing (before, ``recvfrom`` is empty: the robot's warm-up drain)."""
         self._armed = True
 
-    def recvfrom(self, n: int):
+    def recvfrom(self, n: int) -> tuple[bytes, tuple[str, int]]:
         if not self._armed or self.done:
             raise BlockingIOError
         if not self._tick:
@@ -341,12 +349,12 @@ class FuzzSocket:
             self.done = True
         return sent.datagram, self.ADDRESS
 
-    def sendto(self, data: bytes, address) -> int:
+    def sendto(self, data: bytes, address: object) -> int:
         self.replies += 1
         self.master.on_reply(data)
         return len(data)
 
-    def getsockname(self):
+    def getsockname(self) -> tuple[str, int]:
         return ("127.0.0.1", 0)
 
     def close(self) -> None:
@@ -370,14 +378,14 @@ authenticated packets)."""
 def fuzz_serve(
     key: bytes,
     n_datagrams: int,
-    log_path,
+    log_path: str | os.PathLike | None,
     *,
-    kinds=HOSTILE_KINDS,
+    kinds: Iterable[str] = HOSTILE_KINDS,
     seed: int = 0,
     robot: str = "d2m2",
     hostile_per_tick: int = 49,
     law_impl: str = "auto",
-):
+) -> tuple[SessionStats, HostileMaster, FuzzSocket]:
     """Run ``trocar.teleop.server.serve`` in-process on the compiled plant with a ``FuzzSocket``
     until ``n_datagrams`` datagrams were read (one legitimate command per tick and
     ``hostile_per_tick`` hostile ones). Returns ``(stats, master, sock)``; the log is at

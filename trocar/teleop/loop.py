@@ -17,24 +17,27 @@ from __future__ import annotations
 
 import gc
 import os
-import threading
 import time
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from typing import Any, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from trocar.control.law import Reference
+from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError, SimulationDiverged
 from trocar.teleop.backend import Backend, Observation, hold_torque
 from trocar.teleop.commands import CommandReader
 from trocar.teleop.feedback import FeedbackSender, send_fault
-from trocar.teleop.protocol import Accepted, FaultCode, RobotState
+from trocar.teleop.protocol import Accepted, CommandPacket, FaultCode, RobotState
 from trocar.teleop.rate import RateKeeper
 from trocar.teleop.recorder import SessionRecorder, session_metadata
-from trocar.teleop.safety import TeleopSafety
-from trocar.teleop.sockets import drain
+from trocar.teleop.safety import SafeReference, TeleopSafety
+from trocar.teleop.session import SessionGate
+from trocar.teleop.signals import StopFlag
+from trocar.teleop.sockets import DatagramSocket, drain
 from trocar.teleop.stats import SessionStats, hold_events, session_stats
 from trocar.teleop.torque import TorqueGuard, per_joint
 
@@ -96,14 +99,14 @@ class SessionLoop:
     def __init__(
         self,
         backend: Backend,
-        law,
+        law: ControlLaw,
         safety: TeleopSafety,
-        gate,
-        sock,
+        gate: SessionGate,
+        sock: DatagramSocket,
         p_tr: np.ndarray,
         settings: SessionSettings,
         n: int,
-        announce=None,
+        announce: Callable[[str], None] | None = None,
     ) -> None:
         kin = backend.kinematics
         tau_max = per_joint(settings.tau_max, kin.nq, "tau_max")
@@ -149,7 +152,7 @@ class SessionLoop:
         self.backend.reset()
 
     # -- the ticks -------------------------------------------------------------------------------
-    def run(self, n: int, stop: threading.Event | None) -> SessionEnd:
+    def run(self, n: int, stop: StopFlag | None) -> SessionEnd:
         """Up to ``n`` ticks on the rate keeper's clock. A failing robot, or a bug of the loop,
         ends them with a ``failure``, KeyboardInterrupt without one; the backend is closed on the
         way out."""
@@ -219,7 +222,7 @@ class SessionLoop:
         self.sim_time += skipped * self.period
         return self.sim_time, skipped
 
-    def receive(self, t_robot: float) -> Accepted | None:
+    def receive(self, t_robot: float) -> Accepted[CommandPacket] | None:
         """The socket through the gate into the safety chain; the tick's newest command."""
         newest = self.commands.receive(t_robot)
         if self.commands.new_session:
@@ -227,7 +230,7 @@ class SessionLoop:
         self.commands.report_v1(self.announce)
         return newest
 
-    def safety_reference(self, k: int, t_robot: float, skipped: int, now_ns: int):
+    def safety_reference(self, k: int, t_robot: float, skipped: int, now_ns: int) -> SafeReference:
         """The safety chain stepped to this tick (over the skipped periods too); a watchdog trip
         is marked for the statistics."""
         safety = self.safety
@@ -236,7 +239,9 @@ class SessionLoop:
         if safety.watchdog_trips != trips:
             last = self.commands.last
             wall_gap = (now_ns - last.receive_time_ns) * 1e-9 if last else float("nan")
-            self.hold_marks.append((k, t_robot - safety.last_command_time_s, wall_gap))
+            t_cmd = safety.last_command_time_s  # set: the watchdog trips only once engaged
+            since = t_robot - t_cmd if t_cmd is not None else float("nan")
+            self.hold_marks.append((k, since, wall_gap))
         return ref
 
     def observe(self, k: int) -> Observation:
@@ -271,7 +276,9 @@ class SessionLoop:
                 f"the robot's step() raised at tick {k}{when}: {type(exc).__name__}: {exc}"
             ) from None
 
-    def send_feedback(self, k: int, obs: Observation, ref, out) -> None:
+    def send_feedback(
+        self, k: int, obs: Observation, ref: SafeReference, out: ControlOutput | None
+    ) -> None:
         """The feedback of tick ``k`` when one is due: the law's view of the tip and D, or the
         true ones (just logged) during a hold."""
         active = self.feedback.due(k)
@@ -283,7 +290,7 @@ class SessionLoop:
         self.feedback.send(active, obs.q_measured, ref.position, tip, dist, self.commands.last)
 
 
-def warm_up(law, backend, p_tr) -> None:
+def warm_up(law: ControlLaw, backend: Backend, p_tr: np.ndarray) -> None:
     """One law evaluation and one plant step before the clock starts (the caller resets the
     backend afterwards): a compiled law or plant (numba) compiles on its first call, which in a
     fresh environment takes seconds and would blow the first deadline."""
@@ -301,7 +308,7 @@ def warm_up(law, backend, p_tr) -> None:
 
 
 @contextmanager
-def gc_paused():
+def gc_paused() -> Iterator[None]:
     """A collection of the cyclic garbage collector can take milliseconds: freeze what exists and
     collect only after the session (the loop allocates little and nothing cyclic)."""
     was_enabled = gc.isenabled()
@@ -318,17 +325,17 @@ def gc_paused():
 
 def run_session(
     backend: Backend,
-    law,
+    law: ControlLaw,
     safety: TeleopSafety,
-    gate,
-    sock,
-    p_tr,
+    gate: SessionGate,
+    sock: DatagramSocket,
+    p_tr: ArrayLike,
     settings: SessionSettings | None = None,
     *,
-    ready=None,
-    stop: threading.Event | None = None,
-    announce=None,
-    **options,
+    ready: Callable[[], None] | None = None,
+    stop: StopFlag | None = None,
+    announce: Callable[[str], None] | None = None,
+    **options: Any,
 ) -> SessionStats:
     """Run the real-time loop for ``settings.duration_s`` [s] at ``1 / backend.period_s``.
 
@@ -399,6 +406,6 @@ def _finish(loop: SessionLoop, end: SessionEnd) -> SessionStats:
     stats.log_path = None if written is None else str(written)
     if failure is not None:
         exc = SimulationDiverged(failure, step=done, log_path=stats.log_path)
-        exc.stats = stats  # type: ignore[attr-defined]  (the CLI still writes them)
+        exc.stats = stats  # type: ignore[attr-defined]  # the CLI still writes them
         raise exc
     return stats

@@ -13,17 +13,25 @@ on one machine the robot side can therefore measure the true send → torque lat
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError, TrocarError
 from trocar.teleop.faults import FaultConfig, FaultInjector
 from trocar.teleop.protocol import DEFAULT_TAG_SIZE, Codec, FaultCode, FeedbackPacket, RobotState
 from trocar.teleop.rate import RateKeeper, RateStats
 from trocar.teleop.sender import CommandSender
-from trocar.teleop.sources import MasterSample, PingPong, RecordedMaster, source_duration
+from trocar.teleop.sources import (
+    MasterSample,
+    MasterSource,
+    PingPong,
+    RecordedMaster,
+    source_duration,
+)
 
 
 class TeleopTimeoutError(TrocarError, TimeoutError):
@@ -81,7 +89,7 @@ class MasterStats:
 
 
 def stream_master(
-    source,
+    source: MasterSource,
     *,
     key: bytes,
     host: str = "127.0.0.1",
@@ -95,7 +103,7 @@ def stream_master(
     wait_for_robot_s: float | None = 10.0,
     tail_s: float = 0.2,
     rate_mode: str = "hybrid",
-    record=None,
+    record: str | os.PathLike | None = None,
     tag_size: int | None = None,
     verbose: bool = False,
 ) -> MasterStats:
@@ -134,7 +142,7 @@ def stream_master(
     return _master_stats(stream, injector)
 
 
-def _streaming_duration(source, duration_s: float | None) -> float:
+def _streaming_duration(source: MasterSource, duration_s: float | None) -> float:
     """How long to stream [s]: ``duration_s``, else the source's duration; finite and > 0."""
     duration_s = source_duration(source) if duration_s is None else float(duration_s)
     if not np.isfinite(duration_s):
@@ -161,7 +169,7 @@ class _Recording:
     def full(self) -> bool:
         return self.n >= self.t.size
 
-    def add(self, t: float, position, velocity, enable: bool) -> None:
+    def add(self, t: float, position: ArrayLike, velocity: ArrayLike | None, enable: bool) -> None:
         k = self.n
         if k and t <= self.t[k - 1]:
             return
@@ -171,7 +179,7 @@ class _Recording:
         self.enable[k] = enable
         self.n += 1
 
-    def save(self, path) -> None:
+    def save(self, path: str | os.PathLike) -> None:
         """An NPZ that ``RecordedMaster`` plays back."""
         m = self.n
         np.savez(
@@ -188,7 +196,7 @@ class _Reenabler:
     edge it waits for: after the robot reports a watchdog hold (``auto``), and when the master
     comes back from its ``silence`` (``(start_s, length_s)``: nothing is sent in that window)."""
 
-    def __init__(self, silence, reenable_s: float, auto: bool) -> None:
+    def __init__(self, silence: tuple[float, float] | None, reenable_s: float, auto: bool) -> None:
         self.silence, self.reenable_s, self.auto = silence, reenable_s, auto
         self.until = -1.0
         """Enable is cleared until this time [s]."""
@@ -228,7 +236,17 @@ class _Stream:
     ``duration_s`` [s], then the last point for ``tail_s`` [s] more; the feedback read each
     tick."""
 
-    def __init__(self, source, sender, rk, rate_hz, duration_s, tail_s, reenabler, verbose):
+    def __init__(
+        self,
+        source: MasterSource,
+        sender: CommandSender,
+        rk: RateKeeper,
+        rate_hz: float,
+        duration_s: float,
+        tail_s: float,
+        reenabler: _Reenabler,
+        verbose: bool,
+    ):
         self.source, self.sender, self.rk = source, sender, rk
         self.rate_hz, self.duration_s, self.tail_s = rate_hz, duration_s, tail_s
         self.reenabler: _Reenabler = reenabler
@@ -308,7 +326,14 @@ def _master_stats(stream: _Stream, injector: FaultInjector | None) -> MasterStat
     )
 
 
-def _wait_for_robot(sender: CommandSender, position, rate_hz, timeout_s, host, port) -> None:
+def _wait_for_robot(
+    sender: CommandSender,
+    position: np.ndarray,
+    rate_hz: float,
+    timeout_s: float,
+    host: str,
+    port: int,
+) -> None:
     """Handshake, then send ``enable = 0`` commands until the robot's first feedback of the
     session; raise ``TeleopTimeoutError`` if that does not happen within ``timeout_s``."""
     deadline = time.monotonic() + timeout_s

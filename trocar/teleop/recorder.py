@@ -7,12 +7,20 @@ the ticks done, as ``<log>.npz`` and ``<log>.teleop.npz`` (``tick_time_s``, ``la
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from trocar.teleop.protocol import Accepted, RobotState
-from trocar.teleop.safety import SafetyConfig, TeleopSafety
+from trocar.teleop.protocol import Accepted, CommandPacket, RobotState
+from trocar.teleop.safety import SafeReference, SafetyConfig, TeleopSafety
+
+if TYPE_CHECKING:
+    from trocar.control.law import ControlLaw, ControlOutput
+    from trocar.robot.protocol import Robot
+    from trocar.sim.log import Log
+    from trocar.teleop.backend import Backend, Observation
 
 
 def sidecar_arrays(n: int) -> dict[str, np.ndarray]:
@@ -29,7 +37,16 @@ def sidecar_arrays(n: int) -> dict[str, np.ndarray]:
     }
 
 
-def session_metadata(backend, law, safety, p_tr, rate_mode, hold_through, n, extra) -> dict:
+def session_metadata(
+    backend: Backend,
+    law: ControlLaw,
+    safety: TeleopSafety,
+    p_tr: np.ndarray,
+    rate_mode: str,
+    hold_through: bool,
+    n: int,
+    extra: dict[str, Any] | None,
+) -> dict[str, Any]:
     """The log's metadata: the loop, the law and its parameters, the backend, the safety chain;
     ``extra`` (what ``serve`` knows: scenario, robot, port...) is merged in."""
     meta = {
@@ -49,7 +66,7 @@ def session_metadata(backend, law, safety, p_tr, rate_mode, hold_through, n, ext
     return meta
 
 
-def _params(law) -> dict:
+def _params(law: ControlLaw) -> dict[str, Any]:
     try:
         return dict(law.parameters())
     except Exception:  # noqa: BLE001 — metadata only
@@ -74,7 +91,9 @@ def safety_record(c: SafetyConfig) -> dict:
 class SessionRecorder:
     """Writes one row of the log and the sidecar per tick; tracks the tip's workspace excursion."""
 
-    def __init__(self, n: int, kinematics, safety: TeleopSafety, p_tr, meta: dict) -> None:
+    def __init__(
+        self, n: int, kinematics: Robot, safety: TeleopSafety, p_tr: np.ndarray, meta: dict
+    ) -> None:
         from trocar.sim.log import Log
 
         self.kin, self.safety, self.p_tr = kinematics, safety, p_tr
@@ -83,13 +102,24 @@ class SessionRecorder:
         self.workspace_excursion = 0.0
         """Largest distance of the true tip outside the workspace [m]."""
 
-    def latency(self, k: int, tau_ns: int, newest: Accepted | None) -> None:
+    def latency(self, k: int, tau_ns: int, newest: Accepted[CommandPacket] | None) -> None:
         """Command read → torque, and master send → torque, for the tick's newest command."""
         if newest is not None:
             self.ext["latency_s"][k] = (tau_ns - newest.receive_time_ns) * 1e-9
             self.ext["latency_e2e_s"][k] = (tau_ns - newest.packet.master_time_ns) * 1e-9
 
-    def record(self, k, t_robot, obs, ref, out, tau, compute_s, tick_s, lateness_s) -> None:
+    def record(
+        self,
+        k: int,
+        t_robot: float,
+        obs: Observation,
+        ref: SafeReference,
+        out: ControlOutput | None,
+        tau: np.ndarray,
+        compute_s: float,
+        tick_s: float,
+        lateness_s: float,
+    ) -> None:
         """Row ``k``: the state, the torque applied, the reference, the true tip and D."""
         log, p_tr = self.log, self.p_tr
         line = self.kin.instrument_line(obs.q)
@@ -121,7 +151,7 @@ class SessionRecorder:
                 self.workspace_excursion, ws.distance_outside(line.tip_in_base)
             )
 
-    def _record_sidecar(self, k, ref, tick_s, lateness_s) -> None:
+    def _record_sidecar(self, k: int, ref: SafeReference, tick_s: float, lateness_s: float) -> None:
         ext = self.ext
         ext["tick_time_s"][k] = tick_s
         ext["lateness_s"][k] = lateness_s
@@ -129,7 +159,9 @@ class SessionRecorder:
         ext["fault"][k] = int(self.safety.fault)
         ext["command_sequence"][k] = ref.command_sequence
 
-    def write(self, done: int, failure: str | None, stopped_by: str, log_path):
+    def write(
+        self, done: int, failure: str | None, stopped_by: str, log_path: str | os.PathLike | None
+    ) -> tuple[Log, Path | None]:
         """The log cut to the ``done`` ticks, with how the session ended in its metadata, and the
         path it was saved to (with its sidecar) or None when ``log_path`` is None."""
         used = self.log.truncated(done)
@@ -138,7 +170,8 @@ class SessionRecorder:
         used.metadata["stopped_by"] = stopped_by
         written: Path | None = None
         if log_path is not None:
-            written = used.save(log_path)
+            written = used.save(Path(log_path))
             side = written.with_name(written.name[: -len(".npz")] + ".teleop.npz")
-            np.savez(side, **{k: v[:done] for k, v in self.ext.items()})
+            arrays: dict[str, Any] = {k: v[:done] for k, v in self.ext.items()}
+            np.savez(side, **arrays)
         return used, written

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -13,6 +14,11 @@ from trocar.errors import ConfigurationError
 from trocar.run_config import RunConfig, check_served, plant_name
 from trocar.teleop.backend import SimulatedBackend
 from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace, parse_workspace
+
+if TYPE_CHECKING:
+    from trocar.control.law import ControlLaw
+    from trocar.robot.protocol import Robot
+    from trocar.scenario import Scenario
 
 LAW_IMPLS = ("auto", "fast", "python")
 """Implementations of the control law: compiled (``trocar.fast``), Python (``trocar.control``),
@@ -59,7 +65,7 @@ def check_serve_options(
     return period
 
 
-def build_controller(config, robot, impl: str):
+def build_controller(config: RunConfig, robot: Robot, impl: str) -> tuple[ControlLaw, str]:
     """The law of ``config`` and the implementation used (``"fast"`` or ``"python"``). The plant
     is chosen elsewhere: ``config.fast`` is ignored here."""
     from trocar.experiment import build_law
@@ -96,11 +102,11 @@ class RobotSide:
 
     config: RunConfig
     """What runs: robot, law, plant, plant step, control period, sensor."""
-    robot: object
+    robot: Robot
     """The robot (a ``trocar.Robot``): the plant's and the controller's model."""
-    scenario: object
+    scenario: Scenario
     """Its reference scenario: the trocar point, the start configurations, the workspace."""
-    law: object
+    law: ControlLaw
     law_impl: str
     """``"fast"`` or ``"python"``."""
     backend: SimulatedBackend
@@ -133,7 +139,9 @@ class RobotSide:
         time [ns]."""
         return int(self.safety.config.watchdog_s * 1e9)
 
-    def metadata(self, port, feedback_hz, max_age_s, torque_step_fraction) -> dict:
+    def metadata(
+        self, port: int, feedback_hz: float, max_age_s: float, torque_step_fraction: float | None
+    ) -> dict[str, Any]:
         """What the log records of the robot side and of the link (``port``, feedback rate
         [Hz], stale-packet threshold [s], slew limit as a fraction of ``tau_max``)."""
         return {
@@ -181,7 +189,14 @@ def build_robot_side(
     return RobotSide(config, rob, scenario, controller, impl, backend, chain, q0, start_path)
 
 
-def _safety_chain(rob, scenario, q0, safety, workspace, period_s) -> TeleopSafety:
+def _safety_chain(
+    rob: Robot,
+    scenario: Scenario,
+    q0: np.ndarray,
+    safety: SafetyConfig | None,
+    workspace: Workspace | str | None,
+    period_s: float,
+) -> TeleopSafety:
     """The safety chain at the control period, with its workspace (``"auto"``, ``"none"``... or
     a ``Workspace``: it overrides ``safety.workspace``), which must hold the start tip."""
     config = replace(safety or SafetyConfig(), dt=period_s)
@@ -197,7 +212,11 @@ def _safety_chain(rob, scenario, q0, safety, workspace, period_s) -> TeleopSafet
     return TeleopSafety(config, start_tip)
 
 
-def ready_announcer(announce, ready, line: Callable[[], str]) -> Callable[[], None]:
+def ready_announcer(
+    announce: Callable[[str], None] | None,
+    ready: Callable[[], None] | None,
+    line: Callable[[], str],
+) -> Callable[[], None]:
     """What ``run_session`` calls once ready: ``line()`` through ``announce`` (None: nowhere),
     then ``ready()`` (None: nothing)."""
 
@@ -210,7 +229,7 @@ def ready_announcer(announce, ready, line: Callable[[], str]) -> Callable[[], No
     return on_ready
 
 
-def ready_line(side: RobotSide, bound, duration_s) -> str:
+def ready_line(side: RobotSide, bound: tuple[str, int], duration_s: float) -> str:
     """The start-up line: where the robot listens, at what rate, with what law and plant."""
     workspace, config = side.workspace, side.config
     return (

@@ -26,15 +26,19 @@ can overflow: the reference is finite whatever the packets.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.teleop.protocol import CommandPacket, FaultCode, RobotState
 
+if TYPE_CHECKING:
+    from trocar.scenario import Scenario
 
-def _vec3(x, name: str) -> np.ndarray:
+
+def _vec3(x: ArrayLike, name: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise ConfigurationError(f"{name} must be a finite 3-vector, got {x!r}")
@@ -60,50 +64,70 @@ class Workspace:
     radius: float | None = None
 
     @staticmethod
-    def box(lower, upper) -> Workspace:
+    def box(lower: ArrayLike, upper: ArrayLike) -> Workspace:
         lo, hi = _vec3(lower, "lower"), _vec3(upper, "upper")
         if np.any(lo >= hi):
             raise ConfigurationError(f"workspace box needs lower < upper, got {lo} and {hi}")
         return Workspace(lower=lo, upper=hi)
 
     @staticmethod
-    def sphere(center, radius: float) -> Workspace:
+    def sphere(center: ArrayLike, radius: float) -> Workspace:
         if not np.isfinite(radius) or radius <= 0:
             raise ConfigurationError(f"workspace radius must be > 0 [m], got {radius}")
         return Workspace(center=_vec3(center, "center"), radius=float(radius))
 
+    def _box(self) -> tuple[np.ndarray, np.ndarray] | None:
+        """(lower, upper) of a box, None for a sphere."""
+        return None if self.lower is None or self.upper is None else (self.lower, self.upper)
+
+    def _sphere(self) -> tuple[np.ndarray, float]:
+        """(center, radius) of a sphere."""
+        if self.center is None or self.radius is None:
+            raise ConfigurationError(
+                "a Workspace is a box or a sphere: build it with Workspace.box or Workspace.sphere"
+            )
+        return self.center, self.radius
+
     def distance_outside(self, p: np.ndarray) -> float:
         """How far ``p`` lies outside the workspace (0 inside) [m]."""
-        if self.lower is not None:
-            return float(np.linalg.norm(p - np.clip(p, self.lower, self.upper)))
-        return max(0.0, float(np.linalg.norm(p - self.center)) - self.radius)
+        box = self._box()
+        if box is not None:
+            return float(np.linalg.norm(p - np.clip(p, *box)))
+        center, radius = self._sphere()
+        return max(0.0, float(np.linalg.norm(p - center)) - radius)
 
-    def contains(self, p) -> bool:
+    def contains(self, p: ArrayLike) -> bool:
         return self.distance_outside(np.asarray(p, float)) == 0.0
 
     def clamp(self, p: np.ndarray) -> tuple[np.ndarray, bool]:
         """The nearest point of the workspace to ``p`` [m], and whether ``p`` was outside."""
-        if self.lower is not None:
-            q = np.clip(p, self.lower, self.upper)
+        box = self._box()
+        if box is not None:
+            q = np.clip(p, *box)
             return q, bool(np.any(q != p))
-        d = p - self.center
+        center, radius = self._sphere()
+        d = p - center
         n = float(np.linalg.norm(d))
-        if n > self.radius:
-            return self.center + d * (self.radius / n), True
+        if n > radius:
+            return center + d * (radius / n), True
         return p, False
 
     def describe(self) -> dict:
-        if self.lower is not None:
-            return {"box": [self.lower.tolist(), self.upper.tolist()]}
-        return {"sphere": {"center": self.center.tolist(), "radius": self.radius}}
+        box = self._box()
+        if box is not None:
+            return {"box": [box[0].tolist(), box[1].tolist()]}
+        center, radius = self._sphere()
+        return {"sphere": {"center": center.tolist(), "radius": radius}}
 
     def summary(self) -> str:
         """One line in millimetres, for the start-up message."""
-        if self.lower is not None:
-            lo, hi = (np.round(1e3 * v, 1).tolist() for v in (self.lower, self.upper))
+        box = self._box()
+        if box is not None:
+            lo, hi = (np.round(1e3 * v, 1).tolist() for v in box)
             return f"box {lo} .. {hi} mm (base frame)"
-        c = np.round(1e3 * self.center, 1).tolist()
-        return f"sphere centre {c} mm, radius {1e3 * self.radius:.1f} mm (base frame)"
+        center, radius = self._sphere()
+        c = np.round(1e3 * center, 1).tolist()
+        return f"sphere centre {c} mm, radius {1e3 * radius:.1f} mm (base frame)"
 
 
 # -- smoother ---------------------------------------------------------------------------------
@@ -162,7 +186,7 @@ class Smoother:
             )
         self.reset(np.zeros(3))
 
-    def reset(self, position, velocity=None) -> None:
+    def reset(self, position: ArrayLike, velocity: ArrayLike | None = None) -> None:
         self.x = _vec3(position, "position").copy()
         self.v = np.zeros(3) if velocity is None else _vec3(velocity, "velocity").copy()
         self.a = np.zeros(3)
@@ -191,7 +215,9 @@ class Smoother:
         self.a = a
         return self.state
 
-    def step(self, target_position, target_velocity=None) -> SmootherState:
+    def step(
+        self, target_position: ArrayLike, target_velocity: ArrayLike | None = None
+    ) -> SmootherState:
         """One tick toward ``target_position`` [m], moving at ``target_velocity`` [m/s] if given."""
         e = np.asarray(target_position, dtype=float) - self.x
         n = float(np.linalg.norm(e))
@@ -231,14 +257,14 @@ class MotionMapping:
         self.x_anchor = np.zeros(3)
         self.p_anchor = np.zeros(3)
 
-    def anchor(self, x_robot, p_master) -> None:
+    def anchor(self, x_robot: ArrayLike, p_master: ArrayLike) -> None:
         self.x_anchor = np.array(x_robot, dtype=float)
         self.p_anchor = np.array(p_master, dtype=float)
 
-    def position(self, p_master) -> np.ndarray:
+    def position(self, p_master: ArrayLike) -> np.ndarray:
         return self.x_anchor + self.scale * (np.asarray(p_master, float) - self.p_anchor)
 
-    def velocity(self, v_master) -> np.ndarray:
+    def velocity(self, v_master: ArrayLike) -> np.ndarray:
         return self.scale * np.asarray(v_master, float)
 
 
@@ -316,7 +342,7 @@ class SafeReference(NamedTuple):
 class TeleopSafety:
     """The whole chain: feed accepted commands with ``on_command``, call ``step`` once per tick."""
 
-    def __init__(self, config: SafetyConfig, start_tip_in_base) -> None:
+    def __init__(self, config: SafetyConfig, start_tip_in_base: ArrayLike) -> None:
         self.config = config
         self.smoother = Smoother(config.dt, config.v_max, config.a_max, config.j_max)
         self.mapping = MotionMapping(config.scale)
@@ -422,11 +448,13 @@ class TeleopSafety:
         return True
 
     def _target(self, now_s: float) -> tuple[np.ndarray, np.ndarray]:
-        cmd = self.last_command
+        cmd, t_cmd = self.last_command, self.last_command_time_s
+        if cmd is None or t_cmd is None:  # RUNNING follows an accepted command
+            raise RuntimeError("TeleopSafety: running without a command")
         p = np.asarray(cmd.position_in_base, float)
         v_master = np.zeros(3)
         if cmd.velocity_valid:
-            age = max(0.0, now_s - self.last_command_time_s)
+            age = max(0.0, now_s - t_cmd)
             v_master = np.asarray(cmd.velocity_in_base, float)
             if age < self.config.extrapolation_s:
                 p = p + v_master * age
@@ -448,7 +476,8 @@ class TeleopSafety:
         engaged = self.state is RobotState.RUNNING or (
             self.state is RobotState.HOLDING and self.fault is FaultCode.NONE
         )  # following, or holding on the clutch
-        if engaged and now_s - self.last_command_time_s > self.config.watchdog_s:
+        t_cmd = self.last_command_time_s  # set whenever engaged (by an accepted command)
+        if engaged and t_cmd is not None and now_s - t_cmd > self.config.watchdog_s:
             self.state, self.fault = RobotState.HOLDING, FaultCode.WATCHDOG
             self.watchdog_trips += 1
             self.hold_started_s = now_s
@@ -472,7 +501,7 @@ class TeleopSafety:
         }
 
 
-def scenario_workspace(scenario, margin: float = 0.02, n_samples: int = 200) -> Workspace:
+def scenario_workspace(scenario: Scenario, margin: float = 0.02, n_samples: int = 200) -> Workspace:
     """The default workspace of ``trocar serve``: the box that bounds the scenario's reference
     paths (line, circle, helix: positions the robot reaches with the instrument through the
     trocar), grown by ``margin`` [m] on every side. ``tests/teleop/test_workspace.py`` checks, for
@@ -491,7 +520,7 @@ def scenario_workspace(scenario, margin: float = 0.02, n_samples: int = 200) -> 
     return Workspace.box(p.min(axis=0) - margin, p.max(axis=0) + margin)
 
 
-def parse_workspace(text: str, scenario=None) -> Workspace | None:
+def parse_workspace(text: str, scenario: Scenario | None = None) -> Workspace | None:
     """``--workspace`` of ``trocar serve``: ``auto`` (``scenario_workspace``), ``none``,
     ``sphere:X,Y,Z,R`` or ``box:X0,Y0,Z0,X1,Y1,Z1`` (base frame, metres)."""
     t = text.strip().lower()

@@ -11,6 +11,8 @@ from __future__ import annotations
 import os
 import socket
 import time
+from collections.abc import Iterable
+from typing import cast
 
 from trocar.teleop.faults import FaultInjector
 from trocar.teleop.protocol import (
@@ -23,6 +25,7 @@ from trocar.teleop.protocol import (
     HelloPacket,
     PacketType,
     SequenceWindow,
+    Vec3,
     WelcomePacket,
     check_stream,
     new_counts,
@@ -51,10 +54,10 @@ class CommandSender:
     def __init__(
         self,
         codec: Codec,
-        address,
+        address: tuple[str, int],
         *,
         faults: FaultInjector | None = None,
-        sock=None,
+        sock: socket.socket | None = None,
         hello_interval_s: float = 0.02,
         handshake_timeout_s: float = 1.0,
         resync_after_s: float = 0.5,
@@ -142,7 +145,15 @@ class CommandSender:
         )
 
     # -- sending -----------------------------------------------------------------------------------
-    def send(self, position, velocity=None, *, enable=True, clutch=False, now_ns=None) -> bool:
+    def send(
+        self,
+        position: Iterable[float],
+        velocity: Iterable[float] | None = None,
+        *,
+        enable: bool = True,
+        clutch: bool = False,
+        now_ns: int | None = None,
+    ) -> bool:
         """Send the master position [m] (and velocity [m/s]) with the enable/clutch buttons.
         Returns False when a HELLO went out instead (not connected yet)."""
         now_ns = time.monotonic_ns() if now_ns is None else now_ns
@@ -155,8 +166,8 @@ class CommandSender:
         pkt = CommandPacket(
             self.sequence,
             now_ns,
-            tuple(float(x) for x in position),
-            (0.0, 0.0, 0.0) if velocity is None else tuple(float(x) for x in velocity),
+            cast(Vec3, tuple(float(x) for x in position)),  # 3 values: the wire packs 3
+            (0.0, 0.0, 0.0) if velocity is None else cast(Vec3, tuple(float(x) for x in velocity)),
             bool(enable) and self.confirmed,
             bool(clutch),
             velocity is not None,
@@ -172,7 +183,7 @@ class CommandSender:
             self.faults.submit(data, now_ns * 1e-9)
             self.flush(now_ns)
 
-    def flush(self, now_ns=None) -> None:
+    def flush(self, now_ns: int | None = None) -> None:
         """Release the datagrams the fault injector holds whose time has come."""
         if self.faults is not None:
             now_ns = time.monotonic_ns() if now_ns is None else now_ns
@@ -215,8 +226,10 @@ class CommandSender:
         if isinstance(packet, WelcomePacket):
             self._welcome(packet, now)
             return None
-        if self.session is None:
-            self.feedback_counts[DropReason.UNKNOWN_SESSION] += 1
+        if self.session is None or self._window is None or self._clock is None:
+            self.feedback_counts[DropReason.UNKNOWN_SESSION] += 1  # (all three go together)
+            return None
+        if not isinstance(packet, FeedbackPacket):  # decode lets FEEDBACK and WELCOME through
             return None
         got = check_stream(packet, self.session, self._window, self._clock, now)
         if isinstance(got, DropReason):

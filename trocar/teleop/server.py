@@ -14,7 +14,8 @@ raises): then the log and statistics are still written, and ``SimulationDiverged
 
 from __future__ import annotations
 
-import threading
+import os
+from collections.abc import Callable
 from functools import partial
 
 from trocar.run_config import RunConfig
@@ -30,9 +31,10 @@ from trocar.teleop.robot_side import (
 )
 from trocar.teleop.safety import SafetyConfig, Workspace
 from trocar.teleop.session import SessionGate
-from trocar.teleop.signals import StopEvent, stop_on_signals
+from trocar.teleop.signals import StopEvent, StopFlag, stop_on_signals
 from trocar.teleop.sockets import (
     DEFAULT_PORT,
+    DatagramSocket,
     bound_socket,
     check_port,
     drain,
@@ -61,13 +63,13 @@ def serve(
     tag_size: int = DEFAULT_TAG_SIZE,
     rate_mode: str = "hybrid",
     k_wall: float = 500.0,
-    log_path=None,
+    log_path: str | os.PathLike | None = None,
     hold_through_overruns: bool = False,
     torque_step_fraction: float | None = 0.05,
-    sock=None,
-    ready=None,
-    announce=print,
-    stop: threading.Event | None = None,
+    sock: DatagramSocket | None = None,
+    ready: Callable[[], None] | None = None,
+    announce: Callable[[str], None] | None = print,
+    stop: StopFlag | None = None,
 ) -> SessionStats:
     """Build the robot side from a ``RunConfig`` and run one session (``run_session``).
 

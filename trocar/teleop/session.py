@@ -44,11 +44,14 @@ from trocar.teleop.protocol import (
 
 _ROBOT_SIDE = frozenset((PacketType.COMMAND, PacketType.HELLO))
 
+Address = tuple[str, int]
+"""A UDP peer: (host, port)."""
+
 
 class GateResult(NamedTuple):
     """What one datagram gave."""
 
-    command: Accepted | None = None
+    command: Accepted[CommandPacket] | None = None
     """An accepted command of the active session."""
     reply: bytes | None = None
     """A WELCOME to send back to the datagram's address."""
@@ -69,7 +72,7 @@ class _Active:
     window: SequenceWindow
     clock: ClockCheck
     last_accept_ns: int
-    address: object = None
+    address: Address | None = None
     feedback_sequence: int = 0
 
 
@@ -102,7 +105,7 @@ class SessionGate:
     """Valid, new HELLOs (each answered with a WELCOME)."""
     sessions_started: int = 0
     active: _Active | None = None
-    v1_address: object = None
+    v1_address: Address | None = None
     """Source of the latest protocol-version-1 datagram (an old master), for one warning."""
 
     def __post_init__(self) -> None:
@@ -136,7 +139,7 @@ class SessionGate:
         self.counts[DropReason.BEFORE_READY] += n
 
     # -- the one entry point ---------------------------------------------------------------------
-    def receive(self, datagram: bytes, address, rx_ns: int) -> GateResult:
+    def receive(self, datagram: bytes, address: Address, rx_ns: int) -> GateResult:
         """Handle one datagram read at ``rx_ns`` from ``address``. Never raises."""
         try:
             result = self._receive(datagram, address, rx_ns)
@@ -147,7 +150,7 @@ class SessionGate:
             return GateResult()
         return result
 
-    def _receive(self, datagram, address, rx_ns) -> GateResult | DropReason:
+    def _receive(self, datagram: bytes, address: Address, rx_ns: int) -> GateResult | DropReason:
         packet = self.codec.decode(datagram, _ROBOT_SIDE)
         if isinstance(packet, DropReason):
             if packet is DropReason.BAD_VERSION and datagram[4:5] == b"\x01":
@@ -191,7 +194,9 @@ class SessionGate:
         )
         return GateResult(reply=self.codec.encode(welcome))
 
-    def _first_command(self, cmd: CommandPacket, address, rx_ns: int) -> GateResult | DropReason:
+    def _first_command(
+        self, cmd: CommandPacket, address: Address, rx_ns: int
+    ) -> GateResult | DropReason:
         pending = self._pending.get(cmd.session)
         if pending is None:
             return DropReason.UNKNOWN_SESSION

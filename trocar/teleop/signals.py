@@ -4,7 +4,16 @@ from __future__ import annotations
 
 import signal
 import threading
+from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
+from typing import Protocol
+
+
+class StopFlag(Protocol):
+    """What ends a session at the next tick when set: a ``threading.Event`` (its ``reason``, when
+    it has one, is recorded as ``stopped_by``)."""
+
+    def is_set(self) -> bool: ...
 
 
 class StopEvent(threading.Event):
@@ -18,7 +27,9 @@ class StopEvent(threading.Event):
 
 
 @contextmanager
-def stop_on_signals(event: StopEvent, signals=(signal.SIGINT, signal.SIGTERM)):
+def stop_on_signals(
+    event: StopEvent, signals: Iterable[signal.Signals] = (signal.SIGINT, signal.SIGTERM)
+) -> Iterator[StopEvent]:
     """While inside, SIGINT and SIGTERM set ``event`` (the loop ends cleanly at the next tick)
     instead of interrupting; the previous handlers come back on exit. Only in the main thread."""
     if threading.current_thread() is not threading.main_thread():

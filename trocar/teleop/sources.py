@@ -7,7 +7,7 @@ and ``total_duration`` [s] (a ``trocar.paths.Path``, a ``RecordedMaster``, a ``P
 from __future__ import annotations
 
 from pathlib import Path as FilePath
-from typing import NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -21,13 +21,20 @@ class MasterSample(NamedTuple):
     """Master velocity [m/s] (3,)."""
 
 
+class MasterSource(Protocol):
+    """What a simulated master plays (see the module docstring); its duration is read by
+    ``source_duration``."""
+
+    def sample(self, t: float) -> Any: ...
+
+
 class RecordedMaster:
     """A recorded master log played back: an NPZ with ``t`` [s] (n,) and ``position`` [m] (n, 3)
     (optionally ``velocity`` [m/s] (n, 3)), as written by ``stream_master(record=...)``; a trocar
     simulation log (fields ``t``, ``x_d``, ``xd_d``) is read too. Linear interpolation, held at the
     ends."""
 
-    def __init__(self, path) -> None:
+    def __init__(self, path: str | FilePath) -> None:
         path = FilePath(path)
         try:
             with np.load(path, allow_pickle=False) as npz:
@@ -74,7 +81,7 @@ class PingPong:
     at rest (the paths of ``trocar.paths``), for long sessions. ``total_duration`` is infinite;
     give the streaming a duration."""
 
-    def __init__(self, source) -> None:
+    def __init__(self, source: MasterSource) -> None:
         self.source = source
         self.period_s = source_duration(source)
         self.total_duration = float("inf")
@@ -87,7 +94,7 @@ class PingPong:
         return MasterSample(np.asarray(s.position), np.asarray(v) * (1 if int(k) % 2 == 0 else -1))
 
 
-def source_duration(source) -> float:
+def source_duration(source: MasterSource) -> float:
     for name in ("total_duration", "duration"):
         if hasattr(source, name):
             return float(getattr(source, name))

@@ -3,18 +3,26 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.teleop.protocol import RobotState
 from trocar.teleop.rate import RateStats
 from trocar.validate import json_safe  # noqa: F401  (re-exported: trocar.teleop.stats.json_safe)
 
+if TYPE_CHECKING:
+    from trocar.sim.log import Log
+    from trocar.teleop.rate import RateKeeper
+    from trocar.teleop.safety import TeleopSafety
+    from trocar.teleop.session import SessionGate
 
-def _pct(a, q) -> float:
-    a = np.asarray(a, float)
-    a = a[np.isfinite(a)]
-    return float(np.percentile(a, q)) if a.size else float("nan")
+
+def _pct(a: ArrayLike, q: float) -> float:
+    x = np.asarray(a, float)
+    x = x[np.isfinite(x)]
+    return float(np.percentile(x, q)) if x.size else float("nan")
 
 
 @dataclass
@@ -125,7 +133,7 @@ class SessionStats:
         return json_safe(d)
 
 
-def hold_events(log, marks, state) -> list:
+def hold_events(log: Log, marks: list[tuple[int, float, float]], state: np.ndarray) -> list:
     """Per watchdog trip: when, how long after the last command (robot clock, and wall clock),
     and how far the true tip moved from the trip until the hold ended (re-enable) or the session
     did [m]."""
@@ -151,7 +159,17 @@ def hold_events(log, marks, state) -> list:
     return events
 
 
-def session_stats(log, ext, done, rk, gate, received, safety, dtau_max, fb_sent) -> SessionStats:
+def session_stats(
+    log: Log,
+    ext: dict[str, np.ndarray],
+    done: int,
+    rk: RateKeeper,
+    gate: SessionGate,
+    received: int,
+    safety: TeleopSafety,
+    dtau_max: np.ndarray,
+    fb_sent: int,
+) -> SessionStats:
     running = ext["state"][:done] == int(RobotState.RUNNING)
     e = log.e[running] if np.any(running) else np.array([np.nan])
     D = log.D if log.n else np.array([np.nan])

@@ -10,9 +10,11 @@ limit.
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from trocar.control.law import Reference
+from trocar.control.law import ControlLaw, ControlOutput, Reference
 from trocar.errors import ConfigurationError
+from trocar.robot.protocol import Robot
 from trocar.teleop.backend import Observation, hold_torque
 from trocar.teleop.protocol import FaultCode
 from trocar.teleop.safety import TeleopSafety
@@ -23,7 +25,7 @@ TORQUE_LIMIT_TOLERANCE = 1e-9
 """Relative slack on ``tau_max`` before a law output counts as beyond the limits."""
 
 
-def per_joint(value, nq: int, name: str) -> np.ndarray | None:
+def per_joint(value: ArrayLike | None, nq: int, name: str) -> np.ndarray | None:
     """``value`` (a scalar or (nq,)) as a (nq,) array of positive limits, or None."""
     if value is None:
         return None
@@ -40,7 +42,14 @@ class TorqueGuard:
     each joint torque per tick [N, N·m] (nq,) or None. Never raises on a failing law.
     """
 
-    def __init__(self, law, safety: TeleopSafety, kinematics, tau_max, step_limit) -> None:
+    def __init__(
+        self,
+        law: ControlLaw,
+        safety: TeleopSafety,
+        kinematics: Robot,
+        tau_max: np.ndarray | None,
+        step_limit: np.ndarray | None,
+    ) -> None:
         self.law, self.safety, self.kin = law, safety, kinematics
         self.tau_max = tau_max
         self.step_limit = step_limit
@@ -88,7 +97,7 @@ class TorqueGuard:
             self.fault_events.append({"tick": k, "t_s": t_robot, "why": why})
         return None, why
 
-    def torque(self, obs: Observation, out) -> np.ndarray:
+    def torque(self, obs: Observation, out: ControlOutput | None) -> np.ndarray:
         """What reaches the backend: the law's torque, or (``out`` None) the safe hold — gravity
         compensation and joint damping — both clipped and slew-limited."""
         if out is None:

@@ -72,13 +72,13 @@ else:
 
 
 @njit(cache=True)
-def run_step_at(fn: int, address: int, n: int, nk: int):
+def run_step_at(fn: int, address: int, n: int, nk: int) -> float:
     """``call_step_at`` from Python: four integers in, D out, nothing allocated."""
     return call_step_at(fn, address, n, nk)
 
 
 @njit(cache=True, inline="always")
-def buffer_layout(n: int, nk: int):
+def buffer_layout(n: int, nk: int) -> tuple[int, int, int, int, int, int]:
     """Offsets (float64) in a law buffer for ``n`` joints and ``nk`` law constants:
     parameters P, constants K, packed state s = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr], torque τ,
     workspace; and the total size."""
@@ -92,7 +92,9 @@ def buffer_layout(n: int, nk: int):
 
 
 @njit(cache=True, inline="always")
-def _buffer_views(address: int, n: int, nk: int):
+def _buffer_views(
+    address: int, n: int, nk: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     o_p, o_k, o_s, o_t, o_w, total = buffer_layout(n, nk)
     P = carray(_f64_pointer(address + 8 * o_p), (n + 1, C.ROW))
     K = carray(_f64_pointer(address + 8 * o_k), (nk,))
@@ -103,7 +105,7 @@ def _buffer_views(address: int, n: int, nk: int):
 
 
 @njit(cache=True, inline="always")
-def _unpack(s: np.ndarray, n: int):
+def _unpack(s: np.ndarray, n: int) -> tuple[np.ndarray, ...]:
     return (
         s[0:n],
         s[n : 2 * n],
@@ -116,7 +118,7 @@ def _unpack(s: np.ndarray, n: int):
 
 
 @njit(cache=True, inline="always")
-def buffer_arguments(address: int, n: int, nk: int):
+def buffer_arguments(address: int, n: int, nk: int) -> tuple[np.ndarray, ...]:
     """The arguments of a law kernel, ``(P, K, q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr, ws, τ)``, as
     views of the buffer at ``address`` (``buffer_layout``): the caller guarantees that it is a
     live, C-contiguous float64 buffer of that size."""

@@ -61,7 +61,7 @@ def decoupling_step(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> float:
     """One step of eq. (15) (docs/paper.md), both readings; torque into ``tau`` (nq,) [N, N·m].
 
     Literal (``compensated`` 0): ``Γ = Jᵀ Λ (Ẍ* − J̇ q̇ − J A⁻¹ (α∇φ − b − g)) + α∇φ``.
@@ -124,6 +124,6 @@ def decoupling_step(
 
 
 @cfunc(STEP_AT, cache=True)
-def decoupling_step_at(address: int, n: int, nk: int):
+def decoupling_step_at(address: int, n: int, nk: int) -> float:
     """``decoupling_step`` on the law buffer at ``address`` (``trocar.fast.kernels.buffer``)."""
     return decoupling_step(*buffer_arguments(address, n, nk))

@@ -52,14 +52,16 @@ from trocar.fast.kernels.layout import (
     V_NLE,
     rows,
 )
-from trocar.fast.kernels.vec3 import Rot3, Sym3, Vec3Like, add, cross, dot, g3, p3, scale, sub
+from trocar.fast.kernels.vec3 import Rot3, Sym3, Vec3, Vec3Like, add, cross, dot, g3, p3, scale, sub
 
 IDENTITY: Rot3 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 """The base frame's rotation, row-major."""
 
 
 @njit(cache=True)
-def chain_terms(P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, ws: np.ndarray):
+def chain_terms(
+    P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, ws: np.ndarray
+) -> None:
     """Fill ``ws`` with every model term at ``(q, q̇)`` and trocar point ``p_tr`` [m].
 
     ``P``: ``ChainParameters.rows``; ``q`` [m, rad], ``qd`` [m/s, rad/s] (nq,). Read the results
@@ -69,7 +71,7 @@ def chain_terms(P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, 
 
 
 @njit(cache=True)
-def chain_dynamics(P: np.ndarray, q: np.ndarray, qd: np.ndarray, ws: np.ndarray):
+def chain_dynamics(P: np.ndarray, q: np.ndarray, qd: np.ndarray, ws: np.ndarray) -> None:
     """Only the joint-space dynamics of ``chain_terms``: A (rotor inertias included), b + g and
     g at ``(q, q̇)``; the tip, the Jacobians and the trocar terms are left as they were. What a
     forward dynamics needs (the plant's RK4, the observer's and the zero-order hold's
@@ -78,7 +80,7 @@ def chain_dynamics(P: np.ndarray, q: np.ndarray, qd: np.ndarray, ws: np.ndarray)
 
 
 @njit(cache=True, inline="always")
-def tip_and_origin(P: np.ndarray, q: np.ndarray):
+def tip_and_origin(P: np.ndarray, q: np.ndarray) -> tuple[Vec3, Vec3]:
     """(tip, origin of the last joint frame) [m], base frame, as 3-tuples, at ``q``."""
     n = P.shape[0] - 1
     r = IDENTITY
@@ -89,7 +91,7 @@ def tip_and_origin(P: np.ndarray, q: np.ndarray):
 
 
 @njit(cache=True, inline="always")
-def joint_frame(P: np.ndarray, j: int, r: Rot3, pp: Vec3Like, qj: float):
+def joint_frame(P: np.ndarray, j: int, r: Rot3, pp: Vec3Like, qj: float) -> tuple[Rot3, Vec3, Vec3]:
     """Frame of joint ``j`` at joint value ``qj`` [m, rad] from its parent's rotation ``r``
     (row-major 9-tuple) and origin ``pp`` [m]: (rotation, origin, z axis), base frame."""
     r00, r01, r02, r10, r11, r12, r20, r21, r22 = r
@@ -133,7 +135,7 @@ def joint_frame(P: np.ndarray, j: int, r: Rot3, pp: Vec3Like, qj: float):
 
 
 @njit(cache=True, inline="always")
-def tip_point(P: np.ndarray, n: int, r: Rot3, pa: Vec3Like):
+def tip_point(P: np.ndarray, n: int, r: Rot3, pa: Vec3Like) -> Vec3:
     """The tip [m], base frame, from the last joint frame's rotation ``r`` and origin ``pa``."""
     tl = (P[n, C.TIP], P[n, C.TIP + 1], P[n, C.TIP + 2])
     return (
@@ -146,7 +148,7 @@ def tip_point(P: np.ndarray, n: int, r: Rot3, pa: Vec3Like):
 @njit(cache=True, inline="always")
 def _chain(
     P: np.ndarray, q: np.ndarray, qd: np.ndarray, p_tr: np.ndarray, ws: np.ndarray, full: bool
-):
+) -> None:
     """The body of ``chain_terms``; ``full`` False stops after the CRBA (``chain_dynamics``)."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -201,7 +203,7 @@ def _chain(
 
 
 @njit(cache=True, inline="always")
-def _link_inertia(P: np.ndarray, j: int, r: Rot3, e: Vec3Like):
+def _link_inertia(P: np.ndarray, j: int, r: Rot3, e: Vec3Like) -> tuple[float, Vec3, Sym3]:
     """Link j's spatial inertia about the base origin, base axes, from its frame (rotation ``r``,
     origin ``e`` [m]): mass [kg], first moment [kg·m] and the rotational inertia's upper triangle
     ``(w00, w01, w02, w11, w12, w22)`` [kg·m²]."""
@@ -249,7 +251,7 @@ def _link_inertia(P: np.ndarray, j: int, r: Rot3, e: Vec3Like):
 @njit(cache=True, inline="always")
 def _link_force(
     m: float, hw: Vec3Like, W: Sym3, w: Vec3Like, vo: Vec3Like, aw: Vec3Like, ao: Vec3Like
-):
+) -> tuple[Vec3, Vec3]:
     """Newton–Euler force ``F = I a + V ×* (I V)`` (moment, force) of a link of inertia
     ``(m, hw, W)`` (``_link_inertia``) at velocity ``(w, vo)`` and acceleration ``(aw, ao)``;
     ``I (ω, v) = (I_O ω + h × v, m v − h × ω)``."""
@@ -277,7 +279,7 @@ def _link_force(
 
 
 @njit(cache=True, inline="always")
-def _backward_pass(X: np.ndarray, n: int, rv: int):
+def _backward_pass(X: np.ndarray, n: int, rv: int) -> None:
     """b + g and g (vector rows ``V_NLE``, ``V_GRAV``) and the composite inertias' CRBA columns
     ``IC_j S_j`` (link block, ``L_FC``), from the link forces of the forward pass."""
     fn = (0.0, 0.0, 0.0)
@@ -320,7 +322,7 @@ def _backward_pass(X: np.ndarray, n: int, rv: int):
 
 
 @njit(cache=True, inline="always")
-def _crba(P: np.ndarray, X: np.ndarray, n: int, ra: int):
+def _crba(P: np.ndarray, X: np.ndarray, n: int, ra: int) -> None:
     """A (rows ``ra``) from the composite-inertia columns, rotor inertias on the diagonal."""
     for j in range(n):
         cn = g3(X, j, L_FC)
@@ -347,7 +349,7 @@ def _tip_and_trocar(
     aw: Vec3Like,
     ao: Vec3Like,
     p_tr: np.ndarray,
-):
+) -> None:
     """The tip (position, velocity, J̇ q̇, Jacobian), the last link's motion, the instrument
     line, the trocar's projection, D and ∇φ, from the last joint frame (rotation ``r``, origin
     ``pa``) and velocity ``(w, vo)`` / acceleration ``(aw, ao)`` of the forward pass."""

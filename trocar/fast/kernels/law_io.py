@@ -33,7 +33,7 @@ def check_inputs(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> int:
     """Status of the inputs: shapes (the kernels do not bounds-check) and finiteness."""
     n = P.shape[0] - 1
     if (
@@ -70,7 +70,7 @@ def finish_with(
     i_fric: int,
     i_haslim: int,
     i_lim: int,
-):
+) -> int:
     """Friction compensation, finiteness, saturation; keeps the raw torque; returns the status.
     ``i_fric``, ``i_haslim``, ``i_lim``: where the law's constant layout keeps those options."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)

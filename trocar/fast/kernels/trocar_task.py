@@ -87,7 +87,7 @@ def augmented_step(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> float:
     """Tip (3) and trocar error (2) as one task (``trocar.control.augmented``):
     ``q̈ = J̄_z (z̈* − J̇_z q̇) + N_z A⁻¹ Γ_posture``, ``Γ = A q̈ + b + g`` (+ friction);
     computed as ``u = A⁻¹ Γ_posture``, ``q̈ = Y Λ_z (z̈* − J̇_z q̇ − J_z u) + u``. Returns D [m]."""
@@ -110,7 +110,7 @@ def hierarchical_step(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> float:
     """Tip first, trocar second, posture third (``trocar.control.hierarchical``):
     ``q̈₁ = J̄₁ (ẍ₁* − J̇₁ q̇)``, ``J₂|₁ = J₂ N₁``,
     ``q̈ = q̈₁ + J̄₂|₁ (ë* − J̇₂ q̇ − J₂ q̈₁) + (N₁ − J̄₂|₁ J₂|₁) A⁻¹ Γ_posture``,
@@ -134,7 +134,7 @@ def damped_posture_step(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> float:
     """Eq. (15), compensated, with trocar-error-rate damping (``trocar.control.damped_posture``):
     ``Γ_null = 2α J_eᵀ e − β J_eᵀ ė − D_q q̇ + b + g``,
     ``Γ = J₁ᵀ Λ₁ (ẍ₁* − J̇₁ q̇ + Y₁ᵀ (b + g) − Y₁ᵀ Γ_null) + Γ_null`` (+ friction). Returns D [m]."""
@@ -146,7 +146,9 @@ def damped_posture_step(
 
 # -- the trocar as a 2-D operational task (trocar.instrument.trocar_error_2d) -----------------
 @njit(cache=True, inline="always")
-def trocar_task_terms(P: np.ndarray, X: np.ndarray, n: int, p_tr: np.ndarray, pd_tr: np.ndarray):
+def trocar_task_terms(
+    P: np.ndarray, X: np.ndarray, n: int, p_tr: np.ndarray, pd_tr: np.ndarray
+) -> None:
     """The 2-D trocar error ``e = Bᵀ (x_Tr − p_a)`` (B: the first two columns of the instrument
     basis, fixed to the last link), its Jacobian ``J_e = −Bᵀ J_Tr`` into task rows 3–4 (so task
     rows 0–4 are the augmented Jacobian), ``ė = J_e q̇ + Bᵀ ẋ_Tr`` and its bias acceleration at
@@ -201,7 +203,7 @@ def _trocar_law_common(
     pd_tr: np.ndarray,
     ws: np.ndarray,
     tau: np.ndarray,
-):
+) -> int:
     """Checks, model terms, trocar task, A's factor, the tip PD ẍ₁* (task row rt, 0:3), the trocar
     PD ë* (rt, 3:5) and the posture torque (vector row V_T1). Returns the status."""
     n = P.shape[0] - 1
@@ -241,7 +243,7 @@ def _trocar_law_common(
 @njit(cache=True, inline="always")
 def _trocar_law_finish(
     P: np.ndarray, K: np.ndarray, qd: np.ndarray, tau: np.ndarray, X: np.ndarray, n: int
-):
+) -> int:
     """``finish_with`` for the trocar-law constant layout."""
     return finish_with(
         P,
@@ -257,7 +259,7 @@ def _trocar_law_finish(
 
 
 @njit(cache=True, inline="always")
-def _torque_from_qdd(X: np.ndarray, n: int, rq: int, tau: np.ndarray):
+def _torque_from_qdd(X: np.ndarray, n: int, rq: int, tau: np.ndarray) -> None:
     """τ = A q̈ + b + g, q̈ in vector row ``rq``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for i in range(n):
@@ -268,7 +270,7 @@ def _torque_from_qdd(X: np.ndarray, n: int, rq: int, tau: np.ndarray):
 
 
 @njit(cache=True, inline="always")
-def _end(X: np.ndarray, n: int, status: int):
+def _end(X: np.ndarray, n: int, status: int) -> float:
     """The kernel's return value for ``status`` (D [m] when OK), the status into the workspace
     (unless its shape is wrong)."""
     if status == BAD_SHAPE:
@@ -282,7 +284,9 @@ def _end(X: np.ndarray, n: int, status: int):
 
 # -- the augmented task ---------------------------------------------------------------------------
 @njit(cache=True, inline="always")
-def _augmented_torque(P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray):
+def _augmented_torque(
+    P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray
+) -> int:
     """The torque of ``augmented_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -315,7 +319,7 @@ def _augmented_torque(P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarra
 @njit(cache=True, inline="always")
 def _hierarchical_torque(
     P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray
-):
+) -> int:
     """The torque of ``hierarchical_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -339,7 +343,7 @@ def _hierarchical_torque(
 
 
 @njit(cache=True, inline="always")
-def _primary_qdd(X: np.ndarray, n: int, rq: int):
+def _primary_qdd(X: np.ndarray, n: int, rq: int) -> None:
     """``q̈₁ = Y₁ Λ₁ (ẍ₁* − J̇₁ q̇)`` into vector row ``rq``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for a in range(3):
@@ -352,7 +356,7 @@ def _primary_qdd(X: np.ndarray, n: int, rq: int):
 
 
 @njit(cache=True, inline="always")
-def _restricted_second_task(X: np.ndarray, n: int, rj2: int):
+def _restricted_second_task(X: np.ndarray, n: int, rj2: int) -> None:
     """``J₂|₁ = J₂ − (J₂ Y₁) Λ₁ J₁`` (the trocar task in the tip's null space) into rows ``rj2``."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     for i in range(2):
@@ -369,7 +373,7 @@ def _restricted_second_task(X: np.ndarray, n: int, rj2: int):
 
 
 @njit(cache=True, inline="always")
-def _add_second_task_qdd(X: np.ndarray, n: int, rq: int):
+def _add_second_task_qdd(X: np.ndarray, n: int, rq: int) -> None:
     """``q̈ += Y₂ Λ₂ (ë* − J̇₂ q̇ − J₂ q̈₁)`` (vector row ``rq``)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     rj2, ry2, rm2, rmc2, total2 = rows2(n)
@@ -384,7 +388,7 @@ def _add_second_task_qdd(X: np.ndarray, n: int, rq: int):
 
 
 @njit(cache=True, inline="always")
-def _add_posture_qdd(X: np.ndarray, n: int, rq: int):
+def _add_posture_qdd(X: np.ndarray, n: int, rq: int) -> None:
     """Posture in both null spaces: ``u = A⁻¹ Γ_posture``; ``q̈ += u − Y₁ Λ₁ J₁ u − Y₂ Λ₂ J₂|₁ u``
     (vector row ``rq``)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -421,7 +425,7 @@ def _add_posture_qdd(X: np.ndarray, n: int, rq: int):
 @njit(cache=True, inline="always")
 def _damped_posture_torque(
     P: np.ndarray, K: np.ndarray, qd: np.ndarray, X: np.ndarray, tau: np.ndarray
-):
+) -> int:
     """The torque of ``damped_posture_step`` after ``_trocar_law_common``; returns the status."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
@@ -458,18 +462,18 @@ def _damped_posture_torque(
 
 # -- the entry points on the law buffer (cfuncs compile at import: they come last) -------------
 @cfunc(STEP_AT, cache=True)
-def augmented_step_at(address: int, n: int, nk: int):
+def augmented_step_at(address: int, n: int, nk: int) -> float:
     """``augmented_step`` on the law buffer at ``address`` (``trocar.fast.kernels.buffer``)."""
     return augmented_step(*buffer_arguments(address, n, nk))
 
 
 @cfunc(STEP_AT, cache=True)
-def hierarchical_step_at(address: int, n: int, nk: int):
+def hierarchical_step_at(address: int, n: int, nk: int) -> float:
     """``hierarchical_step`` on the law buffer at ``address``."""
     return hierarchical_step(*buffer_arguments(address, n, nk))
 
 
 @cfunc(STEP_AT, cache=True)
-def damped_posture_step_at(address: int, n: int, nk: int):
+def damped_posture_step_at(address: int, n: int, nk: int) -> float:
     """``damped_posture_step`` on the law buffer at ``address``."""
     return damped_posture_step(*buffer_arguments(address, n, nk))

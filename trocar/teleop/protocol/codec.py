@@ -66,7 +66,9 @@ class Codec:
         except Exception:  # noqa: BLE001 — the receive loop must never see an exception
             return DropReason.INTERNAL
 
-    def _decode(self, datagram: bytes, expected) -> Packet | DropReason:
+    def _decode(
+        self, datagram: bytes, expected: PacketType | frozenset | None
+    ) -> Packet | DropReason:
         n = len(datagram)
         if n > MAX_DATAGRAM:
             return DropReason.OVERSIZED

@@ -9,7 +9,8 @@ that fails: reserved bytes, padding and unknown flag bits (``malformed``), then 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from trocar.errors import ProtocolError
 from trocar.teleop.protocol.drops import DropReason
@@ -125,7 +126,7 @@ _PACKERS: tuple[tuple[type, Callable[..., tuple[bytes, bytes]]], ...] = (
 )
 
 
-def _check_bounded(values, bound: float, name: str) -> None:
+def _check_bounded(values: Sequence[float], bound: float, name: str) -> None:
     if not all(math.isfinite(float(x)) for x in values):
         raise ProtocolError(f"{name} must be finite, got {tuple(values)}")
     if any(abs(float(x)) > bound for x in values):
@@ -152,13 +153,17 @@ def _check_nonce(nonce: bytes) -> None:
 # -- the receiver side: payload values → record (never raises) -----------------------------------
 
 
-def unpack(ptype: PacketType, session: int, sequence: int, time_ns: int, v) -> Packet | DropReason:
+def unpack(
+    ptype: PacketType, session: int, sequence: int, time_ns: int, v: tuple[Any, ...]
+) -> Packet | DropReason:
     """The record of an authenticated packet of type ``ptype`` from its header fields and its
     unpacked payload values ``v``, or the ``DropReason`` of the first field check it fails."""
     return _UNPACKERS[ptype](session, sequence, time_ns, v)
 
 
-def _unpack_command(session, sequence, time_ns, v) -> CommandPacket | DropReason:
+def _unpack_command(
+    session: int, sequence: int, time_ns: int, v: tuple[Any, ...]
+) -> CommandPacket | DropReason:
     flags = v[6]
     if flags & ~KNOWN_COMMAND_FLAGS or any(v[7]):
         return DropReason.MALFORMED
@@ -178,7 +183,9 @@ def _unpack_command(session, sequence, time_ns, v) -> CommandPacket | DropReason
     )
 
 
-def _unpack_feedback(session, sequence, time_ns, v) -> FeedbackPacket | DropReason:
+def _unpack_feedback(
+    session: int, sequence: int, time_ns: int, v: tuple[Any, ...]
+) -> FeedbackPacket | DropReason:
     state, fault, reserved2 = v[12], v[13], v[14]
     if reserved2 != 0 or any(v[15]) or state not in STATE_CODES or fault not in FAULT_CODES:
         return DropReason.MALFORMED
@@ -205,13 +212,17 @@ def _unpack_feedback(session, sequence, time_ns, v) -> FeedbackPacket | DropReas
     )
 
 
-def _unpack_hello(session, sequence, time_ns, v) -> HelloPacket | DropReason:
+def _unpack_hello(
+    session: int, sequence: int, time_ns: int, v: tuple[Any, ...]
+) -> HelloPacket | DropReason:
     if any(v[1]):
         return DropReason.MALFORMED
     return HelloPacket(sequence, time_ns, v[0])
 
 
-def _unpack_welcome(session, sequence, time_ns, v) -> WelcomePacket | DropReason:
+def _unpack_welcome(
+    session: int, sequence: int, time_ns: int, v: tuple[Any, ...]
+) -> WelcomePacket | DropReason:
     if v[2] & ~WELCOME_BUSY or any(v[3]):
         return DropReason.MALFORMED
     return WelcomePacket(session, sequence, time_ns, v[0], v[1], bool(v[2] & WELCOME_BUSY))

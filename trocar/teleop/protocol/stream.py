@@ -4,7 +4,7 @@ top of the ``Codec``'s (``check_stream``), and ``PacketValidator``, which counts
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Generic, NamedTuple, TypeVar
 
 from trocar.errors import ConfigurationError
 from trocar.teleop.protocol.clock import ClockCheck
@@ -14,11 +14,13 @@ from trocar.teleop.protocol.packets import Packet, sender_time_ns
 from trocar.teleop.protocol.replay import SequenceWindow
 from trocar.teleop.protocol.wire import PacketType
 
+P = TypeVar("P", bound=Packet)
 
-class Accepted(NamedTuple):
+
+class Accepted(NamedTuple, Generic[P]):
     """A packet that passed every check, with what the receiver measured about it."""
 
-    packet: Packet
+    packet: P
     receive_time_ns: int
     """Receiver's monotonic clock when the datagram was read [ns]."""
     excess_delay_ns: int
@@ -91,8 +93,8 @@ class PacketValidator:
 
 
 def check_stream(
-    packet: Packet, session: int, window: SequenceWindow, clock: ClockCheck, rx_ns: int
-) -> Accepted | DropReason:
+    packet: P, session: int, window: SequenceWindow, clock: ClockCheck, rx_ns: int
+) -> Accepted[P] | DropReason:
     """The session, sequence and freshness checks of one decoded packet; commits on success."""
     if getattr(packet, "session", None) != session:
         return DropReason.UNKNOWN_SESSION
