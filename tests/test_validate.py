@@ -149,8 +149,14 @@ def test_strings_and_notes():
         validate.notes(["a", 1], WHERE)
 
 
-def test_older_argument_order_gives_the_same_checks():
-    assert validate.finite_number("x [m]", 2, positive=True) == 2.0
-    with pytest.raises(ConfigurationError, match=r"^x \[m\] must be > 0"):
-        validate.finite_number("x [m]", 0.0, positive=True)
-    np.testing.assert_array_equal(validate.vector3("p", [1, 2, 3]), [1.0, 2.0, 3.0])
+def test_vector_per_joint_settings():
+    """One number for every joint, or one per joint; each entry's sign checked."""
+    np.testing.assert_array_equal(validate.vector(2, WHERE, size=4, scalar=True), [2.0] * 4)
+    np.testing.assert_array_equal(validate.vector([1, 2], WHERE, size=2, scalar=True), [1, 2])
+    with pytest.raises(ConfigurationError, match="one finite number or 4 finite numbers"):
+        validate.vector([1.0, 2.0], WHERE, size=4, scalar=True)
+    with pytest.raises(ConfigurationError, match=r"must be > 0 \(every entry\)"):
+        validate.vector([1.0, 0.0], WHERE, size=2, positive=True)
+    with pytest.raises(ConfigurationError, match=r"must be >= 0 \(every entry\)"):
+        validate.vector(-1.0, WHERE, size=2, scalar=True, nonnegative=True)
+    assert validate.vector([0.0, 0.0], WHERE, size=2, nonnegative=True).tolist() == [0.0, 0.0]

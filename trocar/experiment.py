@@ -31,6 +31,7 @@ if TYPE_CHECKING:
     from trocar.paths import Path
     from trocar.robot.protocol import Robot
     from trocar.robot.robot import Robot as LoadedRobot
+    from trocar.scenario import Scenario
     from trocar.sim.loop import SimResult
     from trocar.sim.plant import Plant
     from trocar.sim.sensors import JointSensor
@@ -63,16 +64,43 @@ errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on th
 model: worst 0.118 mm."""
 
 
+RECOMMENDED_IDENTIFIED: dict[str, Any] = {
+    "law": RECOMMENDED["law"],
+    "config": dict(RECOMMENDED["config"]),
+    "options": {
+        "friction_compensation": True,
+        "kp": [1000.0, 1000.0, 1000.0],
+        "kd": [45.0, 45.0, 45.0],
+        "kp_trocar": [1000.0, 1000.0],
+        "kd_trocar": [45.0, 45.0],
+    },
+}
+"""What ``--law recommended-identified`` runs: ``RECOMMENDED`` with softer task gains (kp 1000,
+kd 45: ζ ≈ 0.71; trocar kp 1000, kd 45), for a controller on an *identified* model
+(``trocar identify``, ``--controller-robot FILE``). With the model error gone, the loop's
+bandwidth mostly lets encoder noise in, so a softer one is better: on the models identified from
+10 s of noisy excitation of 20 random ±20 % per-link plants (draws 100–119, 3 paths, 60 runs)
+max(e, D) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED`` there: worst 0.118 mm). On the
+nominal model it is the wrong choice — the model error needs ``RECOMMENDED``'s stiffer loop:
+noise group (1680 runs) p99 0.167 mm, ±20 % errors worst 0.388 mm
+(docs/results/campaign/recommended_identified/). Chosen on seeds 0–4: on a 180-run noise subset
+with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0.112 mm against
+0.116 (``RECOMMENDED``) and 0.189 (kp 500: its tail where the published parameters, which are not
+physically consistent, differ most from the consistent identified model)."""
+
+
 def law_variant(spec: str) -> dict[str, Any]:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
-    compensation), or ``"recommended"``: the law, its options (``law_options``) and the run
-    settings the robustness campaign found best (``RECOMMENDED``)."""
-    if spec == "recommended":
+    compensation), ``"recommended"``: the law, its options (``law_options``) and the run
+    settings the robustness campaign found best (``RECOMMENDED``), or ``"recommended-identified"``:
+    the same for a controller on an identified model (``RECOMMENDED_IDENTIFIED``)."""
+    if spec in ("recommended", "recommended-identified"):
+        chosen = RECOMMENDED if spec == "recommended" else RECOMMENDED_IDENTIFIED
         return {
-            "law": RECOMMENDED["law"],
-            **RECOMMENDED["config"],
-            "law_options": dict(RECOMMENDED["options"]),
+            "law": chosen["law"],
+            **chosen["config"],
+            "law_options": dict(chosen["options"]),
         }
     name, _, suffix = spec.partition("+")
     if suffix == "":
@@ -82,7 +110,8 @@ def law_variant(spec: str) -> dict[str, Any]:
     if suffix == "dob":
         return {"law": name, "observer": "auto", "observer_compensation": True}
     raise ConfigurationError(
-        f"unknown law variant {spec!r}: use NAME, NAME+observer, NAME+dob or recommended"
+        f"unknown law variant {spec!r}: use NAME, NAME+observer, NAME+dob, recommended or "
+        "recommended-identified"
     )
 
 
@@ -218,22 +247,51 @@ def run_experiment(
     raised). ``robots``: optional cache dict of loaded robots, reused across runs.
     ``prefer_compiled``: run it on the compiled loop when it has one (``compiled_config``); the
     log's metadata says which loop ran (``loop``) and holds the configuration that ran."""
-    from trocar.robot import load_robot
-    from trocar.scenario import reference_scenario
     from trocar.sim.loop import simulate
 
     if prefer_compiled:
         config = compiled_config(config) or config
+    controller, plant_robot, operated = _robots(config, {} if robots is None else robots)
+    scenario, path, trocar = _task(config, operated)
+    law = build_law(config, controller)
+    plant = build_plant(config, plant_robot)
+    sensor = build_sensor(config, controller)
+    q0 = None
+    if config.check_reachable:
+        q0 = check_reachable(controller, path, trocar, scenario.q_nom)
+    if config.fast:
+        from trocar.fast.loop import simulate_fast as simulate
+    return simulate(
+        law,
+        plant,
+        path,
+        trocar,
+        sensor=sensor,
+        control_dt=config.control_dt,
+        q0=q0,
+        q_guess=scenario.q_nom,
+        max_steps=_max_steps(config),
+        log_path=log_path,
+        metadata={
+            "config": config.as_dict(),
+            "scenario": scenario.describe(),
+            "metrics_from_s": config.settle_s,
+        },
+    )
 
-    cache = {} if robots is None else robots
 
-    def robot_for(name: str) -> LoadedRobot:
+def _robots(config: RunConfig, cache: dict) -> tuple[Robot, Robot, Robot]:
+    """(the controller's model, the plant's robot with its model error and scaling, the operated
+    robot as its file describes it), loaded once per name into ``cache``."""
+    from trocar.robot import load_robot
+
+    def robot_for(name: str) -> Robot:
         if name not in cache:
             cache[name] = load_robot(name)
         return cache[name]
 
     controller = robot_for(config.controller_robot or config.robot)
-    plant_robot = robot_for(config.robot)
+    operated = plant_robot = robot_for(config.robot)
     if config.model_error_seed is not None:
         key = (config.robot, "model_error_seed", config.model_error_seed)
         if key not in cache:
@@ -243,9 +301,16 @@ def run_experiment(
         plant_robot = cache[key]
     if config.mass_scale != 1.0 or config.inertia_scale != 1.0:
         plant_robot = plant_robot.scaled(config.mass_scale, config.inertia_scale)
-    # the scenario is the operated robot's (the plant's file): a controller model of another
-    # name (an identified model of the same robot) runs the same task
-    reference = reference_scenario(robot_for(config.robot))
+    return controller, plant_robot, operated
+
+
+def _task(config: RunConfig, operated: Robot) -> tuple[Scenario, Path, TrocarMotion]:
+    """The scenario (the trocar placed as ``config`` says), the path and the trocar motion, both
+    delayed by the settle phase. The scenario is the operated robot's (the plant's file): a
+    controller model of another name (an identified model of the same robot) runs the same task."""
+    from trocar.scenario import reference_scenario
+
+    reference = reference_scenario(operated)
     scenario = reference
     if config.trocar is not None:
         scenario = replace(scenario, p_tr=np.asarray(config.trocar, dtype=float))
@@ -273,32 +338,12 @@ def run_experiment(
 
         path = DelayedPath(path, config.settle_s)
         trocar = DelayedTrocar(trocar, config.settle_s)
-    law = build_law(config, controller)
-    plant = build_plant(config, plant_robot)
-    sensor = build_sensor(config, controller)
-    max_steps = None
-    if config.duration is not None:
-        capped = config.duration + config.settle_s  # the cap counts path time
-        max_steps = int(np.floor(capped / config.control_dt + 1e-9)) + 1
-    q0 = None
-    if config.check_reachable:
-        q0 = check_reachable(controller, path, trocar, scenario.q_nom)
-    if config.fast:
-        from trocar.fast.loop import simulate_fast as simulate
-    return simulate(
-        law,
-        plant,
-        path,
-        trocar,
-        sensor=sensor,
-        control_dt=config.control_dt,
-        q0=q0,
-        q_guess=scenario.q_nom,
-        max_steps=max_steps,
-        log_path=log_path,
-        metadata={
-            "config": config.as_dict(),
-            "scenario": scenario.describe(),
-            "metrics_from_s": config.settle_s,
-        },
-    )
+    return scenario, path, trocar
+
+
+def _max_steps(config: RunConfig) -> int | None:
+    """The tick cap of ``config.duration`` [s] of path time (after the settle phase)."""
+    if config.duration is None:
+        return None
+    capped = config.duration + config.settle_s  # the cap counts path time
+    return int(np.floor(capped / config.control_dt + 1e-9)) + 1

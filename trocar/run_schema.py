@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import is_real
 
 if TYPE_CHECKING:
     from _typeshed import DataclassInstance
@@ -47,12 +48,6 @@ __all__ = [
     "default_of",
     "non_default",
 ]
-
-
-def _is_number(v: object) -> bool:
-    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
-        v, bool | np.bool_
-    )
 
 
 class Kind:
@@ -100,7 +95,7 @@ class Number(Kind):
         return not self.integer
 
     def accepts(self, value: Any) -> bool:
-        if not _is_number(value) or not math.isfinite(value):
+        if not is_real(value) or not math.isfinite(value):
             return False
         if self.integer and not isinstance(value, int | np.integer):
             return False
@@ -109,7 +104,7 @@ class Number(Kind):
         return value > self.low if self.strict else value >= self.low
 
     def from_file(self, value: Any) -> Any:
-        if not _is_number(value):
+        if not is_real(value):
             return value
         if self.integer:
             return int(value) if math.isfinite(value) and float(value).is_integer() else value
@@ -161,7 +156,7 @@ class _Point(Kind):
             items = list(value)
         except TypeError:
             return False
-        return len(items) == 3 and all(_is_number(x) and math.isfinite(x) for x in items)
+        return len(items) == 3 and all(is_real(x) and math.isfinite(x) for x in items)
 
     def from_file(self, value: Any) -> Any:
         return tuple(float(x) for x in value) if self.accepts(value) else value
@@ -172,7 +167,7 @@ class _Point(Kind):
 
 def _positive_numbers(value: Any, allow_scalar: bool = True) -> bool:
     """A finite number > 0, or a non-empty 1-D sequence of them."""
-    if _is_number(value):
+    if is_real(value):
         return allow_scalar and math.isfinite(value) and value > 0
     if isinstance(value, str | bytes | Mapping):
         return False
@@ -195,8 +190,8 @@ class _Factors(Kind):
 
     def from_file(self, value: Any) -> Any:
         if isinstance(value, list):
-            return [float(x) if _is_number(x) else x for x in value]
-        return float(value) if _is_number(value) else value
+            return [float(x) if is_real(x) else x for x in value]
+        return float(value) if is_real(value) else value
 
     def from_text(self, text: str) -> Any:
         return float(text)

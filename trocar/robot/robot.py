@@ -13,7 +13,7 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, overload
 
 import numpy as np
 import pinocchio as pin
@@ -30,6 +30,7 @@ from trocar.robot.inertia import (
 from trocar.robot.pinocchio_model import build_pinocchio_model
 
 if TYPE_CHECKING:
+    from trocar.robot import protocol
     from trocar.robot.mjcf import MjcfModel
     from trocar.robot.tool import Tool
 
@@ -329,7 +330,11 @@ def _rnea_has_armature() -> bool:
 _RNEA_HAS_ARMATURE = _rnea_has_armature()
 
 
-def consistent_robot(robot: Robot) -> Robot:
+@overload
+def consistent_robot(robot: Robot) -> Robot: ...
+@overload
+def consistent_robot(robot: protocol.Robot) -> protocol.Robot: ...
+def consistent_robot(robot: protocol.Robot) -> protocol.Robot:
     """``robot`` if every link is physically consistent, else its nearest consistent repair
     (``Robot.repaired``, without the warning: the callers report it)."""
     if all(c.consistent for c in robot.consistency()):
@@ -341,7 +346,7 @@ def consistent_robot(robot: Robot) -> Robot:
         return robot.repaired()
 
 
-def perturbed_description(robot: Robot, seed: int, **errors: float) -> RobotDescription:
+def perturbed_description(robot: protocol.Robot, seed: int, **errors: float) -> RobotDescription:
     """``robot``'s description with a random per-link model error
     (``RobotDescription.perturbed(seed, **errors)``), drawn around its nearest consistent repair
     when its own parameters are inconsistent (the published D2M2: a random change of inconsistent
