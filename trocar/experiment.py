@@ -10,9 +10,11 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import replace
-from typing import TYPE_CHECKING
+from pathlib import Path as FilePath
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment is their public path
@@ -25,12 +27,17 @@ from trocar.run_config import (  # noqa: F401 — re-exported: trocar.experiment
 )
 
 if TYPE_CHECKING:
+    from trocar.control.law import ControlLaw
     from trocar.paths import Path
     from trocar.robot.protocol import Robot
+    from trocar.robot.robot import Robot as LoadedRobot
     from trocar.scenario import Scenario
+    from trocar.sim.loop import SimResult
+    from trocar.sim.plant import Plant
+    from trocar.sim.sensors import JointSensor
     from trocar.trocar_motion import TrocarMotion
 
-RECOMMENDED = {
+RECOMMENDED: dict[str, Any] = {
     "law": "hierarchical",
     "config": {
         "observer": "auto",
@@ -57,7 +64,7 @@ errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on th
 model: worst 0.118 mm."""
 
 
-RECOMMENDED_IDENTIFIED = {
+RECOMMENDED_IDENTIFIED: dict[str, Any] = {
     "law": RECOMMENDED["law"],
     "config": dict(RECOMMENDED["config"]),
     "options": {
@@ -82,7 +89,7 @@ with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0
 physically consistent, differ most from the consistent identified model)."""
 
 
-def law_variant(spec: str) -> dict:
+def law_variant(spec: str) -> dict[str, Any]:
     """RunConfig fields for a law spec: ``"hierarchical"``, ``"hierarchical+observer"`` (the law
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
     compensation), ``"recommended"``: the law, its options (``law_options``) and the run
@@ -108,7 +115,7 @@ def law_variant(spec: str) -> dict:
     )
 
 
-def build_trocar_motion(kind: str, p0):
+def build_trocar_motion(kind: str, p0: ArrayLike) -> TrocarMotion:
     """The trocar motion named ``kind`` around ``p0`` [m] (see ``RunConfig.trocar_motion``)."""
     from trocar.trocar_motion import BreathingTrocar, FixedTrocar, StepTrocar
 
@@ -121,7 +128,7 @@ def build_trocar_motion(kind: str, p0):
     raise ConfigurationError(f"unknown trocar motion {kind!r}; choose from {TROCAR_MOTIONS}")
 
 
-def build_sensor(config: RunConfig, robot):
+def build_sensor(config: RunConfig, robot: Robot) -> JointSensor:
     from trocar.sim.sensors import IdealSensor, Sensor
 
     if config.noise == "ideal":
@@ -136,7 +143,7 @@ def build_sensor(config: RunConfig, robot):
     return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff, sigma=sigma)
 
 
-def build_plant(config: RunConfig, plant_robot):
+def build_plant(config: RunConfig, plant_robot: Robot) -> Plant:
     if config.plant == "pinocchio" and config.fast:
         from trocar.fast.plant import FastChainPlant
 
@@ -152,7 +159,7 @@ def build_plant(config: RunConfig, plant_robot):
         return MujocoPlant(plant_robot.description, dt=config.plant_dt)
 
 
-def build_law(config: RunConfig, robot):
+def build_law(config: RunConfig, robot: Robot) -> ControlLaw:
     from trocar.control.guard import TrocarGuard
     from trocar.control.registry import make_law
 
@@ -162,7 +169,7 @@ def build_law(config: RunConfig, robot):
     if config.fast:
         from trocar.fast.registry import make_fast_law
 
-        law = make_fast_law(config.law, robot, **options)
+        law: ControlLaw = make_fast_law(config.law, robot, **options)
     else:
         law = make_law(config.law, robot, **options)
     if config.zoh_compensation:
@@ -173,7 +180,7 @@ def build_law(config: RunConfig, robot):
         from trocar.control.observer import ModelObserver, ObservedLaw
 
         sigma_d = None if config.observer == "auto" else config.observer
-        index = {}
+        index: dict[str, Any] = {}
         if config.observer_tracking_index is not None:
             index["tracking_index"] = config.observer_tracking_index
         observer = ModelObserver(robot, config.control_dt, sigma_disturbance=sigma_d, **index)
@@ -193,7 +200,9 @@ REACHABILITY_SAMPLE_S = 0.05
 the solution between samples, so a coarse sampling still catches a branch change)."""
 
 
-def check_reachable(robot, path, trocar, q_guess) -> np.ndarray:
+def check_reachable(
+    robot: Robot, path: Path, trocar: TrocarMotion, q_guess: ArrayLike
+) -> np.ndarray:
     """Start configuration of ``path`` (tip on its start, D = 0), after checking that the whole
     path can be followed within the joint limits with the instrument through the (possibly
     moving) trocar; ``UnreachablePathError`` says when, where and why otherwise."""
@@ -228,7 +237,12 @@ def compiled_config(config: RunConfig) -> RunConfig | None:
     return replace(config, fast=True)
 
 
-def run_experiment(config: RunConfig, log_path=None, robots=None, prefer_compiled: bool = False):
+def run_experiment(
+    config: RunConfig,
+    log_path: str | FilePath | None = None,
+    robots: dict[Any, LoadedRobot] | None = None,
+    prefer_compiled: bool = False,
+) -> SimResult:
     """Build and run ``config``; returns ``trocar.sim.loop.SimResult`` (divergence recorded, not
     raised). ``robots``: optional cache dict of loaded robots, reused across runs.
     ``prefer_compiled``: run it on the compiled loop when it has one (``compiled_config``); the

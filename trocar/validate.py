@@ -20,6 +20,7 @@ import math
 import numbers
 import re
 from collections.abc import Callable, Iterable
+from typing import Any, TypeGuard
 
 import numpy as np
 
@@ -42,8 +43,9 @@ def _message(text: str, fix: str) -> str:
     return f"{text}; {fix}" if fix else text
 
 
-def is_real(value) -> bool:
-    """A real scalar (Python or NumPy, a 0-d array included), not a bool and not a string."""
+def is_real(value: object) -> TypeGuard[float]:
+    """A real scalar (Python or NumPy, a 0-d array included), not a bool and not a string (typed
+    as a float: each of them compares and converts as one)."""
     if isinstance(value, bool | np.bool_):
         return False
     if isinstance(value, np.ndarray):
@@ -52,7 +54,7 @@ def is_real(value) -> bool:
 
 
 def number(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -81,7 +83,7 @@ def number(
     return int(out) if integer else out
 
 
-def _all_real(value) -> bool:
+def _all_real(value: object) -> bool:
     """Every entry of a (nested) list or tuple is a real scalar, or an array of numbers."""
     if isinstance(value, list | tuple):
         return all(_all_real(v) for v in value)
@@ -91,7 +93,7 @@ def _all_real(value) -> bool:
 
 
 def vector(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -133,7 +135,7 @@ def vector(
 
 
 def number_list(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -159,7 +161,7 @@ _PI_EXPRESSION = re.compile(
 
 
 def angle(
-    value, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
+    value: object, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
 ) -> float:
     """An angle [rad]: a finite number, or an expression ``"pi/2"``, ``"-pi/2"``, ``"2*pi/3"``
     (what a file may write for exact multiples of pi). Division by zero is refused."""
@@ -179,7 +181,7 @@ def angle(
 
 
 def string(
-    value,
+    value: object,
     where: str,
     fix: str = "",
     *,
@@ -197,7 +199,7 @@ def string(
 
 
 def notes(
-    value, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
+    value: object, where: str, fix: str = "", *, error: type[TrocarError] = ConfigurationError
 ) -> tuple[str, ...]:
     """Free-text notes: one string or a list of strings, as a tuple."""
     if isinstance(value, str):
@@ -208,14 +210,14 @@ def notes(
 
 
 def table(
-    value,
+    value: object,
     where: str,
     required: Iterable[str] = (),
     optional: Iterable[str] = (),
     *,
     fix: str = "",
     error: type[TrocarError] = ConfigurationError,
-) -> dict:
+) -> dict[str, Any]:
     """A table of a file (a dict) with every ``required`` key and no key outside ``required`` and
     ``optional``; an unknown key close to an allowed one is named as the likely typo."""
     required, allowed = set(required), set(required) | set(optional)
@@ -234,7 +236,7 @@ def table(
     return value
 
 
-def json_safe(value):
+def json_safe(value: object) -> Any:
     """``value`` with every non-finite float replaced by None (JSON ``null``), recursively:
     ``json.dumps(json_safe(x), allow_nan=False)`` then never writes a bare ``NaN``."""
     if isinstance(value, float | np.floating):

@@ -16,12 +16,14 @@ from __future__ import annotations
 from typing import TYPE_CHECKING, Any, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 if TYPE_CHECKING:
     import pinocchio as pin
 
     from trocar.robot.description import RobotDescription
     from trocar.robot.inertia import LinkConsistency, RepairReport
+    from trocar.robot.mjcf import MjcfModel
     from trocar.robot.robot import InstrumentLine
 
 
@@ -189,14 +191,12 @@ class Robot(Protocol):
         """The robot built from the nearest physically consistent inertial parameters."""
         ...
 
-    def scaled(
-        self, mass_scale: float | list[float] = 1.0, inertia_scale: float | list[float] = 1.0
-    ) -> Robot:
+    def scaled(self, mass_scale: ArrayLike = 1.0, inertia_scale: ArrayLike = 1.0) -> Robot:
         """A robot whose link masses and inertias are scaled (scalar or per link) [-]."""
         ...
 
-    def mjcf(self, **kwargs: Any) -> str:
-        """MJCF text of this robot for MuJoCo."""
+    def mjcf(self, **kwargs: Any) -> MjcfModel:
+        """The MJCF model of this robot for MuJoCo (its text in ``.xml``)."""
         ...
 
 
