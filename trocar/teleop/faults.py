@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import number
 
 
 @dataclass(frozen=True)
@@ -37,8 +38,7 @@ class FaultConfig:
     def __post_init__(self) -> None:
         for name in ("delay_s", "jitter_s", "reorder_delay_s"):
             v = getattr(self, name)
-            if not np.isfinite(v) or v < 0:
-                raise ConfigurationError(f"{name} must be finite and >= 0 [s], got {v}")
+            number(v, f"{name} [s]", nonnegative=True)
         for name in ("loss", "duplicate", "reorder"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:

@@ -26,6 +26,7 @@ from typing import NamedTuple
 import numpy as np
 
 from trocar.errors import ConfigurationError
+from trocar.validate import number
 
 logger = logging.getLogger(__name__)
 
@@ -85,12 +86,10 @@ class RateKeeper:
         capacity: int = 2_000_000,
         name: str = "loop",
     ) -> None:
-        if not np.isfinite(frequency_hz) or frequency_hz <= 0:
-            raise ConfigurationError(f"frequency_hz must be finite and > 0, got {frequency_hz}")
+        frequency_hz = number(frequency_hz, "frequency_hz", positive=True)
         if mode not in MODES:
             raise ConfigurationError(f"mode must be one of {MODES}, got {mode!r}")
-        if spin_margin_s < 0:
-            raise ConfigurationError(f"spin_margin_s must be >= 0, got {spin_margin_s}")
+        number(spin_margin_s, "spin_margin_s [s]", nonnegative=True)
         self.period_s = 1.0 / float(frequency_hz)
         self.mode = mode
         self.spin_margin_s = float(spin_margin_s)

@@ -14,6 +14,7 @@ from trocar.errors import ConfigurationError
 from trocar.run_config import RunConfig, check_served, plant_name
 from trocar.teleop.backend import SimulatedBackend
 from trocar.teleop.safety import SafetyConfig, TeleopSafety, Workspace, parse_workspace
+from trocar.validate import number
 
 if TYPE_CHECKING:
     from trocar.control.law import ControlLaw
@@ -39,17 +40,14 @@ def check_serve_options(
 
     check_served(config)
     period, rate_hz = config.control_dt, 1.0 / config.control_dt
-    if not np.isfinite(feedback_hz) or feedback_hz <= 0:
-        raise ConfigurationError(f"--feedback-rate must be > 0 [Hz], got {feedback_hz}")
+    number(feedback_hz, "--feedback-rate [Hz]", positive=True)
     if feedback_hz > rate_hz:
         raise ConfigurationError(
             f"--feedback-rate must be in (0, {rate_hz:g}] Hz (at most the control rate), "
             f"got {feedback_hz:g}"
         )
-    if not np.isfinite(max_age_s) or max_age_s <= 0:
-        raise ConfigurationError(f"--max-age-ms must be > 0, got {max_age_s * 1e3:g}")
-    if not np.isfinite(duration_s) or duration_s <= 0:
-        raise ConfigurationError(f"--duration must be > 0 [s], got {duration_s:g}")
+    number(max_age_s * 1e3, "--max-age-ms", positive=True)
+    number(duration_s, "--duration [s]", positive=True)
     if torque_step_fraction is not None and not 0 <= torque_step_fraction <= 1:
         raise ConfigurationError(
             f"--torque-step must be in [0, 1] (a fraction of tau_max per tick; 0: no slew "

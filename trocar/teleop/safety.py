@@ -33,16 +33,15 @@ from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.teleop.protocol import CommandPacket, FaultCode, RobotState
+from trocar.validate import number, vector
 
 if TYPE_CHECKING:
     from trocar.scenario import Scenario
 
 
 def _vec3(x: ArrayLike, name: str) -> np.ndarray:
-    a = np.asarray(x, dtype=float)
-    if a.shape != (3,) or not np.all(np.isfinite(a)):
-        raise ConfigurationError(f"{name} must be a finite 3-vector, got {x!r}")
-    return a
+    """``x`` as a finite 3-vector [m, m/s] (``trocar.validate.vector``)."""
+    return vector(x, name)
 
 
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
@@ -72,9 +71,8 @@ class Workspace:
 
     @staticmethod
     def sphere(center: ArrayLike, radius: float) -> Workspace:
-        if not np.isfinite(radius) or radius <= 0:
-            raise ConfigurationError(f"workspace radius must be > 0 [m], got {radius}")
-        return Workspace(center=_vec3(center, "center"), radius=float(radius))
+        radius = number(radius, "workspace radius [m]", positive=True)
+        return Workspace(center=_vec3(center, "center"), radius=radius)
 
     def _box(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lower, upper) of a box, None for a sphere."""
@@ -169,10 +167,9 @@ class Smoother:
         k_velocity: float | None = None,
     ) -> None:
         for name, v in (("dt", dt), ("v_max", v_max), ("a_max", a_max), ("k_position", k_position)):
-            if not np.isfinite(v) or v <= 0:
-                raise ConfigurationError(f"smoother {name} must be finite and > 0, got {v}")
-        if j_max is not None and (not np.isfinite(j_max) or j_max <= 0):
-            raise ConfigurationError(f"smoother j_max must be > 0 [m/s³] or None, got {j_max}")
+            number(v, f"smoother {name}", positive=True)
+        if j_max is not None:
+            number(j_max, "smoother j_max [m/s³]", "or None for no jerk limit", positive=True)
         self.dt = float(dt)
         self.v_max = float(v_max)
         self.a_max = float(a_max)
@@ -251,9 +248,7 @@ class MotionMapping:
     """
 
     def __init__(self, scale: float = 1.0) -> None:
-        if not np.isfinite(scale) or scale <= 0:
-            raise ConfigurationError(f"motion scale must be finite and > 0, got {scale}")
-        self.scale = float(scale)
+        self.scale = number(scale, "motion scale", positive=True)
         self.x_anchor = np.zeros(3)
         self.p_anchor = np.zeros(3)
 
@@ -509,8 +504,7 @@ def scenario_workspace(scenario: Scenario, margin: float = 0.02, n_samples: int 
     instrument through the trocar within the joint limits."""
     from trocar.scenario import PATH_NAMES
 
-    if not np.isfinite(margin) or margin < 0:
-        raise ConfigurationError(f"workspace margin must be >= 0 [m], got {margin}")
+    number(margin, "workspace margin [m]", nonnegative=True)
     points = []
     for name in PATH_NAMES:
         path = scenario.path(name)
