@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from trocar.cli.options import add_straightforward_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="compare the control laws side by side (table + figure)")
@@ -27,12 +29,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="S",
         help="engage each controller S seconds before its path; metrics over the path (0)",
     )
-    p.add_argument(
-        "--straightforward",
-        action="store_true",
-        help="run every configuration on the straightforward Python loop (default: the compiled "
-        "loop wherever the configuration has one; the same results to round-off)",
-    )
+    add_straightforward_flag(p)
     p.add_argument(
         "--seeds",
         type=int,

@@ -13,7 +13,7 @@ import argparse
 
 from trocar.run_schema import BOOLEAN, Choice, Flag, Kind, Param
 
-__all__ = ["HelpFormatter", "add_run_options", "config_from_args"]
+__all__ = ["HelpFormatter", "add_run_options", "add_straightforward_flag", "config_from_args"]
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
@@ -24,6 +24,17 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         if action.default is None or action.default is False:
             return action.help
         return super()._get_help_string(action)
+
+
+def add_straightforward_flag(parser: argparse.ArgumentParser) -> None:
+    """Add ``--straightforward`` (commands that run many configurations): every configuration on
+    the straightforward Python loop instead of the compiled one; ``args.straightforward``."""
+    parser.add_argument(
+        "--straightforward",
+        action="store_true",
+        help="run every configuration on the straightforward Python loop (default: the compiled "
+        "loop wherever the configuration has one; the same results to round-off)",
+    )
 
 
 def _params() -> dict[str, Param]:

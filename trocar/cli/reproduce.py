@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 
+from trocar.cli.options import add_straightforward_flag
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
@@ -13,12 +15,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--workers", type=int, help="parallel processes (default: all cores)")
     p.add_argument("--quick", action="store_true", help="a shorter α sweep (3 values)")
     p.add_argument("--duration", type=float, help="cap each run at this simulated time [s]")
-    p.add_argument(
-        "--straightforward",
-        action="store_true",
-        help="run every configuration on the straightforward Python loop (default: the compiled "
-        "loop wherever the configuration has one; the same results to round-off)",
-    )
+    add_straightforward_flag(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=_reproduce)
 

@@ -3,6 +3,8 @@ trocar placement) on all local cores or a Dask cluster; one results table, a fig
 
 from __future__ import annotations
 
+from trocar.cli.options import add_straightforward_flag
+
 
 def register(sub) -> None:
     p = sub.add_parser(
@@ -18,12 +20,7 @@ def register(sub) -> None:
     p.add_argument("--limit", type=int, metavar="N", help="run at most N pending runs, then stop")
     p.add_argument("--no-csv", action="store_true", help="do not export results.csv")
     p.add_argument("--no-figure", action="store_true", help="do not draw summary.png")
-    p.add_argument(
-        "--straightforward",
-        action="store_true",
-        help="run every configuration on the straightforward Python loop (default: the compiled "
-        "loop wherever the configuration has one; the same results to round-off)",
-    )
+    add_straightforward_flag(p)
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--x", metavar="AXIS", help="horizontal axis of the summary heat maps")
     p.add_argument("--y", metavar="AXIS", help="vertical axis of the summary heat maps")
