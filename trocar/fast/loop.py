@@ -125,17 +125,27 @@ def _layers(law):
     return law, observed, zoh, guard
 
 
+def _model_arrays(prefix: str, robot, nq: int) -> dict:
+    """``{prefix}_P`` and ``{prefix}_ws``: a wrapper's robot model as the kernel reads it (the
+    packed chain rows, a workspace for ``nq`` joints); the dummies of no wrapper when ``robot`` is
+    None."""
+    from trocar.fast import kernels
+    from trocar.fast.chain import pack_robot
+
+    if robot is None:
+        return {f"{prefix}_P": np.zeros((nq + 1, 32)), f"{prefix}_ws": kernels.workspace(1)}
+    rows = np.ascontiguousarray(pack_robot(robot).rows)
+    return {f"{prefix}_P": rows, f"{prefix}_ws": kernels.workspace(nq)}
+
+
 def _guard_arrays(guard, nq) -> dict:
     """The ``TrocarGuard`` wrapper as the kernel reads it (dummies without one)."""
-    from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
-    from trocar.fast.chain import pack_robot
 
     opts = np.zeros(5)
     out = {
         "guard_opts": opts,
-        "guard_P": np.zeros((nq + 1, 32)),
-        "guard_ws": kernels.workspace(1),
+        **_model_arrays("guard", None, nq),
         "guard_qhold": np.zeros(nq),
         "guard_limit": np.zeros(nq),
         "guard_out": np.zeros(3),
@@ -149,8 +159,7 @@ def _guard_arrays(guard, nq) -> dict:
     opts[LK.GO_ZETA] = guard.hold_damping_ratio
     opts[LK.GO_HASLIM] = 0.0 if limit is None else 1.0
     out.update(
-        guard_P=np.ascontiguousarray(pack_robot(guard.robot).rows),
-        guard_ws=kernels.workspace(nq),
+        _model_arrays("guard", guard.robot, nq),
         guard_limit=np.zeros(nq) if limit is None else np.array(limit, dtype=float),
     )
     return out
@@ -195,15 +204,12 @@ def supports(law, plant) -> bool:
 
 def _zoh_arrays(zoh, nq) -> dict:
     """The ``ZohCompensated`` wrapper as the kernel reads it (dummies without one)."""
-    from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
-    from trocar.fast.chain import pack_robot
 
     opts = np.zeros(3)
     out = {
         "zoh_opts": opts,
-        "zoh_P": np.zeros((nq + 1, 32)),
-        "zoh_ws": kernels.workspace(1),
+        **_model_arrays("zoh", None, nq),
         "zoh_state": np.zeros((2, nq)),
         "zoh_tau_prev": np.zeros(nq),
     }
@@ -212,7 +218,7 @@ def _zoh_arrays(zoh, nq) -> dict:
     opts[LK.ZO_ON] = 1.0
     opts[LK.ZO_HALF] = 0.5 * zoh.period
     opts[LK.ZO_FRICTION] = 1.0 if zoh.friction else 0.0
-    out.update(zoh_P=np.ascontiguousarray(pack_robot(zoh.robot).rows), zoh_ws=kernels.workspace(nq))
+    out.update(_model_arrays("zoh", zoh.robot, nq))
     return out
 
 
@@ -225,8 +231,7 @@ def _observer_arrays(observed, nq, law_P, zoh=None) -> dict:
 
     out = {
         "obs_kind": LK.OBS_NONE,
-        "obs_P": np.zeros((nq + 1, 32)),
-        "obs_ws": kernels.workspace(1),
+        **_model_arrays("obs", None, nq),
         "obs_state": np.zeros((LK.OBS_ROWS, nq)),
         "obs_gain": np.zeros((nq, 3)),
         "obs_tau_prev": np.zeros(nq),
