@@ -137,39 +137,40 @@ def _robot_or_none(log: Any, robot: Robot | None) -> Robot | None:
 
 
 # -- panels ----------------------------------------------------------------------------------
-def _draw_tracking(ax: Axes, logs: list[Any], labels: list[str], yscale: str, bounds: bool) -> None:
+def _plot_in_mm(ax: Axes, logs: list[Any], labels: list[str], key: str, yscale: str) -> None:
+    """Each log's column ``key`` [m] against time, in mm (its positive part on a log scale)."""
     for log, label in zip(logs, labels, strict=True):
         t = log_array(log, "t")
-        e_mm = log_array(log, "e") * 1e3
-        ax.plot(t, _positive(e_mm) if yscale == "log" else e_mm, label=label, linewidth=1.2)
+        v_mm = log_array(log, key) * 1e3
+        ax.plot(t, _positive(v_mm) if yscale == "log" else v_mm, label=label, linewidth=1.2)
+
+
+def _finish_time_panel(ax: Axes, yscale: str, ylabel: str, title: str) -> None:
+    """Scale, labels, title, grid and legend of a panel over time [s]."""
+    ax.set_yscale(yscale)
+    _floor_log_axis(ax)
+    ax.set_xlabel("time t [s]")
+    ax.set_ylabel(ylabel)
+    ax.set_title(title)
+    ax.grid(True, which="major", alpha=0.3)
+    ax.legend(fontsize="small")
+
+
+def _draw_tracking(ax: Axes, logs: list[Any], labels: list[str], yscale: str, bounds: bool) -> None:
+    _plot_in_mm(ax, logs, labels, "e", yscale)
     if bounds:
         ax.axhline(PAPER_REAL_ROBOT_BOUND_M * 1e3, label="paper, real robot: < 2 cm", **_REAL_STYLE)
         ax.axhline(
             PAPER_SIMULATION_TRACKING_BOUND_M * 1e3, label="paper, simulation: < 1 mm", **_SIM_STYLE
         )
-    ax.set_yscale(yscale)
-    _floor_log_axis(ax)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("tracking error ‖x − x_d‖ [mm]")
-    ax.set_title("tracking error")
-    ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize="small")
+    _finish_time_panel(ax, yscale, "tracking error ‖x − x_d‖ [mm]", "tracking error")
 
 
 def _draw_distance(ax: Axes, logs: list[Any], labels: list[str], yscale: str, bounds: bool) -> None:
-    for log, label in zip(logs, labels, strict=True):
-        t = log_array(log, "t")
-        d_mm = log_array(log, "D") * 1e3
-        ax.plot(t, _positive(d_mm) if yscale == "log" else d_mm, label=label, linewidth=1.2)
+    _plot_in_mm(ax, logs, labels, "D", yscale)
     if bounds:
         ax.axhline(PAPER_REAL_ROBOT_BOUND_M * 1e3, label="paper, real robot: < 2 cm", **_REAL_STYLE)
-    ax.set_yscale(yscale)
-    _floor_log_axis(ax)
-    ax.set_xlabel("time t [s]")
-    ax.set_ylabel("trocar distance D [mm]")
-    ax.set_title("distance trocar – instrument")
-    ax.grid(True, which="major", alpha=0.3)
-    ax.legend(fontsize="small")
+    _finish_time_panel(ax, yscale, "trocar distance D [mm]", "distance trocar – instrument")
 
 
 def _draw_torque(
