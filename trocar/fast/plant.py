@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from trocar.errors import NotPositiveDefiniteError
-from trocar.sim.plant import Plant, PlantState
+from trocar.sim.plant import Plant, PlantState, robot_provenance
 from trocar.validate import number
 
 __all__ = ["FastChainPlant"]
@@ -95,7 +95,6 @@ class FastChainPlant(Plant):
         self._steps += int(steps)
 
     def describe(self) -> dict:
-        d = self.robot.description
         return {
             "engine": "trocar.fast",
             "class": "FastChainPlant",
@@ -104,8 +103,5 @@ class FastChainPlant(Plant):
             "forward_dynamics": "CRBA + RNEA (trocar.fast kernels), Cholesky solve",
             "friction": "FV*qd + FS*tanh(qd/coulomb_velocity)",
             "coulomb_velocity": self.coulomb_velocity,
-            "robot": d.name,
-            "robot_source": d.source,
-            "robot_modifications": list(d.modifications),
-            "repaired": bool(self.robot.is_repaired),
+            **robot_provenance(self.robot),
         }

@@ -23,7 +23,7 @@ from numpy.typing import ArrayLike
 
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
-from trocar.sim.plant import Plant, PlantState
+from trocar.sim.plant import Plant, PlantState, robot_provenance
 from trocar.validate import number
 
 INTEGRATORS = ("rk4", "semi-implicit-euler")
@@ -140,7 +140,6 @@ class PinocchioPlant(Plant):
         self._time = self._steps * h
 
     def describe(self) -> dict:
-        d = self.robot.description
         return {
             "engine": "pinocchio",
             "class": "PinocchioPlant",
@@ -150,10 +149,7 @@ class PinocchioPlant(Plant):
             "forward_dynamics": "ABA (rotor inertias as armature)",
             "friction": "FV*qd + FS*tanh(qd/coulomb_velocity)",
             "coulomb_velocity": self.coulomb_velocity,
-            "robot": d.name,
-            "robot_source": d.source,
-            "robot_modifications": list(d.modifications),
-            "repaired": bool(self.robot.is_repaired),
+            **robot_provenance(self.robot),
         }
 
     # -- dynamics -----------------------------------------------------------------------------

@@ -47,6 +47,18 @@ def _clean_divisor(duration: float, dt: float) -> float:
     return duration / max(1, round(duration / dt))
 
 
+def robot_provenance(robot: Robot) -> dict[str, Any]:
+    """The entries of a plant's ``describe`` that say which robot it simulates: its name, source
+    file, the modifications made to it and whether its inertia was repaired."""
+    d = robot.description
+    return {
+        "robot": d.name,
+        "robot_source": d.source,
+        "robot_modifications": list(d.modifications),
+        "repaired": bool(robot.is_repaired),
+    }
+
+
 def substep_count(duration: float, dt: float) -> int:
     """Number of plant steps of ``dt`` [s] in ``duration`` [s]; refuses a non-divisor.
 
