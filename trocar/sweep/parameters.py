@@ -10,7 +10,7 @@ checked when the laws are built. Every error is a ``SweepSpecError`` naming file
 from __future__ import annotations
 
 from functools import cache
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from trocar.errors import ConfigurationError
 from trocar.run_schema import POSITIVE, REAL, Kind, Param
@@ -93,7 +93,7 @@ def where_error(where: str, table: str, key: str | None, message: str) -> SweepS
 # -- parameter values -----------------------------------------------------------------------------
 
 
-def check_value(where: str, table: str, key: str, name: str, v, robot_nq: int | None):
+def check_value(where: str, table: str, key: str, name: str, v: Any, robot_nq: int | None) -> Any:
     """Check one value of parameter ``name`` (at ``[table] key``); returns it normalised as the
     run gets it (floats as float, unless the field is ``as_written``)."""
     p = parameter(name)
@@ -101,18 +101,20 @@ def check_value(where: str, table: str, key: str, name: str, v, robot_nq: int | 
         if isinstance(v, dict):
             raise where_error(where, table, key, "a law option must be a value, not a table")
         return v
+    kind: Kind = p.kind
     if name in _SCALES:
         if isinstance(v, list) and table == "fixed":
             return _per_link(where, table, key, name, v, robot_nq)
-        p = Parameter(name, "config", POSITIVE, None)  # one factor for all links: a scalar
-    value = v if p.as_written else p.kind.from_file(v)
-    if not p.kind.accepts(value):
-        what = p.param.requirement if p.param is not None else p.kind.requirement
+        kind = POSITIVE  # one factor for all links: a scalar
+        p = Parameter(name, "config", kind, None)
+    value = v if p.as_written else kind.from_file(v)
+    if not kind.accepts(value):
+        what = p.param.requirement if p.param is not None else kind.requirement
         raise where_error(where, table, key, f"must be {what}, got {v!r}")
     return value
 
 
-def _per_link(where, table, key, name, v: list, robot_nq: int | None) -> list:
+def _per_link(where: str, table: str, key: str, name: str, v: list, robot_nq: int | None) -> list:
     """[fixed] mass_scale / inertia_scale as a list: one factor per link."""
     if robot_nq is not None and len(v) != robot_nq:
         raise where_error(

@@ -12,6 +12,8 @@ per call.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
 from llvmlite import ir
 from numba import carray, njit, types
 from numba.core.extending import intrinsic
@@ -24,45 +26,61 @@ STEP_AT = types.float64(types.int64, types.int64, types.int64)
 −status on failure)."""
 
 
-def _pointer_cast(dtype):
-    """An intrinsic that casts an integer address to a ``dtype*`` (so that ``carray`` can view
-    it)."""
+if TYPE_CHECKING:
+    # What compiled code calls. The intrinsics themselves (below) are typed by numba: their
+    # parameters are numba types and they return (signature, codegen).
+
+    def _f64_pointer(address: int) -> Any:
+        """The integer ``address`` as a ``float64*``."""
+        ...
+
+    def _i64_pointer(address: int) -> Any:
+        """The integer ``address`` as an ``int64*``."""
+        ...
+
+    def call_step_at(fn: int, address: int, n: int, nk: int) -> float:
+        """D [m] (or −status) of the law entry point at ``fn`` on the buffer at ``address``."""
+        ...
+
+else:
+
+    def _pointer_cast(dtype: Any) -> Any:
+        """An intrinsic that casts an integer address to a ``dtype*`` (so that ``carray`` can view
+        it)."""
+
+        @intrinsic
+        def cast(typingctx: Any, address: Any) -> Any:
+            sig = types.CPointer(dtype)(address)
+
+            def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+                return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+
+            return sig, codegen
+
+        return cast
+
+    _f64_pointer = _pointer_cast(types.float64)
+    _i64_pointer = _pointer_cast(types.int64)
 
     @intrinsic
-    def cast(typingctx, address):
-        sig = types.CPointer(dtype)(address)
+    def call_step_at(typingctx: Any, fn: Any, address: Any, n: Any, nk: Any) -> Any:
+        """``((double (*)(int64, int64, int64)) fn)(address, n, nk)``: the law entry point whose
+        address is ``fn`` (a ``STEP_AT`` cfunc's ``.address``) on the buffer at ``address``."""
+        if not all(isinstance(t, types.Integer) for t in (fn, address, n, nk)):
+            return None
+        sig = types.float64(fn, address, n, nk)
 
-        def codegen(context, builder, signature, args):
-            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(dtype)))
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            i64 = ir.IntType(64)
+            fnty = ir.FunctionType(ir.DoubleType(), [i64, i64, i64])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            rest = [
+                context.cast(builder, v, t, types.int64)
+                for v, t in zip(args[1:], signature.args[1:], strict=True)
+            ]
+            return builder.call(f, rest)
 
         return sig, codegen
-
-    return cast
-
-
-_f64_pointer = _pointer_cast(types.float64)
-_i64_pointer = _pointer_cast(types.int64)
-
-
-@intrinsic
-def call_step_at(typingctx, fn, address, n, nk):
-    """``((double (*)(int64, int64, int64)) fn)(address, n, nk)``: the law entry point whose
-    address is ``fn`` (a ``STEP_AT`` cfunc's ``.address``) on the buffer at ``address``."""
-    if not all(isinstance(t, types.Integer) for t in (fn, address, n, nk)):
-        return None
-    sig = types.float64(fn, address, n, nk)
-
-    def codegen(context, builder, signature, args):
-        i64 = ir.IntType(64)
-        fnty = ir.FunctionType(ir.DoubleType(), [i64, i64, i64])
-        f = builder.inttoptr(args[0], fnty.as_pointer())
-        rest = [
-            context.cast(builder, v, t, types.int64)
-            for v, t in zip(args[1:], signature.args[1:], strict=True)
-        ]
-        return builder.call(f, rest)
-
-    return sig, codegen
 
 
 ENTRY_WORDS = 1
@@ -72,7 +90,7 @@ point itself (each argument of a call from Python costs numba's dispatcher ~30 n
 
 
 @njit(cache=True)
-def run_step_at(address, n, nk):
+def run_step_at(address: int, n: int, nk: int) -> float:
     """From Python: the law kernel on the buffer at ``address``, through the entry point whose
     address the word before the buffer holds. Three integers in, D out, nothing allocated."""
     fn = carray(_i64_pointer(address - 8 * ENTRY_WORDS), (ENTRY_WORDS,))[0]
