@@ -39,11 +39,6 @@ if TYPE_CHECKING:
     from trocar.scenario import Scenario
 
 
-def _vec3(x: ArrayLike, name: str) -> np.ndarray:
-    """``x`` as a finite 3-vector [m, m/s] (``trocar.validate.vector``)."""
-    return vector(x, name)
-
-
 def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
     n = float(np.linalg.norm(v))
     return v * (limit / n) if n > limit else v
@@ -64,7 +59,7 @@ class Workspace:
 
     @staticmethod
     def box(lower: ArrayLike, upper: ArrayLike) -> Workspace:
-        lo, hi = _vec3(lower, "lower"), _vec3(upper, "upper")
+        lo, hi = vector(lower, "lower"), vector(upper, "upper")
         if np.any(lo >= hi):
             raise ConfigurationError(f"workspace box needs lower < upper, got {lo} and {hi}")
         return Workspace(lower=lo, upper=hi)
@@ -72,7 +67,7 @@ class Workspace:
     @staticmethod
     def sphere(center: ArrayLike, radius: float) -> Workspace:
         radius = number(radius, "workspace radius [m]", positive=True)
-        return Workspace(center=_vec3(center, "center"), radius=radius)
+        return Workspace(center=vector(center, "center"), radius=radius)
 
     def _box(self) -> tuple[np.ndarray, np.ndarray] | None:
         """(lower, upper) of a box, None for a sphere."""
@@ -184,8 +179,8 @@ class Smoother:
         self.reset(np.zeros(3))
 
     def reset(self, position: ArrayLike, velocity: ArrayLike | None = None) -> None:
-        self.x = _vec3(position, "position").copy()
-        self.v = np.zeros(3) if velocity is None else _vec3(velocity, "velocity").copy()
+        self.x = vector(position, "position")
+        self.v = np.zeros(3) if velocity is None else vector(velocity, "velocity")
         self.a = np.zeros(3)
 
     @property
@@ -341,7 +336,7 @@ class TeleopSafety:
         self.config = config
         self.smoother = Smoother(config.dt, config.v_max, config.a_max, config.j_max)
         self.mapping = MotionMapping(config.scale)
-        self.start_tip_in_base = _vec3(start_tip_in_base, "start_tip_in_base")
+        self.start_tip_in_base = vector(start_tip_in_base, "start_tip_in_base")
         self.reset()
 
     def reset(self) -> None:
