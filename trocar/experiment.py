@@ -86,7 +86,8 @@ noise group (1680 runs) p99 0.167 mm, ±20 % errors worst 0.388 mm
 (docs/results/campaign/recommended_identified/). Chosen on seeds 0–4: on a 180-run noise subset
 with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0.112 mm against
 0.116 (``RECOMMENDED``) and 0.189 (kp 500: its tail where the published parameters, which are not
-physically consistent, differ most from the consistent identified model)."""
+physically consistent, differ most from the consistent identified model;
+``benchmarks/identified_gains_scan.py``, docs/results/campaign/identified_gains_scan.txt)."""
 
 
 def law_variant(spec: str) -> dict[str, Any]:
