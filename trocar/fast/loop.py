@@ -57,6 +57,7 @@ from numpy.typing import ArrayLike
 
 from trocar.control.law import ControlLaw
 from trocar.errors import ConfigurationError
+from trocar.fast.generated import describe, dynamics_terms_address
 from trocar.sim.log import Log
 from trocar.sim.loop import (
     LIMIT_MARGIN,
@@ -148,17 +149,22 @@ def _layers(
     return law, observed, zoh, guard
 
 
-def _model_arrays(prefix: str, robot: Robot | None, nq: int) -> dict[str, Any]:
+def _model_arrays(prefix: str, robot: Robot | None, nq: int, terms: bool = False) -> dict[str, Any]:
     """``{prefix}_P`` and ``{prefix}_ws``: a wrapper's robot model as the kernel reads it (the
     packed chain rows, a workspace for ``nq`` joints); the dummies of no wrapper when ``robot`` is
-    None."""
+    None. ``terms``: also ``{prefix}_terms_fn`` and ``{prefix}_terms``, the address of the robot's
+    generated dynamics (``trocar.fast.generated``; 0: the chain kernels) and its output array."""
     from trocar.fast import kernels
     from trocar.fast.chain import pack_robot
 
+    out: dict[str, Any] = {}
+    if terms:
+        out[f"{prefix}_terms_fn"] = dynamics_terms_address(robot)
+        out[f"{prefix}_terms"] = np.zeros((nq + 1, nq))
     if robot is None:
-        return {f"{prefix}_P": np.zeros((nq + 1, 32)), f"{prefix}_ws": kernels.workspace(1)}
+        return {**out, f"{prefix}_P": np.zeros((nq + 1, 32)), f"{prefix}_ws": kernels.workspace(1)}
     rows = np.ascontiguousarray(pack_robot(robot).rows)
-    return {f"{prefix}_P": rows, f"{prefix}_ws": kernels.workspace(nq)}
+    return {**out, f"{prefix}_P": rows, f"{prefix}_ws": kernels.workspace(nq)}
 
 
 def _guard_arrays(guard: TrocarGuard | None, nq: int) -> dict[str, Any]:
@@ -232,7 +238,7 @@ def _zoh_arrays(zoh: ZohCompensated | None, nq: int) -> dict[str, Any]:
     opts = np.zeros(3)
     out = {
         "zoh_opts": opts,
-        **_model_arrays("zoh", None, nq),
+        **_model_arrays("zoh", None, nq, terms=True),
         "zoh_state": np.zeros((2, nq)),
         "zoh_tau_prev": np.zeros(nq),
     }
@@ -241,7 +247,7 @@ def _zoh_arrays(zoh: ZohCompensated | None, nq: int) -> dict[str, Any]:
     opts[LK.ZO_ON] = 1.0
     opts[LK.ZO_HALF] = 0.5 * zoh.period
     opts[LK.ZO_FRICTION] = 1.0 if zoh.friction else 0.0
-    out.update(_model_arrays("zoh", zoh.robot, nq))
+    out.update(_model_arrays("zoh", zoh.robot, nq, terms=True))
     return out
 
 
@@ -250,13 +256,12 @@ def _observer_arrays(
 ) -> dict[str, Any]:
     """The ``ObservedLaw`` wrapper (model observer, disturbance compensation) as the kernel reads
     it; the dummies of ``obs_kind = OBS_NONE`` without one."""
-    from trocar.fast import kernels
     from trocar.fast import loop_kernels as LK
     from trocar.fast.chain import pack_robot
 
     out = {
         "obs_kind": LK.OBS_NONE,
-        **_model_arrays("obs", None, nq),
+        **_model_arrays("obs", None, nq, terms=True),
         "obs_state": np.zeros((LK.OBS_ROWS, nq)),
         "obs_gain": np.zeros((nq, 3)),
         "obs_tau_prev": np.zeros(nq),
@@ -282,9 +287,9 @@ def _observer_arrays(
     same_model = np.array_equal(obs_P, law_P if zoh is None else pack_robot(zoh.robot).rows)
     opts[LK.OO_REUSE] = 1.0 if same_model else 0.0
     out.update(
+        _model_arrays("obs", ob.robot, nq, terms=True),
         obs_kind=LK.OBS_DOB if observed.compensate_disturbance else LK.OBS_OBSERVER,
         obs_P=obs_P,
-        obs_ws=kernels.workspace(nq),
         obs_gain=np.ascontiguousarray(ob.gain, dtype=float),
         obs_limit=np.zeros(nq) if limit is None else np.array(limit, dtype=float),
         obs_opts=opts,
@@ -367,6 +372,8 @@ def _plant_arrays(plant: Plant, law_nq: int, control_dt: float) -> dict[str, Any
         "plant_qd": np.zeros(1),
         "plant_h": 0.0,
         "plant_vc": 0.0,
+        "plant_terms_fn": 0,
+        "plant_terms": np.zeros((law_nq + 1, law_nq)),
     }
     if isinstance(plant, MujocoPlant):
         m, d = plant.model, plant.data
@@ -394,6 +401,7 @@ def _plant_arrays(plant: Plant, law_nq: int, control_dt: float) -> dict[str, Any
             plant_h=float(plant.dt),
             plant_vc=float(plant.coulomb_velocity),
         )
+        common["plant_terms_fn"], common["plant_terms"] = plant.dynamics_terms()
         return common
     raise ConfigurationError(
         f"simulate_fast runs MujocoPlant and trocar.fast.plant.FastChainPlant, got "
@@ -470,6 +478,7 @@ def simulate_fast(
         runaway_factor, limit_margin,
     )  # fmt: skip
     meta["loop"] = "trocar.fast.loop.simulate_fast (one compiled call)"
+    meta["forward_dynamics"] = _forward_dynamics_used(observed, zoh, plant_args)
     if metadata:
         meta.update(metadata)
     log = Log.allocate(n, nq, meta)
@@ -507,6 +516,22 @@ def simulate_fast(
     diverged = _kernel_divergence(info, log, bounds, fast_law.tau, control_dt)
     _raise_on_failure(info, done, fast_law, law.name, log, control_dt, plant, wall, log_path)
     return finish_run(log, done, control_dt, diverged, plant, law, wall, log_path)
+
+
+def _forward_dynamics_used(
+    observed: ObservedLaw | None, zoh: ZohCompensated | None, plant_args: dict[str, Any]
+) -> dict[str, str]:
+    """What each forward dynamics of the loop runs on (``trocar.fast.generated.describe``)."""
+    from trocar.fast import loop_kernels as LK
+
+    out = {}
+    if observed is not None:
+        out["observer"] = describe(dynamics_terms_address(observed.observer.robot))
+    if zoh is not None:
+        out["zero_order_hold"] = describe(dynamics_terms_address(zoh.robot))
+    if plant_args["plant_kind"] == LK.PLANT_CHAIN:
+        out["plant"] = describe(plant_args["plant_terms_fn"])
+    return out
 
 
 def _contiguous(a: ArrayLike) -> np.ndarray:

@@ -89,6 +89,33 @@ else:
         return sig, codegen
 
 
+if TYPE_CHECKING:
+
+    def _call_terms(fn: int, q: int, qd: int, out: int) -> None:
+        """The generated ``dynamics_terms_at`` at address ``fn`` on the arrays at ``q``, ``qd``,
+        ``out`` (``trocar.fast.generated``)."""
+        ...
+
+else:
+
+    @intrinsic
+    def _call_terms(typingctx: Any, fn: Any, q: Any, qd: Any, out: Any) -> Any:
+        """``((void (*)(double*, double*, double*)) fn)(q, qd, out)``: all four integers
+        (addresses)."""
+        if not all(isinstance(t, types.Integer) for t in (fn, q, qd, out)):
+            return None
+        sig = types.void(fn, q, qd, out)
+
+        def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+            dp = ir.DoubleType().as_pointer()
+            fnty = ir.FunctionType(ir.VoidType(), [dp, dp, dp])
+            f = builder.inttoptr(args[0], fnty.as_pointer())
+            builder.call(f, [builder.inttoptr(a, dp) for a in args[1:]])
+            return context.get_dummy_value()
+
+        return sig, codegen
+
+
 @njit(cache=True, inline="always")
 def _friction(P: np.ndarray, i: int, v: float, vc: float) -> float:
     """Friction force of joint ``i`` at velocity ``v``: ``FV v + FS tanh(v / v_c)``, or
@@ -113,13 +140,24 @@ def _forward_dynamics(
     friction: bool,
     vc: float,
     row_out: int,
+    terms_fn: int,
+    terms: np.ndarray,
 ) -> bool:
     """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into workspace row ``row_out``
     (``friction`` False: without it; ``vc``: see ``_friction``; 0 gives
-    ``Robot.forward_dynamics``). False when A is not positive definite."""
+    ``Robot.forward_dynamics``). A and b + g from the generated model at address ``terms_fn``
+    (written into ``terms``, (nq + 1, nq), then copied into ``X``'s A rows and ``V_NLE`` row), or
+    from the chain kernels on ``P`` when it is 0. False when A is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
-    K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
+    if terms_fn != 0:
+        _call_terms(terms_fn, q.ctypes.data, qd.ctypes.data, terms.ctypes.data)
+        for i in range(n):
+            for j in range(n):
+                X[ra + i, j] = terms[i, j]
+            X[rv + K.V_NLE, i] = terms[n, i]
+    else:
+        K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
     if not K._cholesky(X, ra, rl, n):
         return False
     for i in range(n):
@@ -209,17 +247,22 @@ def zoh_predict(
     friction: bool,
     first: bool,
     n: int,
+    terms_fn: int,
+    terms: np.ndarray,
 ) -> bool:
     """``ZohCompensated``: the state and the reference at mid-period, written over the law's
     input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
     being applied (zero on the ``first`` tick). ``X`` keeps A, b + g at the unshifted state (the
-    disturbance compensation uses that A). False when A is not positive definite."""
+    disturbance compensation uses that A). ``terms_fn``, ``terms``: see ``_forward_dynamics``. False
+    when A is not positive definite."""
     rv = K.rows(n)[6]
     r0 = rv + K.V_T2
     for j in range(n):
         zst[Z_Q, j] = s[j]
         zst[Z_QD, j] = s[n + j]
-    if not _forward_dynamics(P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, 0.0, r0):
+    if not _forward_dynamics(
+        P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, 0.0, r0, terms_fn, terms
+    ):
         return False
     for j in range(n):
         a = 0.0 if first else X[r0, j]
@@ -247,13 +290,16 @@ def observer_update(
     midpoint: bool,
     Xprev: np.ndarray,
     reuse: bool,
+    terms_fn: int,
+    terms: np.ndarray,
 ) -> bool:
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
     (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
     ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
     Cholesky factor) and b + g of this model at the estimate the prediction starts from (the
     law's, or the zero-order-hold prediction's, workspace of the previous tick), so the first
-    forward dynamics is one solve. False when A(q) is not positive definite."""
+    forward dynamics is one solve. ``terms_fn``, ``terms``: see ``_forward_dynamics``. False when
+    A(q) is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     if reuse:
@@ -266,7 +312,9 @@ def observer_update(
             st[O_A0, i] = Xprev[rr, i]
     else:
         r0 = rv + K.V_T0
-        if not _forward_dynamics(P, X, st[O_Q], st[O_QD], tau_prev, friction, 0.0, r0):
+        if not _forward_dynamics(
+            P, X, st[O_Q], st[O_QD], tau_prev, friction, 0.0, r0, terms_fn, terms
+        ):
             return False
         for i in range(n):
             st[O_A0, i] = X[r0, i]
@@ -276,7 +324,9 @@ def observer_update(
             a0 = st[O_A0, i]
             st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
             st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
-        if not _forward_dynamics(P, X, st[O_QM], st[O_QDM], tau_prev, friction, 0.0, r1):
+        if not _forward_dynamics(
+            P, X, st[O_QM], st[O_QDM], tau_prev, friction, 0.0, r1, terms_fn, terms
+        ):
             return False
         for i in range(n):
             am = X[r1, i]
@@ -335,10 +385,13 @@ def chain_rk4(
     h: float,
     nstep: int,
     vc: float,
+    terms_fn: int,
+    terms: np.ndarray,
 ) -> int:
     """``nstep`` classical RK4 steps of ``h`` [s] under ``tau`` [N, N·m] held constant; ``q``,
     ``qd`` updated in place (the stages of ``PinocchioPlant``). ``X``: a workspace
-    (``kernels.workspace(nq)``) used as scratch; ``vc``: Coulomb smoothing velocity. Returns
+    (``kernels.workspace(nq)``) used as scratch; ``vc``: Coulomb smoothing velocity; ``terms_fn``,
+    ``terms``: see ``_forward_dynamics``. Returns
     ``kernels.OK``, or ``kernels.NOT_PD`` when A(q) is not positive definite."""
     n = P.shape[0] - 1
     rv = K.rows(n)[6]
@@ -349,24 +402,24 @@ def chain_rk4(
     hh = 0.5 * h
     h6 = h / 6.0
     for _ in range(nstep):
-        if not _forward_dynamics(P, X, q, qd, tau, True, vc, r1):
+        if not _forward_dynamics(P, X, q, qd, tau, True, vc, r1, terms_fn, terms):
             return K.NOT_PD
         for i in range(n):
             X[rv2, i] = qd[i] + hh * X[r1, i]
             qs[i] = q[i] + hh * qd[i]
             vs[i] = X[rv2, i]
-        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r2):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r2, terms_fn, terms):
             return K.NOT_PD
         for i in range(n):
             X[rv3, i] = qd[i] + hh * X[r2, i]
             qs[i] = q[i] + hh * X[rv2, i]
             vs[i] = X[rv3, i]
-        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r3):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r3, terms_fn, terms):
             return K.NOT_PD
         for i in range(n):
             vs[i] = qd[i] + h * X[r3, i]
             qs[i] = q[i] + h * X[rv3, i]
-        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r4):
+        if not _forward_dynamics(P, X, qs, vs, tau, True, vc, r4, terms_fn, terms):
             return K.NOT_PD
         for i in range(n):
             q[i] += h6 * (qd[i] + 2.0 * (X[rv2, i] + X[rv3, i]) + vs[i])
@@ -382,7 +435,7 @@ def chain_rk4(
 def run_loop(
     n_ticks: int, law_step_at: int, law_address: int, nk: int,
     plant_kind: int, mj_step_fn: int, m_address: int, d_address: int, qpos: np.ndarray, qvel: np.ndarray, actuation: np.ndarray, qpos_adr: np.ndarray, dof_adr: np.ndarray,
-    act_idx: np.ndarray, nstep: int, plant_P: np.ndarray, plant_ws: np.ndarray, plant_q: np.ndarray, plant_qd: np.ndarray, plant_h: float, plant_vc: float,
+    act_idx: np.ndarray, nstep: int, plant_P: np.ndarray, plant_ws: np.ndarray, plant_q: np.ndarray, plant_qd: np.ndarray, plant_h: float, plant_vc: float, plant_terms_fn: int, plant_terms: np.ndarray,
     kin_P: np.ndarray,
     sensor_kind: int, sigma: np.ndarray, quant_step: np.ndarray, quantized: np.ndarray, noise: np.ndarray, noisy: bool, has_filter: bool, fb: np.ndarray, fa: np.ndarray, z1: np.ndarray, z2: np.ndarray, qd0: np.ndarray,
     q_prev: np.ndarray, period: float,
@@ -390,8 +443,8 @@ def run_loop(
     log_q: np.ndarray, log_qd: np.ndarray, log_qm: np.ndarray, log_qdm: np.ndarray, log_tau: np.ndarray, log_tau_u: np.ndarray, log_nsat: np.ndarray, log_x: np.ndarray, log_xm: np.ndarray, log_D: np.ndarray, log_Dm: np.ndarray,
     log_e: np.ndarray, log_ct: np.ndarray,
     info: np.ndarray,
-    obs_kind: int, obs_P: np.ndarray, obs_ws: np.ndarray, obs_state: np.ndarray, obs_gain: np.ndarray, obs_tau_prev: np.ndarray, obs_limit: np.ndarray, obs_opts: np.ndarray,
-    zoh_opts: np.ndarray, zoh_P: np.ndarray, zoh_ws: np.ndarray, zoh_state: np.ndarray, zoh_tau_prev: np.ndarray,
+    obs_kind: int, obs_P: np.ndarray, obs_ws: np.ndarray, obs_terms_fn: int, obs_terms: np.ndarray, obs_state: np.ndarray, obs_gain: np.ndarray, obs_tau_prev: np.ndarray, obs_limit: np.ndarray, obs_opts: np.ndarray,
+    zoh_opts: np.ndarray, zoh_P: np.ndarray, zoh_ws: np.ndarray, zoh_terms_fn: int, zoh_terms: np.ndarray, zoh_state: np.ndarray, zoh_tau_prev: np.ndarray,
     guard_opts: np.ndarray, guard_P: np.ndarray, guard_ws: np.ndarray, guard_qhold: np.ndarray, guard_limit: np.ndarray, guard_out: np.ndarray, log_holding: np.ndarray,
 ) -> int:  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
@@ -508,6 +561,7 @@ def run_loop(
                         obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                         obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
                         obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
+                        obs_terms_fn, obs_terms,
                     )  # fmt: skip
                     if not ok_obs:
                         info[I_LAW_STATUS] = K.NOT_PD
@@ -517,7 +571,8 @@ def run_loop(
                     s[n + j] = obs_state[O_QD, j]
             if zoh:
                 ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
-                                     zoh_opts[ZO_FRICTION] != 0.0, k == 0, n)  # fmt: skip
+                                     zoh_opts[ZO_FRICTION] != 0.0, k == 0, n, zoh_terms_fn,
+                                     zoh_terms)  # fmt: skip
                 if not ok_zoh:
                     info[I_LAW_STATUS] = K.NOT_PD
                     break
@@ -584,7 +639,8 @@ def run_loop(
             for _ in range(nstep):
                 _call_mj_step(mj_step_fn, m_address, d_address)
         else:
-            st = chain_rk4(plant_P, plant_ws, plant_q, plant_qd, tau, plant_h, nstep, plant_vc)
+            st = chain_rk4(plant_P, plant_ws, plant_q, plant_qd, tau, plant_h, nstep, plant_vc,
+                            plant_terms_fn, plant_terms)  # fmt: skip
             if st != K.OK:
                 info[I_PLANT_STATUS] = st
                 break

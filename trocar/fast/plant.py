@@ -3,11 +3,12 @@
 
 Same model (the published parameters as given, rotor inertias on the diagonal of A, viscous
 friction ``FV q̇`` and Coulomb friction ``FS tanh(q̇ / v_c)``), same classical Runge–Kutta 4 with
-the same stages, but the acceleration ``q̈ = A⁻¹ (τ − friction − (b + g))`` comes from
-``trocar.fast.kernels.chain_terms`` (CRBA and RNEA in the base frame) and a Cholesky solve in
-place, instead of ``pin.aba`` from Python: the whole sub-stepping of a control period is one
-compiled call with no allocation. The two agree to round-off per step (CRBA + Cholesky against
-ABA: ~1e-14 relative), which over a run stays far below any metric's resolution (tests/fast).
+the same stages, but the acceleration ``q̈ = A⁻¹ (τ − friction − (b + g))`` comes from the
+robot's generated dynamics (``trocar.fast.generated``; or ``trocar.fast.kernels.chain_dynamics``,
+CRBA and RNEA in the base frame, when it is turned off) and a Cholesky solve in place, instead of
+``pin.aba`` from Python: the whole sub-stepping of a control period is one compiled call with no
+allocation. The two agree to round-off per step (against ABA: ~1e-14 relative), which over a run
+stays far below any metric's resolution (tests/fast).
 
 ``trocar.fast.loop_kernels.chain_rk4`` is also what ``trocar.fast.loop.simulate_fast`` calls inside its compiled loop.
 """
@@ -18,6 +19,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from trocar.errors import NotPositiveDefiniteError
+from trocar.fast.generated import describe
 from trocar.robot.protocol import Robot
 from trocar.sim.plant import Plant, PlantState, robot_provenance
 from trocar.validate import number
@@ -59,6 +61,16 @@ class FastChainPlant(Plant):
         from trocar.fast.loop_kernels import chain_rk4
 
         self._rk4 = chain_rk4
+        self._terms: tuple[int, np.ndarray] | None = None
+
+    def dynamics_terms(self) -> tuple[int, np.ndarray]:
+        """(address, scratch): the generated dynamics of this robot that the RK4 stages call
+        (``trocar.fast.generated``; address 0: the chain kernels), resolved on first use."""
+        if self._terms is None:
+            from trocar.fast.generated import dynamics_terms_address
+
+            self._terms = (dynamics_terms_address(self.robot), np.zeros((self.nq + 1, self.nq)))
+        return self._terms
 
     @property
     def dt(self) -> float:
@@ -84,9 +96,10 @@ class FastChainPlant(Plant):
     def step(self, tau: ArrayLike, duration: float) -> None:
         tau = np.ascontiguousarray(self._check_tau(tau), dtype=np.float64)
         n = self._substeps(duration)
+        fn, terms = self.dynamics_terms()
         status = self._rk4(
             self.parameters, self.workspace, self.q, self.qd, tau, self._dt, n,
-            self.coulomb_velocity,
+            self.coulomb_velocity, fn, terms,
         )  # fmt: skip
         self._steps += n
         if status != 0:
@@ -102,7 +115,9 @@ class FastChainPlant(Plant):
             "class": "FastChainPlant",
             "dt_s": self._dt,
             "integrator": "rk4",
-            "forward_dynamics": "CRBA + RNEA (trocar.fast kernels), Cholesky solve",
+            "forward_dynamics": (
+                f"A and b + g from the {describe(self.dynamics_terms()[0])}, Cholesky solve"
+            ),
             "friction": "FV*qd + FS*tanh(qd/coulomb_velocity)",
             "coulomb_velocity": self.coulomb_velocity,
             **robot_provenance(self.robot),

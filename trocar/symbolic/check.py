@@ -84,6 +84,7 @@ class CModel:
             "gravity": ((nq,), 1),
             "coriolis": ((nq,), 2),
             "friction": ((nq,), 1),
+            "dynamics_terms": ((nq + 1, nq), 2),
             "regressor": ((nq, nb), 3),
         }
 
@@ -145,6 +146,10 @@ def compare_with_pinocchio(
             "coriolis": (model.coriolis(q, qd), robot.coriolis_centrifugal(q, qd)),
             "inverse_dynamics": (model.inverse_dynamics(q, qd, qdd), tau),
             "friction": (model.friction(qd), robot.friction(qd)),
+            "dynamics_terms": (
+                model.dynamics_terms(q, qd),
+                np.vstack([robot.mass_matrix(q), robot.nonlinear_effects(q, qd)]),
+            ),
             "tip_position": (model.tip_position(q), robot.tip_position(q)),
             "tip_jacobian": (model.tip_jacobian(q), robot.tip_jacobian(q)),
             "tip_bias_acceleration": (

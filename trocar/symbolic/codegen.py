@@ -142,6 +142,22 @@ def python_module(
         lines += [f'    """{fn.doc}"""']
         lines += [f"    out = np.empty({fn.shape!r})", f"    {fn.name}_into({args}, out)"]
         lines += ["    return out", ""]
+    if numba and any(fn.name == "dynamics_terms" for fn in functions):
+        lines += [
+            "",
+            "from numba import carray, cfunc, types  # noqa: E402",
+            "",
+            "_F64P = types.CPointer(types.float64)",
+            "",
+            "",
+            "@cfunc(types.void(_F64P, _F64P, _F64P), cache=True)",
+            "def dynamics_terms_at(q, qd, out):",
+            '    """``dynamics_terms_into`` on raw pointers (q, q̇: NQ doubles; out: (NQ + 1) × NQ,',
+            "    row-major): the C entry point that trocar.fast's compiled loop calls by its",
+            '    address (``dynamics_terms_at.address``)."""',
+            "    dynamics_terms_into(carray(q, (NQ,)), carray(qd, (NQ,)), carray(out, (NQ + 1, NQ)))",
+            "",
+        ]
     lines += [
         "",
         "def base_parameters():",

@@ -5,7 +5,9 @@ Writes, for a robot named NAME:
 - ``NAME_model.py`` (NumPy), ``NAME_model_numba.py`` (numba, ``njit``), ``NAME_model.h`` and
   ``NAME_model.c`` (C99), each with ``inverse_dynamics``, ``inertia_matrix``, ``gravity``,
   ``coriolis``, ``friction``, ``tip_position``, ``tip_jacobian``, ``tip_bias_acceleration``,
-  ``link_transforms``, ``regressor`` and ``base_parameters``;
+  ``link_transforms``, ``dynamics_terms`` (A and b + g at once, for a forward dynamics),
+  ``regressor`` and ``base_parameters``; the numba module also has ``dynamics_terms_at``, a C
+  entry point of ``dynamics_terms`` that ``trocar.fast``'s compiled loop calls by address;
 - ``NAME_model.md`` and ``NAME_model.tex``: the geometry, the base parameters with their
   expressions, the operation counts;
 - ``NAME_model.json``: the same numbers, machine-readable.
@@ -97,6 +99,7 @@ def build(robot: Robot) -> SymbolicModel:
         "gravity",
         "coriolis",
         "friction",
+        "dynamics_terms",
     ):
         t = time.perf_counter()
         functions.append(getattr(models, name)())

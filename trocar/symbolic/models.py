@@ -365,10 +365,40 @@ class Models:
 
     def inertia_matrix(self) -> Function:
         """A(q) by composite links: the composite body j..n in frame j, ``transfer_inertia``."""
+        prog = Program(self.chain.reserved_names())
+        A = self._inertia_matrix(prog, self._frames(prog))
+        n = self.n
+        return prog.function(
+            "inertia_matrix",
+            "A(q): joint-space inertia, rotor inertias included, symmetric (nq, nq) [kg, kg·m²].",
+            ("q",),
+            (n, n),
+            [A[i][k] for i in range(n) for k in range(n)],
+        )
+
+    def dynamics_terms(self) -> Function:
+        """A(q) and b(q, q̇) + g(q) in one program: what a forward dynamics needs, with the
+        joint frames (their sines and cosines) computed once for both."""
+        prog = Program(self.chain.reserved_names())
+        frames = self._frames(prog)
+        A = self._inertia_matrix(prog, frames)
+        w, wd, vd = self._forward(prog, frames, qdd=False)
+        wrenches = [self._link_wrench(prog, j, w[j], wd[j], vd[j]) for j in range(1, self.n + 1)]
+        h = self._backward(prog, frames, wrenches)
+        n = self.n
+        return prog.function(
+            "dynamics_terms",
+            "Rows 0..nq-1: A(q) (``inertia_matrix``); row nq: b(q, q̇) + g(q) (``coriolis`` + "
+            "``gravity``; no friction), (nq + 1, nq) [kg, kg·m²; N, N·m].",
+            ("q", "qd"),
+            (n + 1, n),
+            [A[i][k] for i in range(n) for k in range(n)] + list(h),
+        )
+
+    def _inertia_matrix(self, prog: Program, frames: Sequence) -> list[list[sp.Expr]]:
+        """A(q) as nested lists, its composite-link assignments added to ``prog``."""
         c = self.chain
         n = self.n
-        prog = Program(c.reserved_names())
-        frames = self._frames(prog)
         comp: list = [None] * (n + 2)
         for j in range(n, 0, -1):
             J = _sym3([c.nominal(k, j) for k in ("XX", "XY", "XZ", "YY", "YZ", "ZZ")])
@@ -406,14 +436,7 @@ class Models:
                 f = f_new
                 A[i - 1][j - 1] = f[2] if c.joints[i - 1].prismatic else m[2]
                 A[j - 1][i - 1] = A[i - 1][j - 1]
-        out = [A[i][k] for i in range(n) for k in range(n)]
-        return prog.function(
-            "inertia_matrix",
-            "A(q): joint-space inertia, rotor inertias included, symmetric (nq, nq) [kg, kg·m²].",
-            ("q",),
-            (n, n),
-            out,
-        )
+        return A
 
     # -- identification model ----------------------------------------------------------------
     def regressor(self, columns: Sequence[tuple[int, str]]) -> Function:
