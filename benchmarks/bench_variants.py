@@ -5,9 +5,11 @@ Per variant (the best laws with their observer and disturbance compensation, and
 
 - compiled step: median of the in-loop kernel time (``log.compute_time_s``: the observer, the law
   and the compensation, read with ``clock_gettime`` inside the compiled loop) over a whole helix,
-  the median of five such runs;
+  the median of five such runs, taken round-robin over the variants (``--rounds``);
 - straightforward step: the same median from ``trocar.sim.simulate`` (Python objects, Pinocchio);
-- ratios: compiled / compiled eq. (15) (target ≤ 2), straightforward / compiled (target ≥ 20).
+- ratios: compiled / compiled eq. (15) (target ≤ 2), straightforward / compiled (target ≥ 20);
+- the same compiled step with the forward dynamics on the chain kernels instead of the robot's
+  generated model (``TROCAR_GENERATED_DYNAMICS=0``, ``trocar.fast.generated``), in the same run.
 
 Campaign: a sample of the best law's runs (seeds × paths × conditions, the Pinocchio plant at the
 reference 0.1 ms RK4) timed on the compiled and on the straightforward loop, in this process;
@@ -24,6 +26,7 @@ prints the wall time and runs per minute, measured, not extrapolated.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 import time
@@ -43,17 +46,50 @@ VARIANTS = (
 )  # fmt: skip
 
 
-def step_times(config, slow_duration: float):
+@contextlib.contextmanager
+def generated_dynamics(on: bool):
+    """The compiled loop's forward dynamics on the generated model (on) or on the chain kernels
+    (off) inside the block (``trocar.fast.generated``'s switch)."""
+    from trocar.fast.generated import ENVIRONMENT
+
+    old = os.environ.get(ENVIRONMENT)
+    os.environ[ENVIRONMENT] = "1" if on else "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            del os.environ[ENVIRONMENT]
+        else:
+            os.environ[ENVIRONMENT] = old
+
+
+def step_times(configs, slow_duration: float, rounds: int = 5):
+    """Per configuration: (compiled on the generated dynamics, compiled on the chain kernels,
+    straightforward) median step [s]. The compiled runs go round-robin over the configurations
+    and the two dynamics, ``rounds`` times, so that a change in the machine's load spreads over
+    all of them instead of falling on one row; each value is the median of the rounds' medians."""
     from dataclasses import replace
 
     from trocar.experiment import run_experiment
 
-    # the compiled helix is cheap: the median of 5 runs' medians (the machine is shared)
-    fast = [
-        np.median(run_experiment(replace(config, fast=True)).log.compute_time_s) for _ in range(5)
-    ]
-    slow = run_experiment(replace(config, duration=slow_duration))
-    return float(np.median(fast)), float(np.median(slow.log.compute_time_s))
+    fast = [{True: [], False: []} for _ in configs]
+    for _ in range(rounds):
+        for i, config in enumerate(configs):
+            for on in (True, False):
+                with generated_dynamics(on):
+                    log = run_experiment(replace(config, fast=True)).log
+                fast[i][on].append(float(np.median(log.compute_time_s)))
+    out = []
+    for i, config in enumerate(configs):
+        slow = run_experiment(replace(config, duration=slow_duration))
+        out.append(
+            (
+                float(np.median(fast[i][True])),
+                float(np.median(fast[i][False])),
+                float(np.median(slow.log.compute_time_s)),
+            )
+        )
+    return out
 
 
 def campaign_sample(n: int):
@@ -95,31 +131,46 @@ def main() -> int:
     ap.add_argument("--campaign", type=int, default=0, help="also run a campaign of N runs")
     ap.add_argument("--slow-duration", type=float, default=1.0,
                     help="simulated seconds of the straightforward step timing")  # fmt: skip
+    ap.add_argument("--rounds", type=int, default=5,
+                    help="round-robin rounds of the compiled step timings")  # fmt: skip
     args = ap.parse_args()
-    from trocar.experiment import RunConfig
+    from dataclasses import replace
+
+    from trocar.experiment import RunConfig, run_experiment
 
     print(f"law variants, compiled vs straightforward; {os.cpu_count()} CPUs, load "
           f"{os.getloadavg()[0]:.2f}")  # fmt: skip
     base = RunConfig(path="helix", noise="noisy+filter", seed=0)
-    rows = []
-    for name, opts in VARIANTS:
-        fast, slow = step_times(RunConfig(**{**base.as_dict(), **opts}), args.slow_duration)
-        rows.append((name, fast, slow))
-    eq15 = rows[0][1]
-    print(f"{'variant':<34}{'compiled µs':>12}{'/ eq.(15)':>10}{'python µs':>11}{'speed-up':>10}")
-    for name, fast, slow in rows:
-        print(f"{name:<34}{fast * 1e6:>12.1f}{fast / eq15:>10.2f}{slow * 1e6:>11.0f}"
-              f"{slow / fast:>10.0f}")  # fmt: skip
+    configs = [RunConfig(**{**base.as_dict(), **opts}) for _, opts in VARIANTS]
+    for config in configs:  # load (or compile) every kernel before any timing
+        run_experiment(replace(config, fast=True, duration=0.05))
+    times = step_times(configs, args.slow_duration, rounds=args.rounds)
+    rows = [(name, *t) for (name, _), t in zip(VARIANTS, times, strict=True)]
+    eq15, eq15_chain = rows[0][1], rows[0][2]
+    print("compiled: the observer's, zero-order hold's and plant's forward dynamics on the robot's "
+          "generated model;\nchain kernels: the same loop with TROCAR_GENERATED_DYNAMICS=0 "
+          "(interleaved runs)")  # fmt: skip
+    print(f"{'variant':<34}{'compiled µs':>12}{'/ eq.(15)':>10}{'chain µs':>10}{'/ eq.(15)':>10}"
+          f"{'python µs':>11}{'speed-up':>10}")  # fmt: skip
+    for name, fast, chain, slow in rows:
+        print(f"{name:<34}{fast * 1e6:>12.2f}{fast / eq15:>10.2f}{chain * 1e6:>10.2f}"
+              f"{chain / eq15_chain:>10.2f}{slow * 1e6:>11.0f}{slow / fast:>10.0f}")  # fmt: skip
     sample = campaign_sample(args.sample)
     time_runs(sample[:1], True)  # compile / load the kernels outside the timing
     fast_wall = time_runs(sample, True)
+    with generated_dynamics(False):
+        time_runs(sample[:1], True)
+        chain_wall = time_runs(sample, True)
     slow_wall = time_runs(sample, False)
     cores = os.cpu_count() or 1
     per_run_fast, per_run_slow = fast_wall / args.sample, slow_wall / args.sample
+    per_run_chain = chain_wall / args.sample
     print(
         f"\ncampaign sample (hierarchical+observer, noise + filter, ±20 % / breathing, 3 paths, "
         f"Pinocchio plant 0.1 ms RK4): {args.sample} runs\n"
         f"  compiled loop: {per_run_fast:.2f} s per run, {60 / per_run_fast:.1f} runs/min per core\n"
+        f"  compiled loop on the chain kernels: {per_run_chain:.2f} s per run "
+        f"({per_run_chain / per_run_fast:.2f}x the generated dynamics')\n"
         f"  straightforward loop: {per_run_slow:.1f} s per run, "
         f"{60 / per_run_slow:.2f} runs/min per core\n"
         f"  ratio {per_run_slow / per_run_fast:.0f}x; 1000 runs on {cores} cores: "

@@ -69,7 +69,7 @@ class FastChainPlant(Plant):
         if self._terms is None:
             from trocar.fast.generated import dynamics_terms_address
 
-            self._terms = (dynamics_terms_address(self.robot), np.zeros((self.nq + 1, self.nq)))
+            self._terms = (dynamics_terms_address(self.robot), np.zeros((self.nq + 2, self.nq)))
         return self._terms
 
     @property

@@ -37,17 +37,23 @@ def _cholesky(X: np.ndarray, ra: int, rl: int, n: int) -> bool:
 @njit(cache=True, inline="always")
 def _cho_solve(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: int) -> None:
     """Solve ``L Lᵀ y = x`` in place, L the factor at rows ``rl``; element i of x is
-    ``X[r0 + i·dr, c0 + i·dc]`` (a column: dr = 1, dc = 0; a row: dr = 0, dc = 1)."""
+    ``X[r0 + i·dr, c0 + i·dc]`` (a column: dr = 1, dc = 0; a row: dr = 0, dc = 1).
+
+    Each step multiplies by ``1 / L_ii`` instead of dividing by it: the reciprocals do not depend
+    on the running sums, so the processor computes them ahead, and the chain of dependent
+    operations holds multiplications only (a division's latency is several multiplications';
+    on D2M2's forward dynamics this took the solve from about half of the generated model's
+    cost to a fifth). The result differs from the division's by at most an ulp per step."""
     for i in range(n):
         s = X[r0 + i * dr, c0 + i * dc]
         for k in range(i):
             s -= X[rl + i, k] * X[r0 + k * dr, c0 + k * dc]
-        X[r0 + i * dr, c0 + i * dc] = s / X[rl + i, i]
+        X[r0 + i * dr, c0 + i * dc] = s * (1.0 / X[rl + i, i])
     for i in range(n - 1, -1, -1):
         s = X[r0 + i * dr, c0 + i * dc]
         for k in range(i + 1, n):
             s -= X[rl + k, i] * X[r0 + k * dr, c0 + k * dc]
-        X[r0 + i * dr, c0 + i * dc] = s / X[rl + i, i]
+        X[r0 + i * dr, c0 + i * dc] = s * (1.0 / X[rl + i, i])
 
 
 @njit(cache=True)
