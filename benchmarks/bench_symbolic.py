@@ -5,7 +5,7 @@ fast kernels, measured in one run, for D2M2 and the Panda.
   (interpreter start, sympy import, every model, every file; target ≤ 30 s for D2M2), then the same
   with ``--compile --check 100`` (C compiled with -Wall -Wextra -Werror, numpy and C checked
   against Pinocchio at 100 states: the worst error is printed);
-- speed: ``trocar.symbolic.bench`` (compiled loops; ratio of the generated inverse dynamics to the
+- speed: ``trocar.bench.symbolic`` (compiled loops; ratio of the generated inverse dynamics to the
   fast ``chain_dynamics``, target ≤ 2).
 
     .venv/bin/python benchmarks/bench_symbolic.py
@@ -20,7 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from trocar.symbolic.bench import bench_symbolic, format_symbolic
+from trocar.bench.symbolic import bench_symbolic, format_symbolic
 
 TROCAR = [sys.executable, "-m", "trocar"]
 

@@ -39,7 +39,7 @@ def test_symbolic_bad_input_is_one_line(tmp_path, capsys):
 
 
 def test_bench_symbolic_times_generated_and_fast_kernels_in_one_run():
-    from trocar.symbolic.bench import bench_symbolic, format_symbolic
+    from trocar.bench.symbolic import bench_symbolic, format_symbolic
 
     report = bench_symbolic("d2m2", calls=2000, repeats=1)
     assert set(report["per_call_ns"]) == set(report["ratio_to_fast_chain_dynamics"])

@@ -26,7 +26,8 @@ reference. ``bench_sweep``: runs per minute of the reference line through ``run_
 process and a process pool on every core.
 
 The parts: ``trocar.bench.control`` (the control step, ``StraightforwardDecoupling``),
-``trocar.bench.closed_loop`` and ``trocar.bench.sweep``.
+``trocar.bench.closed_loop``, ``trocar.bench.sweep`` and ``trocar.bench.symbolic`` (the generated
+model beside the fast kernels, ``trocar bench --symbolic``).
 """
 
 from __future__ import annotations

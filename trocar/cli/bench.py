@@ -94,7 +94,7 @@ def _bench(args: argparse.Namespace) -> int:
         if not args.json:
             print("\n" + bench.format_sweep(report["sweep"]))
     if args.symbolic:
-        from trocar.symbolic.bench import bench_symbolic, format_symbolic
+        from trocar.bench.symbolic import bench_symbolic, format_symbolic
 
         report["symbolic"] = bench_symbolic(args.robot)
         if not args.json:
