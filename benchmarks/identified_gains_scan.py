@@ -33,10 +33,13 @@ def gains(kp: float, kd: float, kp_trocar: float, kd_trocar: float) -> dict:
 
 
 VARIANTS = [
-    ("recommended", {}),
+    ("recommended", gains(3000.0, 60.0, 5000.0, 60.0)),
     ("kp1000/45 tr1000/45", gains(1000.0, 45.0, 1000.0, 45.0)),
     ("kp500/32 tr1000/45", gains(500.0, 32.0, 1000.0, 45.0)),
 ]
+"""Gain sets on ``recommended-identified``'s observer (tracking index 3, 2 Hz compensation);
+"recommended" is ``RECOMMENDED`` as it was when this scan was run (kp 3000 / kd 60, trocar
+kp 5000 / kd 60, with that same observer)."""
 
 
 def main() -> int:
@@ -45,7 +48,8 @@ def main() -> int:
     module, _ = compiled_model(nominal)
     excitation, _ = optimise_excitation(nominal, module, seed=0)
     runs = plan_campaign(
-        ["recommended"], paths=("line", "circle", "helix"), seeds=5, plants=("pinocchio", "mujoco"),
+        ["recommended-identified"], paths=("line", "circle", "helix"), seeds=5,
+        plants=("pinocchio", "mujoco"),
         placements=("reference", "x+5cm", "shallower 4cm"), motions=("fixed", "breathing"),
     )  # fmt: skip
     with tempfile.TemporaryDirectory() as tmp:

@@ -42,31 +42,43 @@ RECOMMENDED: dict[str, Any] = {
     "config": {
         "observer": "auto",
         "observer_compensation": True,
-        "observer_tracking_index": 3.0,
-        "observer_cutoff_hz": DEFAULT_OBSERVER_CUTOFF_HZ,
+        "observer_tracking_index": 1.0,
+        "observer_cutoff_hz": 3.0,
         "settle_s": 1.0,
     },
     "options": {
         "friction_compensation": True,
-        "kd": [60.0, 60.0, 60.0],
-        "kp_trocar": [5000.0, 5000.0],
-        "kd_trocar": [60.0, 60.0],
+        "kp": [2000.0, 2000.0, 2000.0],
+        "kd": [50.0, 50.0, 50.0],
+        "kp_trocar": [2000.0, 2000.0],
+        "kd_trocar": [50.0, 50.0],
     },
 }
 """What ``--law recommended`` runs (``law_variant``): the hierarchical law with the model-based
-observer and its disturbance compensation (``+dob``), a faster observer (tracking index 3 instead
-of 0.1), a better damped task (kd 60 instead of 25: ζ ≈ 0.55) and a stiffer trocar task (kp 5000,
-kd 60), engaged 1 s before the path (the hold lets the observer settle on the model error). Tuned on
-seeds 0–1, measured on seeds 100–119 (docs/results/campaign/), max(e, D): noise, both plants × 7
-trocar placements × fixed/breathing × 3 paths (1680 runs): median 0.089 mm, p99 0.120 mm, worst
-0.130 mm (the defaults' best, ``hierarchical+dob``: p99 0.164, worst 0.226); ±20 % per-link model
-errors on the nominal model (60 runs): worst 0.166 mm (defaults: 1.19 mm); on the identified
-model: worst 0.118 mm."""
+observer and its disturbance compensation (``+dob``), an observer of tracking index 1 (instead of
+0.1) whose disturbance estimate is compensated through a 3 Hz low-pass (instead of 2 Hz), task and
+trocar gains kp 2000, kd 50 (ζ ≈ 0.56), engaged 1 s before the path (the hold lets the observer
+settle on the model error). The trade it makes: a softer loop lets in less encoder noise, the
+nominal model's error (MuJoCo runs the consistent repair of the published parameters) needs a
+faster compensation, and a faster one lets noise in again; ``benchmarks/campaign_tuning_scan.py``
+(docs/results/campaign/tuning_scan.txt) measures the neighbours on seeds 0–4. Measured on seeds
+100–119 (docs/results/campaign/recommended/), max(e, D): noise, both plants × 7 trocar placements ×
+fixed/breathing × 3 paths (1680 runs): median 0.085 mm, p99 0.112 mm, worst 0.128 mm (the previous
+choice — tracking index 3, 2 Hz, kp 3000 / kd 60, trocar kp 5000 / kd 60 —: p99 0.120, worst 0.130;
+the defaults' best, ``hierarchical+dob``: p99 0.164, worst 0.226); ±20 % per-link model errors on
+the nominal model (60 runs): worst 0.201 mm (previous 0.166; defaults 1.19 mm); on the identified
+model: worst 0.105 mm (previous 0.118)."""
 
 
 RECOMMENDED_IDENTIFIED: dict[str, Any] = {
-    "law": RECOMMENDED["law"],
-    "config": dict(RECOMMENDED["config"]),
+    "law": "hierarchical",
+    "config": {
+        "observer": "auto",
+        "observer_compensation": True,
+        "observer_tracking_index": 3.0,
+        "observer_cutoff_hz": DEFAULT_OBSERVER_CUTOFF_HZ,
+        "settle_s": 1.0,
+    },
     "options": {
         "friction_compensation": True,
         "kp": [1000.0, 1000.0, 1000.0],
@@ -75,17 +87,18 @@ RECOMMENDED_IDENTIFIED: dict[str, Any] = {
         "kd_trocar": [45.0, 45.0],
     },
 }
-"""What ``--law recommended-identified`` runs: ``RECOMMENDED`` with softer task gains (kp 1000,
-kd 45: ζ ≈ 0.71; trocar kp 1000, kd 45), for a controller on an *identified* model
+"""What ``--law recommended-identified`` runs: the hierarchical law with its observer (tracking
+index 3) and disturbance compensation (2 Hz) and soft task gains (kp 1000, kd 45: ζ ≈ 0.71;
+trocar kp 1000, kd 45), for a controller on an *identified* model
 (``trocar identify``, ``--controller-robot FILE``). With the model error gone, the loop's
 bandwidth mostly lets encoder noise in, so a softer one is better: on the models identified from
 10 s of noisy excitation of 20 random ±20 % per-link plants (draws 100–119, 3 paths, 60 runs)
-max(e, D) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED`` there: worst 0.118 mm). On the
+max(e, D) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED`` there: worst 0.105 mm). On the
 nominal model it is the wrong choice — the model error needs ``RECOMMENDED``'s stiffer loop:
 noise group (1680 runs) p99 0.167 mm, ±20 % errors worst 0.388 mm
 (docs/results/campaign/recommended_identified/). Chosen on seeds 0–4: on a 180-run noise subset
 with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0.112 mm against
-0.116 (``RECOMMENDED``) and 0.189 (kp 500: its tail where the published parameters, which are not
+0.116 (the previous ``RECOMMENDED``: kp 3000 / kd 60, trocar kp 5000 / kd 60) and 0.189 (kp 500: its tail where the published parameters, which are not
 physically consistent, differ most from the consistent identified model;
 ``benchmarks/identified_gains_scan.py``, docs/results/campaign/identified_gains_scan.txt)."""
 

@@ -109,10 +109,11 @@ def test_recommended_identified_is_the_same_law_with_a_softer_loop():
     v = law_variant("recommended-identified")
     r = law_variant("recommended")
     assert v["law"] == r["law"] and v["law_options"] == RECOMMENDED_IDENTIFIED["options"]
-    assert {k: v[k] for k in RECOMMENDED["config"]} == RECOMMENDED["config"]
+    assert {k: v[k] for k in RECOMMENDED_IDENTIFIED["config"]} == RECOMMENDED_IDENTIFIED["config"]
+    assert v["observer_compensation"] and r["observer_compensation"]
     law = RunConfig(**v).law_options
-    assert max(law["kp_trocar"]) < max(RECOMMENDED["options"]["kp_trocar"])
-    assert max(law["kd"]) < max(RECOMMENDED["options"]["kd"])
+    for gain in ("kp", "kd", "kp_trocar", "kd_trocar"):
+        assert max(law[gain]) < max(RECOMMENDED["options"][gain])
 
 
 def test_placements_are_reachable_on_d2m2():

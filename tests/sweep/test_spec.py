@@ -256,12 +256,29 @@ def test_example_sweep_files_are_valid():
 
 
 # Keys and derived seeds of the example files as stored results hold them (computed before the
-# sweep parameters were derived from the RunConfig declarations): they must never change.
+# sweep parameters were derived from the RunConfig declarations): they must never change while a
+# file's settings stay. sweep_campaign.toml's were taken again when its settings followed the
+# retuned RECOMMENDED (test_the_campaign_example_runs_the_recommended_settings).
 STORED_KEYS = {
     "sweep_alpha.toml": ("e9b4d38d54e57256", "8ccc1ac8c2c7e99a", 3859855026, 4076654496),
-    "sweep_campaign.toml": ("735cf9968ac2c674", "759015a08e4529f9", 100, 119),
+    "sweep_campaign.toml": ("dc51d5830ba73d36", "39f6dabe947ac8ae", 100, 119),
     "sweep_robustness.toml": ("17d25d7f676f79bf", "49192624925b66e6", 2718559608, 2979563979),
 }
+
+
+def test_the_campaign_example_runs_the_recommended_settings():
+    """examples/sweep_campaign.toml copies RECOMMENDED (a sweep file cannot name it): every run
+    has its law, options and run settings."""
+    from pathlib import Path
+
+    from trocar.experiment import RECOMMENDED, law_variant
+
+    spec = load_sweep(Path(__file__).parents[2] / "examples" / "sweep_campaign.toml")
+    recommended = law_variant("recommended")
+    for run in spec.runs()[::97]:
+        c = run.config
+        assert c.law == RECOMMENDED["law"] and c.law_options == recommended["law_options"]
+        assert {k: getattr(c, k) for k in RECOMMENDED["config"]} == RECOMMENDED["config"]
 
 
 @pytest.mark.parametrize("name", sorted(STORED_KEYS))
