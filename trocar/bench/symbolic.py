@@ -4,7 +4,9 @@ Each entry point is called ``calls`` times from inside a compiled loop (no Pytho
 on either side; the joint positions move a little every call so that nothing is hoisted out of
 the loop), ``repeats`` times; the medians per call [ns] and their ratios come from the same run.
 The fast kernel ``chain_dynamics`` computes A (CRBA), b + g (RNEA) and g in one pass: it is set
-against the generated inverse dynamics alone and against the generated A, b and g together.
+against the generated inverse dynamics alone, against the generated A, b and g together, and
+against ``dynamics_terms`` (A and b + g in one program: what the compiled loop's forward dynamics
+calls).
 """
 
 from __future__ import annotations
@@ -126,6 +128,8 @@ def bench_symbolic(
         mod.regressor_into(q, qd, qdd, np.zeros((n, len(model.base.parameters))))
         compile_s = time.perf_counter() - t
         Y = np.zeros((n, len(model.base.parameters)))
+        AH = np.zeros((n + 1, n))
+        mod.dynamics_terms_into(q, qd, AH)
         timings = {
             "generated inverse_dynamics": _median_ns(
                 lambda c: _loop_qqdqdd(mod.inverse_dynamics_into, q, qd, qdd, out_n, c),
@@ -141,6 +145,9 @@ def bench_symbolic(
                 ),
                 calls,
                 repeats,
+            ),
+            "generated dynamics_terms (A, b+g)": _median_ns(
+                lambda c: _loop_qqd(mod.dynamics_terms_into, q, qd, AH, c), calls, repeats
             ),
             "generated regressor": _median_ns(
                 lambda c: _loop_qqdqdd(mod.regressor_into, q, qd, qdd, Y, c), calls, repeats
