@@ -72,3 +72,26 @@ def test_the_chain_plant_names_its_dynamics(chain7, monkeypatch):
     assert "generated" in FastChainPlant(chain7).describe()["forward_dynamics"]
     monkeypatch.setenv(ENVIRONMENT, "0")
     assert "chain kernels" in FastChainPlant(chain7).describe()["forward_dynamics"]
+
+
+def test_a_cache_that_cannot_be_written_falls_back_on_the_chain_kernels(monkeypatch):
+    """The generated model cannot be written (here: the cache refuses with PermissionError): a
+    warning that names the cache folder and says how to fix it, address 0 (the chain kernels), and
+    the run goes on, its log saying which dynamics ran."""
+    import trocar
+    import trocar.symbolic.cache as cache
+    from trocar.experiment import RunConfig, run_experiment
+    from trocar.fast.generated import GeneratedDynamicsWarning
+
+    def refuse(robot, numba=True):
+        raise PermissionError(13, "Permission denied", str(cache.cache_folder(robot)))
+
+    monkeypatch.setattr(cache, "compiled_model", refuse)
+    robot = trocar.load_robot("d2m2")
+    with pytest.warns(GeneratedDynamicsWarning, match="TROCAR_CACHE"):
+        assert dynamics_terms_address(robot) == 0
+    config = RunConfig(path="line", law="hierarchical", observer="auto", duration=0.1, fast=True)
+    with pytest.warns(GeneratedDynamicsWarning):
+        result = run_experiment(config)
+    assert set(result.log.metadata["forward_dynamics"].values()) == {"chain kernels"}
+    assert result.diverged is None

@@ -17,6 +17,7 @@ cache folder cannot be written.
 from __future__ import annotations
 
 import os
+import warnings
 
 from trocar.robot.protocol import Robot
 
@@ -35,10 +36,26 @@ def dynamics_terms_address(robot: Robot | None) -> int:
     0 without a robot or when ``enabled()`` is False."""
     if robot is None or not enabled():
         return 0
-    from trocar.symbolic.cache import compiled_model
+    from trocar.errors import ConfigurationError
+    from trocar.symbolic.cache import cache_folder, compiled_model
 
-    module, _ = compiled_model(robot)
+    try:
+        module, _ = compiled_model(robot)
+    except (OSError, ConfigurationError) as exc:  # a cache that cannot be written, a model it lacks
+        warnings.warn(
+            f"robot {robot.name!r}: no generated dynamics ({exc}); the compiled loop's forward "
+            f"dynamics run on the chain kernels (the same numbers to round-off, slower). The "
+            f"cache folder is {cache_folder(robot).parent}: make it writable, point "
+            f"TROCAR_CACHE at one that is, or set {ENVIRONMENT}=0 to silence this",
+            GeneratedDynamicsWarning,
+            stacklevel=2,
+        )
+        return 0
     return int(module.dynamics_terms_at.address)
+
+
+class GeneratedDynamicsWarning(UserWarning):
+    """The robot's generated dynamics could not be made or loaded: the chain kernels run."""
 
 
 def describe(address: int) -> str:
