@@ -12,9 +12,10 @@ from trocar.experiment import RunConfig
 
 RECOMMENDED_OPTIONS = {
     "friction_compensation": True,
-    "kd": [60.0, 60.0, 60.0],
-    "kp_trocar": [5000.0, 5000.0],
-    "kd_trocar": [60.0, 60.0],
+    "kp": [2000.0, 2000.0, 2000.0],
+    "kd": [50.0, 50.0, 50.0],
+    "kp_trocar": [2000.0, 2000.0],
+    "kd_trocar": [50.0, 50.0],
 }
 
 RUN_LINES = {
@@ -28,7 +29,8 @@ RUN_LINES = {
         law_options=RECOMMENDED_OPTIONS,
         observer="auto",
         observer_compensation=True,
-        observer_tracking_index=3.0,
+        observer_tracking_index=1.0,
+        observer_cutoff_hz=3.0,
         settle_s=1.0,
     ),
     # an explicit flag wins over the variant; another observer drops the variant's tracking index
