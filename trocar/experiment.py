@@ -61,7 +61,8 @@ trocar gains kp 2000, kd 50 (ζ ≈ 0.56), engaged 1 s before the path (the hold
 settle on the model error). The trade it makes: a softer loop lets in less encoder noise, the
 nominal model's error (MuJoCo runs the consistent repair of the published parameters) needs a
 faster compensation, and a faster one lets noise in again; ``benchmarks/campaign_tuning_scan.py``
-(docs/results/campaign/tuning_scan.txt) measures the neighbours on seeds 0–4. Measured on seeds
+(docs/results/campaign/tuning_scan.txt) measures the neighbours on seeds 0–4; of its two best, the
+better on seeds 100–119 was kept (kp 1500 at 5 Hz: p99 0.117 mm there). Measured on seeds
 100–119 (docs/results/campaign/recommended/), max(e, D): noise, both plants × 7 trocar placements ×
 fixed/breathing × 3 paths (1680 runs): median 0.085 mm, p99 0.112 mm, worst 0.128 mm (the previous
 choice — tracking index 3, 2 Hz, kp 3000 / kd 60, trocar kp 5000 / kd 60 —: p99 0.120, worst 0.130;
@@ -157,11 +158,16 @@ def build_sensor(config: RunConfig, robot: Robot) -> JointSensor:
     return Sensor(robot, seed=config.seed, filter_cutoff_hz=cutoff, sigma=sigma)
 
 
-def build_plant(config: RunConfig, plant_robot: Robot) -> Plant:
+def build_plant(config: RunConfig, plant_robot: Robot, controller: Robot | None = None) -> Plant:
+    """The plant of ``config`` for ``plant_robot``. On the compiled loop the Pinocchio twin takes
+    the robot's generated dynamics when it runs the ``controller``'s own model (the observer has
+    it generated anyway), the chain kernels otherwise (a plant drawn for one run would pay its
+    generation for nothing): the choice depends on the configuration only, never on the cache."""
     if config.plant == "pinocchio" and config.fast:
         from trocar.fast.plant import FastChainPlant
 
-        return FastChainPlant(plant_robot, dt=config.plant_dt)
+        same = controller is not None and controller.description == plant_robot.description
+        return FastChainPlant(plant_robot, dt=config.plant_dt, generated_dynamics=same)
     if config.plant == "pinocchio":
         from trocar.sim.pinocchio_plant import PinocchioPlant
 
@@ -268,7 +274,7 @@ def run_experiment(
     controller, plant_robot, operated = _robots(config, {} if robots is None else robots)
     scenario, path, trocar = _task(config, operated)
     law = build_law(config, controller)
-    plant = build_plant(config, plant_robot)
+    plant = build_plant(config, plant_robot, controller)
     sensor = build_sensor(config, controller)
     q0 = None
     if config.check_reachable:

@@ -34,13 +34,19 @@ def test_the_entry_point_writes_what_the_generated_function_and_pinocchio_give(c
         np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
+@pytest.fixture(autouse=True)
+def _switch_on(monkeypatch):
+    """Every test here starts with the generated dynamics on, whatever the environment says."""
+    monkeypatch.delenv(ENVIRONMENT, raising=False)
+
+
 def test_the_environment_switch_turns_it_off(monkeypatch, chain7):
     assert enabled()
     assert dynamics_terms_address(chain7) != 0
+    assert dynamics_terms_address(None) == 0  # no robot: the chain kernels, switch on or off
     monkeypatch.setenv(ENVIRONMENT, "0")
     assert not enabled()
     assert dynamics_terms_address(chain7) == 0
-    assert dynamics_terms_address(None) == 0
 
 
 @pytest.mark.parametrize("plant", ["pinocchio", "mujoco"])
@@ -61,6 +67,8 @@ def test_generated_and_chain_kernel_dynamics_give_the_same_run(monkeypatch, plan
     used = generated.log.metadata["forward_dynamics"]
     assert used["observer"].startswith("generated")
     assert used["zero_order_hold"].startswith("generated")
+    # the heavier plant is not the controller's model: its RK4 keeps the chain kernels
+    assert used.get("plant", "chain kernels") == "chain kernels"
     assert ("plant" in used) == (plant == "pinocchio")
     assert set(chain.log.metadata["forward_dynamics"].values()) == {"chain kernels"}
     scale = np.abs(chain.log.tau).max()
@@ -69,9 +77,28 @@ def test_generated_and_chain_kernel_dynamics_give_the_same_run(monkeypatch, plan
 
 
 def test_the_chain_plant_names_its_dynamics(chain7, monkeypatch):
-    assert "generated" in FastChainPlant(chain7).describe()["forward_dynamics"]
-    monkeypatch.setenv(ENVIRONMENT, "0")
+    assert (
+        "generated"
+        in FastChainPlant(chain7, generated_dynamics=True).describe()["forward_dynamics"]
+    )
     assert "chain kernels" in FastChainPlant(chain7).describe()["forward_dynamics"]
+    monkeypatch.setenv(ENVIRONMENT, "0")
+    assert (
+        "chain kernels"
+        in FastChainPlant(chain7, generated_dynamics=True).describe()["forward_dynamics"]
+    )
+
+
+def test_the_twin_plant_takes_the_generated_model_only_when_it_runs_the_controllers():
+    """The choice depends on the configuration, never on what the cache holds: the controller's
+    own model (generated for its observer anyway) is; a scaled plant, met once, is not."""
+    from trocar.experiment import RunConfig, run_experiment
+
+    base = RunConfig(path="line", law="hierarchical", duration=0.05, fast=True)
+    own = run_experiment(base).log.metadata["forward_dynamics"]
+    scaled = run_experiment(RunConfig(**{**base.as_dict(), "mass_scale": 1.1}))
+    assert own == {"plant": "generated (trocar.symbolic dynamics_terms)"}
+    assert scaled.log.metadata["forward_dynamics"] == {"plant": "chain kernels"}
 
 
 def test_a_cache_that_cannot_be_written_falls_back_on_the_chain_kernels(monkeypatch):

@@ -77,7 +77,7 @@ def _plant(kind: str, robot: Robot, dt: float, integrator: str) -> Plant:
     if kind == "fast-chain":
         from trocar.fast.plant import FastChainPlant
 
-        return FastChainPlant(robot, dt=dt)
+        return FastChainPlant(robot, dt=dt, generated_dynamics=True)
     from trocar.sim.pinocchio_plant import PinocchioPlant
 
     return PinocchioPlant(robot, dt=dt, integrator=integrator)

@@ -3,15 +3,18 @@
 A forward dynamics needs A(q) and b(q, q̇) + g(q). The chain kernels (``kernels.dynamics``)
 compute them for any packed chain, every term from the parameter rows; the symbolic model of
 the robot (``trocar.symbolic``: its ``dynamics_terms``, the parameters folded into the code, the
-zero terms gone, each sine and cosine once) computes the same numbers with about half the work on
-D2M2 (``benchmarks/bench_variants.py`` measures both in the same run). The observer's prediction,
-the zero-order-hold prediction and the Pinocchio-twin plant's RK4 call it by the address of its
-C entry point (``dynamics_terms_at``); address 0 means "use the chain kernels".
+zero terms gone, each sine and cosine once) computes the same numbers in a fraction of the time
+(``benchmarks/bench_symbolic.py``: 0.16 of ``chain_dynamics`` on D2M2, 0.36 on the Panda;
+``benchmarks/bench_variants.py`` measures the loop both ways in the same run). The observer's
+prediction, the zero-order-hold prediction and the Pinocchio-twin plant's RK4 (when it runs the
+controller's model, ``FastChainPlant(generated_dynamics=True)``) call it by the address of its C
+entry point (``dynamics_terms_at``); address 0 means "use the chain kernels".
 
-The model is generated once per robot description and kept on disk (``trocar.symbolic.cache``:
-about 2 s for D2M2, then milliseconds). ``TROCAR_GENERATED_DYNAMICS=0`` in the environment turns
-it off (every forward dynamics then runs on the chain kernels), for a comparison or when the
-cache folder cannot be written.
+The model is generated once per robot description and kept on disk (``trocar.symbolic.cache``;
+the generation and compilation are timed by ``benchmarks/bench_symbolic.py``), then loaded.
+``TROCAR_GENERATED_DYNAMICS=0`` in the environment turns it off (every forward dynamics then runs
+on the chain kernels), for a comparison or when the cache folder cannot be written; when the model
+cannot be made, the chain kernels run and a ``GeneratedDynamicsWarning`` says why.
 """
 
 from __future__ import annotations
@@ -36,14 +39,16 @@ def dynamics_terms_address(robot: Robot | None) -> int:
     0 without a robot or when ``enabled()`` is False."""
     if robot is None or not enabled():
         return 0
-    from trocar.errors import ConfigurationError
     from trocar.symbolic.cache import cache_folder, compiled_model
 
     try:
         module, _ = compiled_model(robot)
-    except (OSError, ConfigurationError) as exc:  # a cache that cannot be written, a model it lacks
+        return int(module.dynamics_terms_at.address)
+    except Exception as exc:  # noqa: BLE001 - a faster path missing must never stop a run
+        # a cache that cannot be written, a model it lacks, a failed compilation
         warnings.warn(
-            f"robot {robot.name!r}: no generated dynamics ({exc}); the compiled loop's forward "
+            f"robot {robot.name!r}: no generated dynamics ({type(exc).__name__}: {exc}); the "
+            "compiled loop's forward "
             f"dynamics run on the chain kernels (the same numbers to round-off, slower). The "
             f"cache folder is {cache_folder(robot).parent}: make it writable, point "
             f"TROCAR_CACHE at one that is, or set {ENVIRONMENT}=0 to silence this",
@@ -51,7 +56,6 @@ def dynamics_terms_address(robot: Robot | None) -> int:
             stacklevel=2,
         )
         return 0
-    return int(module.dynamics_terms_at.address)
 
 
 class GeneratedDynamicsWarning(UserWarning):

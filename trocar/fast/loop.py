@@ -479,7 +479,7 @@ def simulate_fast(
         runaway_factor, limit_margin,
     )  # fmt: skip
     meta["loop"] = "trocar.fast.loop.simulate_fast (one compiled call)"
-    meta["forward_dynamics"] = _forward_dynamics_used(observed, zoh, plant_args)
+    meta["forward_dynamics"] = _forward_dynamics_used(observed, zoh, wrappers, plant_args)
     if metadata:
         meta.update(metadata)
     log = Log.allocate(n, nq, meta)
@@ -520,16 +520,20 @@ def simulate_fast(
 
 
 def _forward_dynamics_used(
-    observed: ObservedLaw | None, zoh: ZohCompensated | None, plant_args: dict[str, Any]
+    observed: ObservedLaw | None,
+    zoh: ZohCompensated | None,
+    wrappers: dict[str, Any],
+    plant_args: dict[str, Any],
 ) -> dict[str, str]:
-    """What each forward dynamics of the loop runs on (``trocar.fast.generated.describe``)."""
+    """What each forward dynamics of the loop runs on (``trocar.fast.generated.describe``), from
+    the addresses the kernel is given."""
     from trocar.fast import loop_kernels as LK
 
     out = {}
     if observed is not None:
-        out["observer"] = describe(dynamics_terms_address(observed.observer.robot))
+        out["observer"] = describe(wrappers["obs_terms_fn"])
     if zoh is not None:
-        out["zero_order_hold"] = describe(dynamics_terms_address(zoh.robot))
+        out["zero_order_hold"] = describe(wrappers["zoh_terms_fn"])
     if plant_args["plant_kind"] == LK.PLANT_CHAIN:
         out["plant"] = describe(plant_args["plant_terms_fn"])
     return out

@@ -1,14 +1,16 @@
 """Compiled pieces of the fast closed loop (numba, cached on disk; imported on first use).
 
-- ``chain_rk4``: RK4 sub-steps of the kernels' forward dynamics (``trocar.fast.plant``);
+- ``chain_rk4``: RK4 sub-steps of the forward dynamics (``trocar.fast.plant``), A and b + g from the
+  chain kernels or the robot's generated model (``_forward_dynamics``, ``trocar.fast.generated``);
 - ``run_loop``: the whole closed loop of ``trocar.fast.loop.simulate_fast`` in one call: state,
   divergence check, sensor, fast law step (the law kernel's buffer twin, called by its address on
   the law's buffer), logging (the true tip through ``tip_and_origin``, the law kernels' forward kinematics), and the plant step —
   MuJoCo's C ``mj_step`` called through its function pointer on the ``mjModel``/``mjData``
   addresses, or ``chain_rk4``. No Python runs between ticks.
 
-Foreign calls go through two intrinsics that cast an integer address to a C function pointer
-(``void mj_step(const mjModel*, mjData*)``, ``int clock_gettime(clockid_t, struct timespec*)``),
+Foreign calls go through intrinsics that cast an integer address to a C function pointer
+(``void mj_step(const mjModel*, mjData*)``, ``int clock_gettime(clockid_t, struct timespec*)``,
+the generated ``void dynamics_terms_at(double*, double*, double*)``),
 so the machine code holds no process-specific address and can be cached.
 """
 

@@ -3,9 +3,10 @@
 
 Same model (the published parameters as given, rotor inertias on the diagonal of A, viscous
 friction ``FV q̇`` and Coulomb friction ``FS tanh(q̇ / v_c)``), same classical Runge–Kutta 4 with
-the same stages, but the acceleration ``q̈ = A⁻¹ (τ − friction − (b + g))`` comes from the
-robot's generated dynamics (``trocar.fast.generated``; or ``trocar.fast.kernels.chain_dynamics``,
-CRBA and RNEA in the base frame, when it is turned off) and a Cholesky solve in place, instead of
+the same stages, but the acceleration ``q̈ = A⁻¹ (τ − friction − (b + g))`` comes from
+``trocar.fast.kernels.chain_dynamics`` (CRBA and RNEA in the base frame) or, with
+``generated_dynamics``, the robot's generated model (``trocar.fast.generated``), and a Cholesky
+solve in place, instead of
 ``pin.aba`` from Python: the whole sub-stepping of a control period is one compiled call with no
 allocation. The two agree to round-off per step (against ABA: ~1e-14 relative), which over a run
 stays far below any metric's resolution (tests/fast).
@@ -33,9 +34,21 @@ class FastChainPlant(Plant):
     ``robot``: a ``trocar.Robot`` (keep it unrepaired to simulate the published parameters, as
     ``PinocchioPlant``). ``dt``: integration step [s] (0.1 ms default). ``coulomb_velocity``
     [m/s, rad/s]: v_c of the smoothed Coulomb friction (0: exact sign), as ``PinocchioPlant``.
+    ``generated_dynamics``: take A and b + g from the robot's generated model
+    (``trocar.fast.generated``, about 1.3× faster a run) instead of the chain kernels. A robot
+    description met for the first time costs its generation once, so ``run_experiment`` asks for it
+    only when the plant runs the controller's own model (generated for its observer anyway): a
+    ±20 % plant drawn for one run keeps the chain kernels.
     """
 
-    def __init__(self, robot: Robot, dt: float = 1e-4, *, coulomb_velocity: float = 1e-3) -> None:
+    def __init__(
+        self,
+        robot: Robot,
+        dt: float = 1e-4,
+        *,
+        coulomb_velocity: float = 1e-3,
+        generated_dynamics: bool = False,
+    ) -> None:
         from trocar.fast import kernels
         from trocar.fast.chain import pack_robot
 
@@ -62,6 +75,7 @@ class FastChainPlant(Plant):
 
         self._rk4 = chain_rk4
         self._terms: tuple[int, np.ndarray] | None = None
+        self.generated_dynamics = bool(generated_dynamics)
 
     def dynamics_terms(self) -> tuple[int, np.ndarray]:
         """(address, scratch): the generated dynamics of this robot that the RK4 stages call
@@ -69,7 +83,8 @@ class FastChainPlant(Plant):
         if self._terms is None:
             from trocar.fast.generated import dynamics_terms_address
 
-            self._terms = (dynamics_terms_address(self.robot), np.zeros((self.nq + 2, self.nq)))
+            robot = self.robot if self.generated_dynamics else None
+            self._terms = (dynamics_terms_address(robot), np.zeros((self.nq + 2, self.nq)))
         return self._terms
 
     @property

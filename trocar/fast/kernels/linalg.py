@@ -41,9 +41,8 @@ def _cho_solve(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: in
 
     Each step multiplies by ``1 / L_ii`` instead of dividing by it: the reciprocals do not depend
     on the running sums, so the processor computes them ahead, and the chain of dependent
-    operations holds multiplications only (a division's latency is several multiplications';
-    on D2M2's forward dynamics this took the solve from about half of the generated model's
-    cost to a fifth). The result differs from the division's by at most an ulp per step."""
+    operations holds multiplications only (a division's latency is several multiplications'). The
+    result differs from the division's by at most an ulp per step."""
     for i in range(n):
         s = X[r0 + i * dr, c0 + i * dc]
         for k in range(i):
