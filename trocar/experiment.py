@@ -62,7 +62,8 @@ settle on the model error). The trade it makes: a softer loop lets in less encod
 nominal model's error (MuJoCo runs the consistent repair of the published parameters) needs a
 faster compensation, and a faster one lets noise in again; ``benchmarks/campaign_tuning_scan.py``
 (docs/results/campaign/tuning_scan.txt) measures the neighbours on seeds 0–4; of its two best, the
-better on seeds 100–119 was kept (kp 1500 at 5 Hz: p99 0.117 mm there). Measured on seeds
+better on seeds 100–119 was kept (the other: kp 1500 at 5 Hz; compared in a one-off campaign, so
+those seeds took part in this last choice). Measured on seeds
 100–119 (docs/results/campaign/recommended/), max(e, D): noise, both plants × 7 trocar placements ×
 fixed/breathing × 3 paths (1680 runs): median 0.085 mm, p99 0.112 mm, worst 0.128 mm (the previous
 choice — tracking index 3, 2 Hz, kp 3000 / kd 60, trocar kp 5000 / kd 60 —: p99 0.120, worst 0.130;

@@ -161,7 +161,7 @@ def _model_arrays(prefix: str, robot: Robot | None, nq: int, terms: bool = False
     out: dict[str, Any] = {}
     if terms:
         out[f"{prefix}_terms_fn"] = dynamics_terms_address(robot)
-        out[f"{prefix}_terms"] = np.zeros((nq + 2, nq))
+        out[f"{prefix}_terms"] = np.zeros((nq + 1, nq))
     if robot is None:
         return {**out, f"{prefix}_P": np.zeros((nq + 1, 32)), f"{prefix}_ws": kernels.workspace(1)}
     rows = np.ascontiguousarray(pack_robot(robot).rows)
@@ -374,7 +374,7 @@ def _plant_arrays(plant: Plant, law_nq: int, control_dt: float) -> dict[str, Any
         "plant_h": 0.0,
         "plant_vc": 0.0,
         "plant_terms_fn": 0,
-        "plant_terms": np.zeros((law_nq + 2, law_nq)),
+        "plant_terms": np.zeros((law_nq + 1, law_nq)),
     }
     if isinstance(plant, MujocoPlant):
         m, d = plant.model, plant.data

@@ -148,12 +148,9 @@ def _forward_dynamics(
     """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into workspace row ``row_out``
     (``friction`` False: without it; ``vc``: see ``_friction``; 0 gives
     ``Robot.forward_dynamics``). A and b + g from the generated model at address ``terms_fn``
-    (written into ``terms``, (nq + 2, nq), then copied into ``X``'s A rows and ``V_NLE`` row), or
+    (written into ``terms``, (nq + 1, nq), then copied into ``X``'s A rows and ``V_NLE`` row), or
     from the chain kernels on ``P`` when it is 0. The Cholesky factor goes into ``X``'s rows
-    ``rl`` (what the observer's reuse solves with), the reciprocals of its diagonal into the last
-    row of ``terms``, and the solve multiplies by them (a division is several times the latency
-    of a multiplication, and the solve is a chain of them). False when A is not positive
-    definite."""
+    ``rl`` (what the observer's reuse solves with). False when A is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     if terms_fn != 0:
@@ -164,47 +161,12 @@ def _forward_dynamics(
             X[rv + K.V_NLE, i] = terms[n, i]
     else:
         K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
-    inv = terms[n + 1]
-    if not _cholesky_reciprocal(X, ra, rl, n, inv):
+    if not K._cholesky(X, ra, rl, n):
         return False
     for i in range(n):
         f = _friction(P, i, qd[i], vc) if friction else 0.0
         X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
-    # L Lᵀ y = x with the reciprocals of L's diagonal
-    for i in range(n):
-        acc = X[row_out, i]
-        for k in range(i):
-            acc -= X[rl + i, k] * X[row_out, k]
-        X[row_out, i] = acc * inv[i]
-    for i in range(n - 1, -1, -1):
-        acc = X[row_out, i]
-        for k in range(i + 1, n):
-            acc -= X[rl + k, i] * X[row_out, k]
-        X[row_out, i] = acc * inv[i]
-    return True
-
-
-@njit(cache=True, inline="always")
-def _cholesky_reciprocal(X: np.ndarray, ra: int, rl: int, n: int, inv: np.ndarray) -> bool:
-    """``kernels._cholesky`` (the same factor in rows ``rl``), with the reciprocals of its
-    diagonal into ``inv``. False when the block at rows ``ra`` is not positive definite."""
-    for j in range(n):
-        acc = X[ra + j, j]
-        for k in range(j):
-            acc -= X[rl + j, k] * X[rl + j, k]
-        if not acc > 0.0:
-            return False
-        d = math.sqrt(acc)
-        X[rl + j, j] = d
-        r = 1.0 / d
-        inv[j] = r
-        for i in range(j + 1, n):
-            acc = X[ra + i, j]
-            for k in range(j):
-                acc -= X[rl + i, k] * X[rl + j, k]
-            X[rl + i, j] = acc * r
-        for i in range(j):
-            X[rl + i, j] = 0.0
+    K._cho_solve(X, rl, n, row_out, 0, 0, 1)
     return True
 
 

@@ -84,7 +84,7 @@ class FastChainPlant(Plant):
             from trocar.fast.generated import dynamics_terms_address
 
             robot = self.robot if self.generated_dynamics else None
-            self._terms = (dynamics_terms_address(robot), np.zeros((self.nq + 2, self.nq)))
+            self._terms = (dynamics_terms_address(robot), np.zeros((self.nq + 1, self.nq)))
         return self._terms
 
     @property
