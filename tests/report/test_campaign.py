@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,13 @@ import pytest
 
 from trocar.errors import ConfigurationError
 from trocar.experiment import RunConfig, law_variant, run_experiment
-from trocar.report.campaign import PLACEMENTS, campaign, plan_campaign, summarise_campaign
+from trocar.report.campaign import (
+    PLACEMENTS,
+    campaign,
+    plan_campaign,
+    render_campaign,
+    summarise_campaign,
+)
 
 
 def test_plan_covers_every_combination_once():
@@ -43,6 +50,42 @@ def test_plan_covers_every_combination_once():
     assert all(r[3].law_options.get("friction_compensation") for r in runs)
 
 
+def test_identified_plants_give_the_noise_runs_again_on_their_own_plants_model():
+    files = {("pinocchio", 10): "p10.toml", ("mujoco", 10): "m10.toml", ("mujoco", 11): "m11.toml"}
+    runs = plan_campaign(
+        ["recommended-identified"], paths=("line",), seeds=2, plants=("pinocchio", "mujoco"),
+        placements=("reference", "x+5cm"), motions=("fixed",), first_seed=10,
+        identified_plants=files,
+    )  # fmt: skip
+    noise = {(r[2]["plant"], r[2]["placement"], r[3].seed): r[3] for r in runs if r[1] == "noise"}
+    ident = [r for r in runs if r[1] == "noise+identified"]
+    # every noise run whose (plant, seed) was identified, once, on that file: nothing else differs
+    assert len(ident) == 2 * 3
+    for _, _, labels, c in ident:
+        key = (labels["plant"], labels["placement"], c.seed)
+        assert c.controller_robot == files[(labels["plant"], c.seed)]
+        assert c == dataclasses.replace(noise[key], controller_robot=c.controller_robot)
+    assert ("pinocchio", 11) not in {(r[2]["plant"], r[3].seed) for r in ident}
+
+
+def test_summary_splits_the_groups_that_run_both_plants():
+    def row(plant: str, e: float) -> dict:
+        return {"law": "a", "group": "noise", "status": "ok", "plant": plant,
+                "metrics": {"tracking_error_max_m": e, "trocar_distance_max_m": 0.0}}  # fmt: skip
+
+    rows = [row("pinocchio", 1e-4 * (i + 1)) for i in range(10)]
+    rows += [row("mujoco", 1e-3 * (i + 1)) for i in range(10)]
+    s = summarise_campaign(rows)["a"]["noise"]
+    assert s["max_e_D_m"]["worst"] == pytest.approx(1e-2)
+    assert s["by_plant"]["pinocchio"]["max_e_D_m"]["worst"] == pytest.approx(1e-3)
+    assert s["by_plant"]["mujoco"]["runs"] == 10
+    assert s["by_plant"]["mujoco"]["max_e_D_m"]["median"] == pytest.approx(5e-3)
+    one = summarise_campaign([row("pinocchio", 1e-4)])["a"]["noise"]
+    assert "by_plant" not in one
+    md = render_campaign(summarise_campaign(rows))
+    assert "| a | noise, mujoco plant | 10 |" in md
+
+
 def test_statistics_count_a_run_that_did_not_finish_as_worse_than_any():
     rows = [
         {"law": "a", "group": "noise", "status": "ok",
@@ -74,6 +117,27 @@ def test_campaign_row_reruns_alone_with_the_same_numbers(tmp_path):
         assert again.trocar_distance_max_m == pytest.approx(
             row["metrics"]["trocar_distance_max_m"], rel=1e-9
         )
+
+
+def test_identified_plant_rows_rerun_alone_on_their_written_model(tmp_path):
+    result = campaign(
+        tmp_path, laws=["recommended-identified"], paths=("line",), seeds=1, first_seed=3,
+        plants=("mujoco",), placements=("reference",), motions=("fixed",), identify_plants=True,
+        duration=0.3, progress=False, workers=1,
+    )  # fmt: skip
+    rows = result["rows"]
+    ident = [r for r in rows if r["group"] == "noise+identified"]
+    assert len(ident) == 1 and len(rows) == 2
+    written = tmp_path / "identified" / "d2m2_mujoco_seed3.toml"
+    assert ident[0]["config"]["controller_robot"] == str(written.resolve())
+    for row in rows:
+        again = run_experiment(RunConfig(**{**row["config"], "fast": False}), prefer_compiled=True)
+        assert again.metrics.tracking_error_max_m == pytest.approx(
+            row["metrics"]["tracking_error_max_m"], rel=1e-9
+        )
+    # the identified model is not the nominal one: the two rows differ
+    noise = next(r for r in rows if r["group"] == "noise")
+    assert noise["metrics"]["tracking_error_max_m"] != ident[0]["metrics"]["tracking_error_max_m"]
 
 
 def test_model_error_seed_changes_the_plant_only_and_reproducibly():

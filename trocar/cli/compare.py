@@ -67,6 +67,12 @@ def register(sub: argparse._SubParsersAction) -> None:
         action="store_true",
         help="with --mismatch-draws: skip the identified-model group",
     )
+    p.add_argument(
+        "--identify-plants",
+        action="store_true",
+        help="with --seeds: also run the noise group with the controller on the model identified "
+        "from 10 s of noisy excitation of its plant (one identification per plant and seed)",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.set_defaults(func=_compare)
 
@@ -104,6 +110,7 @@ def _campaign(args: argparse.Namespace) -> int:
         prefer_compiled=not args.straightforward,
         first_seed=args.first_seed,
         settle_s=args.settle,
+        identify_plants=args.identify_plants,
     )
     print(render_campaign(result["summary"]))
     print(f"written: {result['out']}/campaign.md, campaign.json, campaign.png")
@@ -125,6 +132,7 @@ def _compare(args: argparse.Namespace) -> int:
             ("--placements", args.placements, None),
             ("--first-seed", args.first_seed, 0),
             ("--no-identify", args.no_identify, False),
+            ("--identify-plants", args.identify_plants, False),
         )
         if value != default
     ]

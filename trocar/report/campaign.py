@@ -12,28 +12,38 @@ compensated in every law, each row re-runnable alone from its ``config``):
   seed), the controller on the nominal model; always the Pinocchio plant, the reference placement
   and a fixed trocar (the noise group is the baseline of those conditions);
 - ``model-error+identified``: the same plants, the controller on the model identified from 10 s
-  of noisy excitation of that plant (``trocar.identification``).
+  of noisy excitation of that plant (``trocar.identification``);
+- ``noise+identified`` (``identify_plants``): the noise group with the controller on the model
+  identified from 10 s of noisy excitation of its plant — the Pinocchio twin or MuJoCo, one
+  identification per plant and seed (``IDENTIFICATION_SEED_OFFSET``): what a user does with a
+  real robot whose model is not known. MuJoCo simulates a physically consistent robot, which the
+  identification can find; the twin simulates the published parameters, which no consistent
+  model matches, so its identified model keeps an error that its own (nominal) model has not.
 
 Per law and group: median, p95, p99 and worst of the tracking error max e, the trocar distance max
 D and max(e, D) over the paths and conditions, with the runs that did not finish counted (a run
-that diverged is worse than any number). Writes ``campaign.json`` (rows and summary),
+that diverged is worse than any number); the same per plant for the groups that run both. Writes ``campaign.json`` (rows and summary),
 ``campaign.md``, ``campaign.csv`` (one line per run) and ``campaign.png`` (the distribution of
 max(e, D), one curve per law and group).
 """
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Iterable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from trocar.experiment import RunConfig, law_variant
 from trocar.report.batch import Row, run_batch
+
+if TYPE_CHECKING:
+    from trocar.identification.excitation import FourierExcitation
 
 __all__ = ["CAMPAIGN_LAWS", "PLACEMENTS", "campaign", "plan_campaign", "summarise_campaign"]
 
@@ -51,7 +61,10 @@ the reference scenario's, and raised by ``depth`` with the paths kept (a deeper 
 D2M2 every path is reachable through every one of them with a breathing trocar (checked before
 each run)."""
 
-GROUPS = ("noise", "model-error", "model-error+identified")
+GROUPS = ("noise", "noise+identified", "model-error", "model-error+identified")
+IDENTIFICATION_SEED_OFFSET = 10_000
+"""The ``noise+identified`` group identifies plant P for seed s with the noise seed
+``IDENTIFICATION_SEED_OFFSET + s``: not the run's own noise stream."""
 
 CAMPAIGN_LAWS = ("hierarchical+observer", "hierarchical+dob", "decoupling-compensated")
 """The campaign's default laws: the two best beyond the paper and the paper's eq. (15)."""
@@ -80,9 +93,11 @@ def plan_campaign(
     duration: float | None = None,
     first_seed: int = 0,
     settle_s: float = 0.0,
+    identified_plants: dict[tuple[str, int], str] | None = None,
 ) -> list[CampaignRun]:
     """(law spec, group, labels, RunConfig) of every run. ``identified``: draw → identified
-    robot file, for the ``model-error+identified`` group. Noise seeds and model-error draws are
+    robot file, for the ``model-error+identified`` group; ``identified_plants``: (plant, seed) →
+    identified robot file, for the ``noise+identified`` group. Noise seeds and model-error draws are
     ``first_seed`` … ``first_seed + seeds − 1`` (and ``+ mismatch_draws − 1``): a campaign can be
     run on seeds a law was not tuned on. ``settle_s``: the settle phase of every run, unless the
     law spec brings its own (``recommended``)."""
@@ -104,6 +119,9 @@ def plan_campaign(
                             c = replace(c, path=path, seed=seed, plant=plant, trocar_motion=motion)
                             labels = {"plant": plant, "placement": place, "motion": motion}
                             runs.append((spec, "noise", labels, c))
+                            if identified_plants and (plant, seed) in identified_plants:
+                                ci = replace(c, controller_robot=identified_plants[(plant, seed)])
+                                runs.append((spec, "noise+identified", dict(labels), ci))
             for draw in range(first_seed, first_seed + mismatch_draws):
                 c = replace(law_base, path=path, seed=draw, model_error_seed=draw)
                 runs.append((spec, "model-error", {"draw": draw}, c))
@@ -138,16 +156,25 @@ def summarise_campaign(rows: Iterable[Row]) -> dict[str, dict[str, dict[str, Any
     for law, groups in out.items():
         summary[law] = {}
         for group, sel in groups.items():
-            e = [_value(r, "tracking_error_max_m") for r in sel]
-            d = [_value(r, "trocar_distance_max_m") for r in sel]
-            summary[law][group] = {
-                "runs": len(sel),
-                "not_finished": sum(r["status"] != "ok" for r in sel),
-                "e_max_m": _stats(e),
-                "D_max_m": _stats(d),
-                "max_e_D_m": _stats(np.maximum(e, d)),
-            }
+            summary[law][group] = _group_summary(sel)
+            plants = sorted({r["plant"] for r in sel if r.get("plant")})
+            if len(plants) > 1:
+                summary[law][group]["by_plant"] = {
+                    p: _group_summary([r for r in sel if r.get("plant") == p]) for p in plants
+                }
     return summary
+
+
+def _group_summary(sel: Sequence[Row]) -> dict[str, Any]:
+    e = [_value(r, "tracking_error_max_m") for r in sel]
+    d = [_value(r, "trocar_distance_max_m") for r in sel]
+    return {
+        "runs": len(sel),
+        "not_finished": sum(r["status"] != "ok" for r in sel),
+        "e_max_m": _stats(e),
+        "D_max_m": _stats(d),
+        "max_e_D_m": _stats(np.maximum(e, d)),
+    }
 
 
 def render_campaign(summary: dict, header: str = "") -> str:
@@ -163,14 +190,20 @@ def render_campaign(summary: dict, header: str = "") -> str:
             s = groups.get(group)
             if not s:
                 continue
-            m = s["max_e_D_m"]
-            lines.append(
-                f"| {law} | {group} | {s['runs']} | {s['not_finished']} | "
-                f"{1e3 * m['median']:.4f} | {1e3 * m['p95']:.4f} | {1e3 * m['p99']:.4f} | "
-                f"{1e3 * m['worst']:.4f} | {1e3 * s['e_max_m']['p99']:.4f} | "
-                f"{1e3 * s['D_max_m']['p99']:.4f} |"
-            )
+            lines.append(_row(law, group, s))
+            for plant, sp_ in s.get("by_plant", {}).items():
+                lines.append(_row(law, f"{group}, {plant} plant", sp_))
     return "\n".join(lines) + "\n"
+
+
+def _row(law: str, group: str, s: dict[str, Any]) -> str:
+    m = s["max_e_D_m"]
+    return (
+        f"| {law} | {group} | {s['runs']} | {s['not_finished']} | "
+        f"{1e3 * m['median']:.4f} | {1e3 * m['p95']:.4f} | {1e3 * m['p99']:.4f} | "
+        f"{1e3 * m['worst']:.4f} | {1e3 * s['e_max_m']['p99']:.4f} | "
+        f"{1e3 * s['D_max_m']['p99']:.4f} |"
+    )
 
 
 CSV_COLUMNS = (
@@ -205,7 +238,7 @@ def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(GROUPS), figsize=(15, 4.5), sharey=True)
+    fig, axes = plt.subplots(1, len(GROUPS), figsize=(5 * len(GROUPS), 4.5), sharey=True)
     for ax, group in zip(axes, GROUPS, strict=True):
         for law in sorted({r["law"] for r in rows}):
             sel = [r for r in rows if r["law"] == law and r["group"] == group]
@@ -233,17 +266,28 @@ def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
     plt.close(fig)
 
 
-def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool) -> dict[int, str]:
-    """Identify each drawn plant from one 10 s period of noisy excitation; draw → robot file."""
+@functools.lru_cache(maxsize=4)
+def _excitation(robot: str) -> FourierExcitation:
+    """The optimised excitation of ``robot`` (one serves every plant of the same geometry: the
+    regressor does not depend on the parameters)."""
     import trocar
     from trocar.identification.excitation import optimise_excitation
-    from trocar.identification.identify import identify
-    from trocar.robot.robot import perturbed_description
     from trocar.symbolic.cache import compiled_model
 
     nominal = trocar.load_robot(robot)
     module, _ = compiled_model(nominal)
     excitation, _ = optimise_excitation(nominal, module, seed=0)
+    return excitation
+
+
+def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool) -> dict[int, str]:
+    """Identify each drawn plant from one 10 s period of noisy excitation; draw → robot file."""
+    import trocar
+    from trocar.identification.identify import identify
+    from trocar.robot.robot import perturbed_description
+
+    nominal = trocar.load_robot(robot)
+    excitation = _excitation(robot)
     files: dict[int, str] = {}
     (out / "identified").mkdir(parents=True, exist_ok=True)
     for draw in draws:
@@ -254,6 +298,32 @@ def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool)
         files[draw] = str(path.resolve())
         if progress:
             print(f"identified draw {draw}: {path}", flush=True)
+    return files
+
+
+def _identify_plants(
+    robot: str, plants: Iterable[str], seeds: Iterable[int], out: Path, progress: bool
+) -> dict[tuple[str, int], str]:
+    """Identify each plant (the simulator of the robot file: the Pinocchio twin, MuJoCo) once per
+    seed from one 10 s period of noisy excitation; (plant, seed) → robot file."""
+    import trocar
+    from trocar.identification.identify import identify
+
+    nominal = trocar.load_robot(robot)
+    excitation = _excitation(robot)
+    files: dict[tuple[str, int], str] = {}
+    (out / "identified").mkdir(parents=True, exist_ok=True)
+    for plant in plants:
+        for seed in seeds:
+            result = identify(
+                nominal, nominal, plant=plant, noise=True,
+                seed=IDENTIFICATION_SEED_OFFSET + seed, excitation=excitation,
+            )  # fmt: skip
+            path = out / "identified" / f"{nominal.name}_{plant}_seed{seed}.toml"
+            path.write_text(result.robot_text)
+            files[(plant, seed)] = str(path.resolve())
+            if progress:
+                print(f"identified the {plant} plant for seed {seed}: {path}", flush=True)
     return files
 
 
@@ -274,8 +344,10 @@ def campaign(
     prefer_compiled: bool = True,
     first_seed: int = 0,
     settle_s: float = 0.0,
+    identify_plants: bool = False,
 ) -> dict[str, Any]:
-    """Run the campaign; write ``campaign.json``, ``campaign.md``, ``campaign.png``."""
+    """Run the campaign; write ``campaign.json``, ``campaign.md``, ``campaign.png``.
+    ``identify_plants``: add the ``noise+identified`` group."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     identified = (
@@ -283,9 +355,14 @@ def campaign(
         if mismatch_draws and identify_draws
         else None
     )
+    identified_plants = (
+        _identify_plants(robot, plants, range(first_seed, first_seed + seeds), out, progress)
+        if identify_plants
+        else None
+    )
     runs = plan_campaign(
         laws, paths, seeds, plants, placements, motions, mismatch_draws, identified, robot,
-        duration, first_seed, settle_s,
+        duration, first_seed, settle_s, identified_plants,
     )  # fmt: skip
     rows = run_batch(
         [c for *_, c in runs], workers=workers, progress=progress, prefer_compiled=prefer_compiled
@@ -297,7 +374,9 @@ def campaign(
     header = (
         f"# Robustness campaign on {robot}: {len(rows)} runs ({seeds} seeds from {first_seed} × plants "
         f"{', '.join(plants)} × {len(placements)} trocar placements × motions "
-        f"{', '.join(motions)} × paths {', '.join(paths)}; {mismatch_draws} model-error draws)"
+        f"{', '.join(motions)} × paths {', '.join(paths)}; {mismatch_draws} model-error draws"
+        + ("; the noise runs again on each plant's identified model" if identify_plants else "")
+        + ")"
     )
     from trocar.validate import json_safe
 
