@@ -91,16 +91,22 @@ RECOMMENDED_IDENTIFIED: dict[str, Any] = {
 }
 """What ``--law recommended-identified`` runs: the hierarchical law with its observer (tracking
 index 3) and disturbance compensation (2 Hz) and soft task gains (kp 1000, kd 45: ζ ≈ 0.71;
-trocar kp 1000, kd 45), for a controller on an *identified* model
-(``trocar identify``, ``--controller-robot FILE``). With the model error gone, the loop's
-bandwidth mostly lets encoder noise in, so a softer one is better: on the models identified from
-10 s of noisy excitation of 20 random ±20 % per-link plants (draws 100–119, 3 paths, 60 runs)
-max(e, D) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED`` there: worst 0.105 mm). On the
-nominal model it is the wrong choice — the model error needs ``RECOMMENDED``'s stiffer loop:
-noise group (1680 runs) p99 0.167 mm, ±20 % errors worst 0.388 mm
-(docs/results/campaign/recommended_identified/). Chosen on seeds 0–4: on a 180-run noise subset
-with the controller on each plant's identified model, kp 1000 / kd 45 gave p99 0.112 mm against
-0.116 (the previous ``RECOMMENDED``: kp 3000 / kd 60, trocar kp 5000 / kd 60) and 0.189 (kp 500: its tail where the published parameters, which are not
+trocar kp 1000, kd 45), for a controller on an *accurate* model: identified (``trocar identify``,
+``--controller-robot FILE``) or exact (a simulated plant of the controller's own file). With the
+model error gone, the loop's bandwidth mostly lets encoder noise in, so a softer one is better:
+under the reference encoder noise (seeds 100–119, 7 trocar placements, fixed and breathing, 3
+paths; docs/results/campaign/identified_plants/) on the model identified from 10 s of noisy
+excitation of the MuJoCo plant max(e, D) p99 0.090 mm, worst 0.095 mm (840 runs), on the twin's own
+parameters p99 0.090, worst 0.094 mm (840); on the models identified from 20 random ±20 % per-link
+plants (draws 100–119, 3 paths, 60 runs) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED``
+there: worst 0.105 mm). On a wrong model it is the wrong choice — the model error needs
+``RECOMMENDED``'s stiffer loop: the nominal D2M2 model on MuJoCo p99 0.172 mm (840 runs), ±20 %
+errors worst 0.388 mm (docs/results/campaign/recommended_identified/); nor does the twin's
+*identified* model reach it (p99 0.126 mm: the published parameters it simulates have no
+physically consistent realisation, and the identification returns a consistent model). Chosen
+on seeds 0–4: on a 180-run noise subset with the controller on each plant's identified model,
+kp 1000 / kd 45 gave p99 0.112 mm against 0.116 (the previous ``RECOMMENDED``: kp 3000 / kd 60,
+trocar kp 5000 / kd 60) and 0.189 (kp 500: its tail where the published parameters, which are not
 physically consistent, differ most from the consistent identified model;
 ``benchmarks/identified_gains_scan.py``, docs/results/campaign/identified_gains_scan.txt)."""
 
@@ -110,7 +116,7 @@ def law_variant(spec: str) -> dict[str, Any]:
     on a model-based observer's estimates), ``"hierarchical+dob"`` (observer and disturbance
     compensation), ``"recommended"``: the law, its options (``law_options``) and the run
     settings the robustness campaign found best (``RECOMMENDED``), or ``"recommended-identified"``:
-    the same for a controller on an identified model (``RECOMMENDED_IDENTIFIED``)."""
+    the same for a controller on an identified or exact model (``RECOMMENDED_IDENTIFIED``)."""
     if spec in ("recommended", "recommended-identified"):
         chosen = RECOMMENDED if spec == "recommended" else RECOMMENDED_IDENTIFIED
         return {

@@ -232,27 +232,29 @@ def write_csv(rows: Iterable[Row], path: str | Path) -> None:
 
 
 def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
-    """Empirical distribution of max(e, D) [mm] per law and group (log x axis)."""
+    """Empirical distribution of max(e, D) [mm] per law and group (log x axis), one panel per
+    group the rows hold; in a group that ran both plants, each plant's too (thin lines)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(GROUPS), figsize=(5 * len(GROUPS), 4.5), sharey=True)
-    for ax, group in zip(axes, GROUPS, strict=True):
-        for law in sorted({r["law"] for r in rows}):
+    groups = [g for g in GROUPS if any(r["group"] == g for r in rows)] or list(GROUPS[:1])
+    fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.5), sharey=True,
+                             squeeze=False)  # fmt: skip
+    styles = ("--", ":", "-.")
+    for ax, group in zip(axes[0], groups, strict=True):
+        for i, law in enumerate(sorted({r["law"] for r in rows})):
             sel = [r for r in rows if r["law"] == law and r["group"] == group]
             if not sel:
                 continue
-            v = np.sort(
-                [
-                    1e3 * max(_value(r, "tracking_error_max_m"), _value(r, "trocar_distance_max_m"))
-                    for r in sel
-                ]
-            )
-            finite = np.isfinite(v)
-            frac = np.arange(1, len(v) + 1) / len(v)
-            ax.step(v[finite], frac[finite], where="post", label=f"{law} ({len(v)})")
+            color = f"C{i}"
+            _cdf(ax, sel, f"{law} ({len(sel)})", color, "-", 1.5)
+            plants = sorted({r["plant"] for r in sel if r.get("plant")})
+            if len(plants) > 1:
+                for plant, ls in zip(plants, styles, strict=False):
+                    part = [r for r in sel if r.get("plant") == plant]
+                    _cdf(ax, part, f"{law}, {plant} ({len(part)})", color, ls, 0.8)
         ax.axvline(0.1, color="k", lw=0.8, ls="--")
         ax.set_xscale("log")
         ax.set_title(group)
@@ -260,6 +262,7 @@ def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
         ax.grid(True, which="both", alpha=0.3)
         if ax.get_legend_handles_labels()[0]:
             ax.legend(fontsize=7)
+    axes = axes[0]
     axes[0].set_ylabel("fraction of runs ≤")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -278,6 +281,18 @@ def _excitation(robot: str) -> FourierExcitation:
     module, _ = compiled_model(nominal)
     excitation, _ = optimise_excitation(nominal, module, seed=0)
     return excitation
+
+
+def _cdf(ax: Any, sel: Sequence[Row], label: str, color: str, ls: str, lw: float) -> None:
+    v = np.sort(
+        [
+            1e3 * max(_value(r, "tracking_error_max_m"), _value(r, "trocar_distance_max_m"))
+            for r in sel
+        ]
+    )
+    finite = np.isfinite(v)
+    frac = np.arange(1, len(v) + 1) / len(v)
+    ax.step(v[finite], frac[finite], where="post", label=label, color=color, ls=ls, lw=lw)
 
 
 def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool) -> dict[int, str]:
