@@ -97,7 +97,8 @@ model error gone, the loop's bandwidth mostly lets encoder noise in, so a softer
 under the reference encoder noise (seeds 100–119, 7 trocar placements, fixed and breathing, 3
 paths; docs/results/campaign/identified_plants/) on the model identified from 10 s of noisy
 excitation of the MuJoCo plant max(e, D) p99 0.090 mm, worst 0.095 mm (840 runs), on the twin's own
-parameters p99 0.090, worst 0.094 mm (840); on the models identified from 20 random ±20 % per-link
+parameters p99 0.090, worst 0.094 mm (840); the Panda on its own model (both plants, reference
+placement, 240 runs) p99 0.089, worst 0.091 mm (docs/results/campaign/panda_identified/); on the models identified from 20 random ±20 % per-link
 plants (draws 100–119, 3 paths, 60 runs) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED``
 there: worst 0.105 mm). On a wrong model it is the wrong choice — the model error needs
 ``RECOMMENDED``'s stiffer loop: the nominal D2M2 model on MuJoCo p99 0.172 mm (840 runs), ±20 %
