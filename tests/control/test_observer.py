@@ -138,3 +138,68 @@ def test_the_observer_noise_defaults_are_the_reference_encoders():
     assert observer.MEASUREMENT_SIGMA_REVOLUTE == float(f"{rev:.3g}")
     assert observer.MEASUREMENT_SIGMA_PRISMATIC == float(f"{pri:.2g}")
     assert not hasattr(observer, "REVOLUTE_SIGMA")
+
+
+def test_around_a_zoh_law_the_midpoint_is_where_that_law_ran(robot):
+    """``ObservedLaw(ZohCompensated(law))``: the observer's midpoint acceleration is taken at the
+    state the inner law ran at on the previous tick, under the torque applied (after the
+    disturbance compensation), and that state is its own midpoint up to O(T² (Δq̈ + d))."""
+    from trocar.control.zoh import ZohCompensated
+
+    T = 1e-3
+    calls = []
+    fd = robot.forward_dynamics
+
+    class Recorded:
+        """The robot, its forward dynamics' arguments recorded (the observer's model)."""
+
+        def __getattr__(self, name):
+            return getattr(robot, name)
+
+        def forward_dynamics(self, q, qd, tau, with_friction=True):
+            calls.append((np.array(q), np.array(qd), np.array(tau)))
+            return fd(q, qd, tau, with_friction=with_friction)
+
+    observer = ModelObserver(Recorded(), T)
+    zoh = ZohCompensated(make_law("hierarchical", robot), T)
+    law = ObservedLaw(zoh, observer, compensate_disturbance=True)
+    q0 = np.array([0.0, np.pi / 4, -np.pi / 2, 0.0, 0.0])
+    ref = trocar.control.Reference.fixed(
+        robot.tip_position(q0) + [0.002, -0.001, 0.001], robot.tip_position(q0) + [0, 0, 0.12]
+    )
+    plant = PinocchioPlant(robot, dt=1e-4)
+    plant.reset(q0, np.zeros(5))
+    sensor = Sensor(robot, seed=1)
+    sensor.reset(T, q0, np.zeros(5))
+    compensated = False
+    tau_applied = tau_law = tau_held = None  # of the previous tick
+    for k in range(20):
+        meas = sensor.measure(*plant.state())
+        q_hat, qd_hat, d = observer.q, observer.qd.copy(), observer.d.copy()
+        q_s, qd_s = zoh.last_mid_state if k > 0 else (None, None)
+        held_now = zoh._tau_prev  # the torque of this tick's zero-order-hold prediction
+        calls.clear()
+        tau = law.compute(meas.q, meas.qd, ref).tau
+        if k > 0:
+            (q_a, qd_a, tau_a), (q_m, qd_m, tau_m) = calls
+            np.testing.assert_array_equal(q_a, q_hat)
+            np.testing.assert_array_equal(q_m, q_s)
+            np.testing.assert_array_equal(qd_m, qd_s)
+            np.testing.assert_array_equal(tau_m, tau_applied)
+            compensated = compensated or not np.array_equal(tau_applied, tau_law)
+            # the observer's own midpoint, and how far the law's is from it
+            acc0 = fd(q_hat, qd_hat, tau_applied)
+            a_prev = np.zeros(5) if tau_held is None else fd(q_hat, qd_hat, tau_held)
+            own_q = q_hat + 0.5 * T * qd_hat + 0.125 * T * T * (acc0 + d)
+            own_qd = qd_hat + 0.5 * T * (acc0 + d)
+            np.testing.assert_allclose(
+                q_s - own_q, 0.125 * T * T * (a_prev - acc0 - d), rtol=0, atol=1e-15
+            )
+            np.testing.assert_allclose(
+                qd_s - own_qd, 0.5 * T * (a_prev - acc0 - d), rtol=0, atol=1e-12
+            )
+        tau_held = held_now  # None on the first tick: q̈ = 0
+        tau_law = zoh._tau_prev  # the law's torque, before the compensation
+        tau_applied = tau.copy()
+        plant.step(tau, T)
+    assert compensated  # the applied torque was the compensated one, not the law's

@@ -248,11 +248,14 @@ def test_variants_compiled_against_python(law, observer, dob, zoh, condition):
     _compare(fast, slow, rtol=1e-9)
 
 
-def test_an_observer_on_the_mujoco_plant_compiled_against_python():
+@pytest.mark.parametrize("zoh", [False, True])
+def test_an_observer_on_the_mujoco_plant_compiled_against_python(zoh):
+    """With the zero-order hold too: the observer's midpoint where the law ran, on both loops."""
     from trocar.experiment import RunConfig, run_experiment
 
     base = RunConfig(path="line", law="hierarchical", observer="auto", observer_compensation=True,
-                     plant="mujoco", plant_dt=1e-3, noise="noisy+filter", seed=2, duration=0.3)  # fmt: skip
+                     zoh_compensation=zoh, plant="mujoco", plant_dt=1e-3, noise="noisy+filter",
+                     seed=2, duration=0.3)  # fmt: skip
     fast = run_experiment(RunConfig(**{**base.as_dict(), "fast": True}))
     slow = run_experiment(base)
     _compare(fast, slow, rtol=1e-8)

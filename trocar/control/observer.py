@@ -26,6 +26,18 @@ With ``compensate_disturbance=True`` it also cancels the estimated model error, 
 ``compensation_cutoff_hz`` (a disturbance observer: the robot then accelerates as the model says
 even when its masses are off, which removes most of the tracking error of a wrong gravity model;
 the low-pass keeps the estimate's noise out of the torque).
+
+With the midpoint prediction around a zero-order-hold compensated law
+(``ObservedLaw(ZohCompensated(law, T), observer)``, ``trocar.control.zoh``), the midpoint
+acceleration is taken, under the torque applied, at the state the inner law ran at on the
+previous tick (``ZohCompensated.last_mid_state``),
+``(q_s, q̇_s) = (q̂ + (T/2) q̂̇ + (T²/8) a_prev, q̂̇ + (T/2) a_prev)``, ``a_prev`` the model
+acceleration under the torque held before (0 on the first tick), instead of at the prediction's
+own midpoint ``(q̂ + (T/2) q̂̇ + (T²/8) (a + d), q̂̇ + (T/2) (a + d))``: the two differ by
+``(T²/8) (a_prev − a − d)`` in position and ``(T/2) (a_prev − a − d)`` in velocity, far below
+the encoder noise, and the compiled loop (``trocar.fast.loop_kernels.observer_update``) then
+solves with the law's own factor of A(q_s) and its b + g instead of running a third forward
+dynamics per tick.
 """
 
 from __future__ import annotations
@@ -35,6 +47,7 @@ from numpy.typing import ArrayLike
 from scipy.linalg import solve_discrete_are
 
 from trocar.control.law import ControlLaw, ControlOutput, Reference
+from trocar.control.zoh import ZohCompensated
 from trocar.errors import ConfigurationError
 from trocar.robot.protocol import Robot
 from trocar.validate import number, vector
@@ -153,10 +166,14 @@ class ModelObserver:
         q_measured: np.ndarray,
         tau_applied: np.ndarray | None,
         qd_initial: np.ndarray | None = None,
+        mid_state: tuple[np.ndarray, np.ndarray] | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """One period: predict with ``tau_applied`` (held during the period that just ended),
         correct with ``q_measured``; returns the estimates (q̂, q̂d). The first call initialises
-        the estimate at the measurement (velocity ``qd_initial``, zero when None)."""
+        the estimate at the measurement (velocity ``qd_initial``, zero when None).
+        ``mid_state``: ``(q, q̇)`` [m, rad; m/s, rad/s] at which the midpoint prediction takes its
+        midpoint acceleration instead of its own midpoint (``ObservedLaw`` passes the state a
+        zero-order-hold compensated law ran at; module docstring); unused by ``"euler"``."""
         q_m = np.asarray(q_measured, dtype=float)
         if self.q is None:
             self.q = q_m.copy()
@@ -172,8 +189,11 @@ class ModelObserver:
         acc0 = fd(self.q, self.qd, tau_applied, with_friction=self.friction)
         if self.prediction == "midpoint":
             # exact for a constant jerk: q̇⁻ = q̇ + T a(T/2), q⁻ = q + T q̇ + T² (a(0) + 2 a(T/2)) / 6
-            q_mid = self.q + 0.5 * T * self.qd + 0.125 * T * T * (acc0 + self.d)
-            qd_mid = self.qd + 0.5 * T * (acc0 + self.d)
+            if mid_state is None:
+                q_mid = self.q + 0.5 * T * self.qd + 0.125 * T * T * (acc0 + self.d)
+                qd_mid = self.qd + 0.5 * T * (acc0 + self.d)
+            else:
+                q_mid, qd_mid = mid_state
             acc_mid = fd(q_mid, qd_mid, tau_applied, with_friction=self.friction)
             q_pred = self.q + T * self.qd + T * T * ((acc0 + 2.0 * acc_mid) / 6.0 + 0.5 * self.d)
             qd_pred = self.qd + T * (acc_mid + self.d)
@@ -191,7 +211,9 @@ class ModelObserver:
 
 
 class ObservedLaw(ControlLaw):
-    """Run ``law`` on the estimates of ``observer`` instead of the raw measurements."""
+    """Run ``law`` on the estimates of ``observer`` instead of the raw measurements; around a
+    ``ZohCompensated`` law, the midpoint prediction is taken at that law's last state (module
+    docstring)."""
 
     def __init__(
         self,
@@ -231,7 +253,9 @@ class ObservedLaw(ControlLaw):
         if self._tau_prev is None:
             q_hat, qd_hat = self.observer.update(q, None, qd_initial=qd)
         else:
-            q_hat, qd_hat = self.observer.update(q, self._tau_prev)
+            # around a zero-order-hold compensated law: the midpoint where that law ran
+            mid = self.law.last_mid_state if isinstance(self.law, ZohCompensated) else None
+            q_hat, qd_hat = self.observer.update(q, self._tau_prev, mid_state=mid)
         out = self.law.compute(q_hat, qd_hat, ref)
         if self.compensate_disturbance:
             self._d_filtered += self._blend * (self.observer.d - self._d_filtered)

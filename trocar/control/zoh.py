@@ -15,6 +15,13 @@ the trocar by ``(T/2) ẋ_Tr``) and asks the inner law for the torque there: the
 right on average over the period, and the first-order error cancels. It is an implementation
 option of a sampled controller, not a new law; logs and tables say when it is on
 (``+zoh`` in the law's name).
+
+``last_mid_state`` keeps the state the inner law last ran at, ``(q_m, q̇_m)``. Under a model
+observer (``trocar.control.observer.ObservedLaw``) it is, to O(T²·(Δq̈ + d)) in position and
+O(T·(Δq̈ + d)) in velocity, the midpoint of the observer's next prediction (Δq̈ the change of the
+model acceleration from τ_prev to the torque applied, d the observer's disturbance estimate): the
+observer takes its midpoint acceleration there, so that the compiled loop solves with the
+factor of A the law already computed instead of running one more forward dynamics.
 """
 
 from __future__ import annotations
@@ -35,10 +42,14 @@ class ZohCompensated(ControlLaw):
         self.friction = bool(friction)
         self.name = f"{law.name}+zoh"
         self._tau_prev: np.ndarray | None = None
+        self.last_mid_state: tuple[np.ndarray, np.ndarray] | None = None
+        """``(q_m, q̇_m)`` [m, rad; m/s, rad/s] of the last ``compute``: the state the inner law
+        ran at (None before the first)."""
 
     def reset(self) -> None:
         self.law.reset()
         self._tau_prev = None
+        self.last_mid_state = None
 
     def parameters(self) -> dict:
         return {
@@ -64,6 +75,7 @@ class ZohCompensated(ControlLaw):
             ref.p_tr if ref.pd_tr is None else np.asarray(ref.p_tr) + h * np.asarray(ref.pd_tr),
             ref.pd_tr,
         )
+        self.last_mid_state = (q_mid, qd_mid)
         out = self.law.compute(q_mid, qd_mid, ref_mid)
         self._tau_prev = np.array(out.tau, dtype=float)
         return out

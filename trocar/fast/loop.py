@@ -240,7 +240,7 @@ def _zoh_arrays(zoh: ZohCompensated | None, nq: int) -> dict[str, Any]:
     out = {
         "zoh_opts": opts,
         **_model_arrays("zoh", None, nq, terms=True),
-        "zoh_state": np.zeros((2, nq)),
+        "zoh_state": np.zeros((LK.ZOH_ROWS, nq)),
         "zoh_tau_prev": np.zeros(nq),
     }
     if zoh is None:
@@ -283,9 +283,12 @@ def _observer_arrays(
     opts[LK.OO_HASLIM] = 0.0 if limit is None else 1.0
     obs_P = np.ascontiguousarray(pack_robot(ob.robot).rows)
     # the previous tick's workspace (the law's, or the zero-order-hold prediction's) already
-    # factored this model at the estimate the prediction starts from: reuse it when it is the same
-    # model (it always is when RunConfig builds the law)
-    same_model = np.array_equal(obs_P, law_P if zoh is None else pack_robot(zoh.robot).rows)
+    # factored this model at the estimate the prediction starts from, and with the zero-order
+    # hold the law's factored it where the midpoint acceleration is taken: reuse them when they
+    # are the same model (they always are when RunConfig builds the law)
+    same_model = np.array_equal(obs_P, law_P) and (
+        zoh is None or np.array_equal(obs_P, pack_robot(zoh.robot).rows)
+    )
     opts[LK.OO_REUSE] = 1.0 if same_model else 0.0
     out.update(
         _model_arrays("obs", ob.robot, nq, terms=True),

@@ -234,9 +234,11 @@ def guard_hold(
     return X[rs, K.S_D] if _saturate_raw(X, tau, limit, has_limit, n) else math.nan
 
 
-# zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``)
+# zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``): the shifted state the
+# law runs at (``ZohCompensated.last_mid_state``)
 ZO_ON, ZO_HALF, ZO_FRICTION = range(3)
-Z_Q, Z_QD = range(2)
+Z_QM, Z_QDM = range(2)
+ZOH_ROWS = 2
 
 
 @njit(cache=True, inline="always")
@@ -256,21 +258,22 @@ def zoh_predict(
     """``ZohCompensated``: the state and the reference at mid-period, written over the law's
     input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
     being applied (zero on the ``first`` tick). ``X`` keeps A, b + g at the unshifted state (the
-    disturbance compensation uses that A). ``terms_fn``, ``terms``: see ``_forward_dynamics``. False
-    when A is not positive definite."""
+    disturbance compensation uses that A); ``zst`` the shifted state (rows ``Z_QM``, ``Z_QDM``:
+    where the observer takes its next midpoint acceleration). ``terms_fn``, ``terms``: see
+    ``_forward_dynamics``. False when A is not positive definite."""
     rv = K.rows(n)[6]
     r0 = rv + K.V_T2
-    for j in range(n):
-        zst[Z_Q, j] = s[j]
-        zst[Z_QD, j] = s[n + j]
     if not _forward_dynamics(
-        P, X, zst[Z_Q], zst[Z_QD], tau_prev, friction, 0.0, r0, terms_fn, terms
+        P, X, s[:n], s[n : 2 * n], tau_prev, friction, 0.0, r0, terms_fn, terms
     ):
         return False
     for j in range(n):
         a = 0.0 if first else X[r0, j]
-        s[j] = zst[Z_Q, j] + h * zst[Z_QD, j] + 0.5 * h * h * a
-        s[n + j] = zst[Z_QD, j] + h * a
+        q, qd = s[j], s[n + j]
+        s[j] = q + h * qd + 0.5 * h * h * a
+        s[n + j] = qd + h * a
+        zst[Z_QM, j] = s[j]
+        zst[Z_QDM, j] = s[n + j]
     o = 2 * n
     for c in range(3):
         x, v, acc = s[o + c], s[o + 3 + c], s[o + 6 + c]
@@ -278,6 +281,28 @@ def zoh_predict(
         s[o + 3 + c] = v + h * acc
         s[o + 9 + c] = s[o + 9 + c] + h * s[o + 12 + c]
     return True
+
+
+@njit(cache=True, inline="always")
+def _solve_factored(
+    P: np.ndarray,
+    Xf: np.ndarray,
+    V: np.ndarray,
+    rqd: int,
+    tau: np.ndarray,
+    friction: bool,
+    row: int,
+    n: int,
+) -> None:
+    """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into row ``row`` of ``Xf``, a
+    workspace whose rows ``rl`` already hold A's Cholesky factor and whose ``V_NLE`` row holds
+    b + g, of the model ``P`` at a state of velocity q̇ = ``V[rqd]`` (a row index rather than a
+    row view: no reference counting per call): one solve."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    for i in range(n):
+        f = _friction(P, i, V[rqd, i], 0.0) if friction else 0.0
+        Xf[row, i] = tau[i] - f - Xf[rv + K.V_NLE, i]
+    K._cho_solve(Xf, rl, n, row, 0, 0, 1)
 
 
 @njit(cache=True)
@@ -295,22 +320,25 @@ def observer_update(
     reuse: bool,
     terms_fn: int,
     terms: np.ndarray,
+    zoh_mid: bool,
+    zst: np.ndarray,
+    Xmid: np.ndarray,
 ) -> bool:
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
     (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
     ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
     Cholesky factor) and b + g of this model at the estimate the prediction starts from (the
     law's, or the zero-order-hold prediction's, workspace of the previous tick), so the first
-    forward dynamics is one solve. ``terms_fn``, ``terms``: see ``_forward_dynamics``. False when
-    A(q) is not positive definite."""
+    forward dynamics is one solve. ``zoh_mid`` (around the zero-order-hold compensation): the
+    midpoint acceleration is taken at the state the law ran at on the previous tick (``zst``'s
+    rows ``Z_QM``, ``Z_QDM``; ``ObservedLaw``), and with ``reuse`` solved with the law's workspace
+    ``Xmid``, which holds A's factor and b + g there. ``terms_fn``, ``terms``: see
+    ``_forward_dynamics``. False when A(q) is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    rr = rv + K.V_T3
     if reuse:
-        rr = rv + K.V_T3
-        for i in range(n):
-            f = _friction(P, i, st[O_QD, i], 0.0) if friction else 0.0
-            Xprev[rr, i] = tau_prev[i] - f - Xprev[rv + K.V_NLE, i]
-        K._cho_solve(Xprev, rl, n, rr, 0, 0, 1)
+        _solve_factored(P, Xprev, st, O_QD, tau_prev, friction, rr, n)
         for i in range(n):
             st[O_A0, i] = Xprev[rr, i]
     else:
@@ -323,11 +351,20 @@ def observer_update(
             st[O_A0, i] = X[r0, i]
     if midpoint:  # exact for a constant jerk (see ModelObserver)
         r1 = rv + K.V_T1
-        for i in range(n):
-            a0 = st[O_A0, i]
-            st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
-            st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
-        if not _forward_dynamics(
+        if zoh_mid:  # where the law ran on the previous tick (see ModelObserver)
+            for i in range(n):
+                st[O_QM, i] = zst[Z_QM, i]
+                st[O_QDM, i] = zst[Z_QDM, i]
+        else:
+            for i in range(n):
+                a0 = st[O_A0, i]
+                st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
+                st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
+        if zoh_mid and reuse:
+            _solve_factored(P, Xmid, st, O_QDM, tau_prev, friction, rr, n)
+            for i in range(n):
+                X[r1, i] = Xmid[rr, i]
+        elif not _forward_dynamics(
             P, X, st[O_QM], st[O_QDM], tau_prev, friction, 0.0, r1, terms_fn, terms
         ):
             return False
@@ -564,7 +601,7 @@ def run_loop(
                         obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                         obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
                         obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
-                        obs_terms_fn, obs_terms,
+                        obs_terms_fn, obs_terms, zoh, zoh_state, ws,
                     )  # fmt: skip
                     if not ok_obs:
                         info[I_LAW_STATUS] = K.NOT_PD
