@@ -321,7 +321,6 @@ def observer_update(
     terms_fn: int,
     terms: np.ndarray,
     zoh_mid: bool,
-    zst: np.ndarray,
     Xmid: np.ndarray,
 ) -> bool:
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
@@ -329,10 +328,10 @@ def observer_update(
     ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
     Cholesky factor) and b + g of this model at the estimate the prediction starts from (the
     law's, or the zero-order-hold prediction's, workspace of the previous tick), so the first
-    forward dynamics is one solve. ``zoh_mid`` (around the zero-order-hold compensation): the
-    midpoint acceleration is taken at the state the law ran at on the previous tick (``zst``'s
-    rows ``Z_QM``, ``Z_QDM``; ``ObservedLaw``), and with ``reuse`` solved with the law's workspace
-    ``Xmid``, which holds A's factor and b + g there. ``terms_fn``, ``terms``: see
+    forward dynamics is one solve. ``zoh_mid`` (around the zero-order-hold compensation): ``st``'s
+    rows ``O_QM``, ``O_QDM`` already hold the state the law ran at on the previous tick, where the
+    midpoint acceleration is taken (``ObservedLaw``), with ``reuse`` solved with the law's
+    workspace ``Xmid``, which holds A's factor and b + g there. ``terms_fn``, ``terms``: see
     ``_forward_dynamics``. False when A(q) is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
@@ -351,11 +350,7 @@ def observer_update(
             st[O_A0, i] = X[r0, i]
     if midpoint:  # exact for a constant jerk (see ModelObserver)
         r1 = rv + K.V_T1
-        if zoh_mid:  # where the law ran on the previous tick (see ModelObserver)
-            for i in range(n):
-                st[O_QM, i] = zst[Z_QM, i]
-                st[O_QDM, i] = zst[Z_QDM, i]
-        else:
+        if not zoh_mid:
             for i in range(n):
                 a0 = st[O_A0, i]
                 st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
@@ -504,6 +499,13 @@ def run_loop(
     info[I_PLANT_STATUS] = 0
     b0, b1, b2 = fb[0], fb[1], fb[2]
     a1, a2 = fa[0], fa[1]
+    # what the wrappers' calls take (observer_update; chain_dynamics without a generated model),
+    # as views numba does not reference-count: a counted array argument costs an atomic increment
+    # and decrement per call (about 90 ns per tick for the observer's on D2M2)
+    obs_P, obs_ws = K.uncounted_view(obs_P), K.uncounted_view(obs_ws)
+    obs_state, obs_gain = K.uncounted_view(obs_state), K.uncounted_view(obs_gain)
+    obs_tau_prev, obs_terms = K.uncounted_view(obs_tau_prev), K.uncounted_view(obs_terms)
+    zoh_P, zoh_ws = K.uncounted_view(zoh_P), K.uncounted_view(zoh_ws)
     for k in range(n_ticks):
         # 1. true state
         for j in range(n):
@@ -597,11 +599,15 @@ def run_loop(
                         obs_state[O_QD, j] = s[n + j]
                 else:
                     prev = zoh_ws if zoh else ws
+                    if zoh:  # the midpoint where the law ran (ModelObserver)
+                        for j in range(n):
+                            obs_state[O_QM, j] = zoh_state[Z_QM, j]
+                            obs_state[O_QDM, j] = zoh_state[Z_QDM, j]
                     ok_obs = observer_update(
                         obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                         obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
                         obs_opts[OO_MIDPOINT] != 0.0, prev, obs_opts[OO_REUSE] != 0.0,
-                        obs_terms_fn, obs_terms, zoh, zoh_state, ws,
+                        obs_terms_fn, obs_terms, zoh, ws,
                     )  # fmt: skip
                     if not ok_obs:
                         info[I_LAW_STATUS] = K.NOT_PD

@@ -34,6 +34,7 @@ from trocar.fast.kernels.buffer import (
     buffer_layout,
     call_step_at,
     run_step_at,
+    uncounted_view,
 )
 from trocar.fast.kernels.dynamics import chain_dynamics, chain_terms, tip_and_origin
 from trocar.fast.kernels.layout import (
@@ -163,6 +164,7 @@ __all__ = [
     "run_step_at",
     "task_factor",
     "tip_and_origin",
+    "uncounted_view",
     "workspace",
     "workspace_shape",
 ]

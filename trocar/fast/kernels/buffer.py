@@ -123,6 +123,14 @@ def _buffer_views(address, n, nk):
 
 
 @njit(cache=True, inline="always")
+def uncounted_view(a):
+    """A view of the C-contiguous float64 array ``a`` that numba does not reference-count (as the
+    buffer's views): passed to a kernel that is not inlined, it costs no atomic increment and
+    decrement per call. Valid while ``a`` lives (the caller holds it)."""
+    return carray(_f64_pointer(a.ctypes.data), a.shape)
+
+
+@njit(cache=True, inline="always")
 def _unpack(s, n):
     return (
         s[0:n],
