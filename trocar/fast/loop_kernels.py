@@ -501,7 +501,7 @@ def run_loop(
     a1, a2 = fa[0], fa[1]
     # what the wrappers' calls take (observer_update; chain_dynamics without a generated model),
     # as views numba does not reference-count: a counted array argument costs an atomic increment
-    # and decrement per call (about 90 ns per tick for the observer's on D2M2)
+    # and decrement per call
     obs_P, obs_ws = K.uncounted_view(obs_P), K.uncounted_view(obs_ws)
     obs_state, obs_gain = K.uncounted_view(obs_state), K.uncounted_view(obs_gain)
     obs_tau_prev, obs_terms = K.uncounted_view(obs_tau_prev), K.uncounted_view(obs_terms)
