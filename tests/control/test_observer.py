@@ -203,3 +203,43 @@ def test_around_a_zoh_law_the_midpoint_is_where_that_law_ran(robot):
         tau_applied = tau.copy()
         plant.step(tau, T)
     assert compensated  # the applied torque was the compensated one, not the law's
+
+
+def test_the_online_compensation_is_nil_on_an_exact_model_and_not_on_a_wrong_one(monkeypatch):
+    """The disturbance compensation (the online method of ``--law recommended``) learns only
+    model error: on the exact model with ideal encoders its estimate stays at the discretisation
+    level over a run, on a 20 % heavier plant it is the plant's difference."""
+    import trocar.experiment as experiment
+    from trocar.experiment import RunConfig, law_variant, run_experiment
+
+    def peak(config: RunConfig) -> tuple[float, float]:
+        laws: list[ObservedLaw] = []
+        build = experiment.build_law
+
+        def capture(config: RunConfig, robot: trocar.Robot) -> ObservedLaw:
+            law = build(config, robot)
+            assert isinstance(law, ObservedLaw)
+            laws.append(law)
+            return law
+
+        monkeypatch.setattr(experiment, "build_law", capture)
+        seen: list[float] = []
+        update = ModelObserver.update
+
+        def record(self: ModelObserver, *args: object, **kwargs: object) -> object:
+            out = update(self, *args, **kwargs)  # type: ignore[arg-type]
+            seen.append(float(np.abs(self.d).max()))
+            return out
+
+        monkeypatch.setattr(ModelObserver, "update", record)
+        result = run_experiment(config)
+        assert result.diverged is None
+        tau = float(np.abs(result.log.tau).max())
+        return max(seen), float(np.abs(laws[0]._d_filtered).max()) / tau
+
+    base = RunConfig(path="line", noise="ideal", duration=0.4, **law_variant("recommended"))
+    d_exact, comp_exact = peak(base)
+    heavier = {**base.as_dict(), "mass_scale": 1.2, "inertia_scale": 1.2}
+    d_wrong, comp_wrong = peak(RunConfig(**heavier))
+    assert d_exact < 1e-3 and comp_exact < 1e-6  # [m/s², rad/s²]; relative to the torque
+    assert d_wrong > 100 * d_exact and d_wrong > 0.1
