@@ -101,8 +101,9 @@ parameters p99 0.090, worst 0.094 mm (840); the Panda on its own model (both pla
 placement, 240 runs) p99 0.089, worst 0.091 mm (docs/results/campaign/panda_identified/); on the models identified from 20 random ±20 % per-link
 plants (draws 100–119, 3 paths, 60 runs) median 0.069 mm, p99 = worst 0.087 mm (``RECOMMENDED``
 there: worst 0.105 mm). On a wrong model it is the wrong choice — the model error needs
-``RECOMMENDED``'s stiffer loop: the nominal D2M2 model on MuJoCo p99 0.172 mm (840 runs), ±20 %
-errors worst 0.388 mm (docs/results/campaign/recommended_identified/); nor does the twin's
+``RECOMMENDED``'s stiffer loop: the nominal D2M2 model on MuJoCo p99 0.172 mm (840 runs,
+identified_plants/), ±20 % errors worst 0.388 mm (docs/results/campaign/recommended_identified/);
+nor does the twin's
 *identified* model reach it (p99 0.126 mm: the published parameters it simulates have no
 physically consistent realisation, and the identification returns a consistent model). Chosen
 on seeds 0–4: on a 180-run noise subset with the controller on each plant's identified model,

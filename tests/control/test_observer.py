@@ -208,38 +208,54 @@ def test_around_a_zoh_law_the_midpoint_is_where_that_law_ran(robot):
 def test_the_online_compensation_is_nil_on_an_exact_model_and_not_on_a_wrong_one(monkeypatch):
     """The disturbance compensation (the online method of ``--law recommended``) learns only
     model error: on the exact model with ideal encoders its estimate stays at the discretisation
-    level over a run, on a 20 % heavier plant it is the plant's difference."""
+    level over a run; on a 20 % heavier plant it is large, and so is the torque it adds."""
     import trocar.experiment as experiment
     from trocar.experiment import RunConfig, law_variant, run_experiment
 
+    build, update = experiment.build_law, ModelObserver.update
+    laws: list[ObservedLaw] = []
+    seen: list[float] = []
+
+    def capture(config: RunConfig, robot: trocar.Robot) -> ObservedLaw:
+        law = build(config, robot)
+        assert isinstance(law, ObservedLaw)
+        laws.append(law)
+        return law
+
+    def record(self: ModelObserver, *args: object, **kwargs: object) -> object:
+        out = update(self, *args, **kwargs)  # type: ignore[arg-type]
+        seen.append(float(np.abs(self.d).max()))
+        return out
+
+    monkeypatch.setattr(experiment, "build_law", capture)
+    monkeypatch.setattr(ModelObserver, "update", record)
+
     def peak(config: RunConfig) -> tuple[float, float]:
-        laws: list[ObservedLaw] = []
-        build = experiment.build_law
-
-        def capture(config: RunConfig, robot: trocar.Robot) -> ObservedLaw:
-            law = build(config, robot)
-            assert isinstance(law, ObservedLaw)
-            laws.append(law)
-            return law
-
-        monkeypatch.setattr(experiment, "build_law", capture)
-        seen: list[float] = []
-        update = ModelObserver.update
-
-        def record(self: ModelObserver, *args: object, **kwargs: object) -> object:
-            out = update(self, *args, **kwargs)  # type: ignore[arg-type]
-            seen.append(float(np.abs(self.d).max()))
-            return out
-
-        monkeypatch.setattr(ModelObserver, "update", record)
+        """(max |d̂| over the run [m/s², rad/s²], max |A(q̂) d̄| at the end / max |τ|)."""
+        laws.clear()
+        seen.clear()
         result = run_experiment(config)
         assert result.diverged is None
-        tau = float(np.abs(result.log.tau).max())
-        return max(seen), float(np.abs(laws[0]._d_filtered).max()) / tau
+        law = laws[0]
+        q_hat = law.observer.q
+        assert q_hat is not None
+        compensation = law.robot.mass_matrix(q_hat) @ law._d_filtered
+        return max(seen), float(np.abs(compensation).max() / np.abs(result.log.tau).max())
 
     base = RunConfig(path="line", noise="ideal", duration=0.4, **law_variant("recommended"))
     d_exact, comp_exact = peak(base)
     heavier = {**base.as_dict(), "mass_scale": 1.2, "inertia_scale": 1.2}
     d_wrong, comp_wrong = peak(RunConfig(**heavier))
-    assert d_exact < 1e-3 and comp_exact < 1e-6  # [m/s², rad/s²]; relative to the torque
+    assert d_exact < 1e-3 and comp_exact < 1e-6
     assert d_wrong > 100 * d_exact and d_wrong > 0.1
+    assert comp_wrong > 1e3 * comp_exact and comp_wrong > 1e-3
+
+
+def test_around_a_zoh_law_the_observer_needs_the_same_period(robot):
+    from trocar.control.zoh import ZohCompensated
+    from trocar.errors import ConfigurationError
+
+    inner = ZohCompensated(make_law("hierarchical", robot), 2e-3)
+    with pytest.raises(ConfigurationError, match="period"):
+        ObservedLaw(inner, ModelObserver(robot, 1e-3))
+    ObservedLaw(ZohCompensated(make_law("hierarchical", robot), 1e-3), ModelObserver(robot, 1e-3))

@@ -226,6 +226,14 @@ class ObservedLaw(ControlLaw):
         compensation_cutoff_hz = number(
             compensation_cutoff_hz, "compensation_cutoff_hz [Hz]", positive=True
         )
+        if isinstance(law, ZohCompensated) and abs(law.period - observer.period) > 1e-12 * (
+            law.period
+        ):
+            raise ConfigurationError(
+                f"the observer's period ({observer.period} s) and the zero-order-hold "
+                f"compensation's ({law.period} s) differ: around a zero-order-hold law the "
+                "observer takes its midpoint where that law ran, which needs one control period"
+            )
         self.law = law
         self.observer = observer
         self.compensate_disturbance = bool(compensate_disturbance)

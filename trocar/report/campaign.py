@@ -24,7 +24,7 @@ Per law and group: median, p95, p99 and worst of the tracking error max e, the t
 D and max(e, D) over the paths and conditions, with the runs that did not finish counted (a run
 that diverged is worse than any number); the same per plant for the groups that run both. Writes ``campaign.json`` (rows and summary),
 ``campaign.md``, ``campaign.csv`` (one line per run) and ``campaign.png`` (the distribution of
-max(e, D), one curve per law and group).
+max(e, D): one panel per group, one curve per law, and per plant in a group that ran both).
 """
 
 from __future__ import annotations
@@ -45,7 +45,16 @@ from trocar.report.batch import Row, run_batch
 if TYPE_CHECKING:
     from trocar.identification.excitation import FourierExcitation
 
-__all__ = ["CAMPAIGN_LAWS", "PLACEMENTS", "campaign", "plan_campaign", "summarise_campaign"]
+__all__ = [
+    "CAMPAIGN_LAWS",
+    "GROUPS",
+    "IDENTIFICATION_SEED_OFFSET",
+    "PLACEMENTS",
+    "campaign",
+    "plan_campaign",
+    "render_campaign",
+    "summarise_campaign",
+]
 
 PLACEMENTS: dict[str, tuple[float, float, float, float]] = {
     "reference": (0.0, 0.0, 0.0, 0.0),
@@ -242,7 +251,7 @@ def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
     groups = [g for g in GROUPS if any(r["group"] == g for r in rows)] or list(GROUPS[:1])
     fig, axes = plt.subplots(1, len(groups), figsize=(5 * len(groups), 4.5), sharey=True,
                              squeeze=False)  # fmt: skip
-    styles = ("--", ":", "-.")
+    styles = ("--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)))
     for ax, group in zip(axes[0], groups, strict=True):
         for i, law in enumerate(sorted({r["law"] for r in rows})):
             sel = [r for r in rows if r["law"] == law and r["group"] == group]
@@ -252,7 +261,8 @@ def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
             _cdf(ax, sel, f"{law} ({len(sel)})", color, "-", 1.5)
             plants = sorted({r["plant"] for r in sel if r.get("plant")})
             if len(plants) > 1:
-                for plant, ls in zip(plants, styles, strict=False):
+                for k, plant in enumerate(plants):
+                    ls = styles[k % len(styles)]
                     part = [r for r in sel if r.get("plant") == plant]
                     _cdf(ax, part, f"{law}, {plant} ({len(part)})", color, ls, 0.8)
         ax.axvline(0.1, color="k", lw=0.8, ls="--")
@@ -283,7 +293,7 @@ def _excitation(robot: str) -> FourierExcitation:
     return excitation
 
 
-def _cdf(ax: Any, sel: Sequence[Row], label: str, color: str, ls: str, lw: float) -> None:
+def _cdf(ax: Any, sel: Sequence[Row], label: str, color: str, ls: Any, lw: float) -> None:
     v = np.sort(
         [
             1e3 * max(_value(r, "tracking_error_max_m"), _value(r, "trocar_distance_max_m"))
