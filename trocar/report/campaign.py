@@ -22,9 +22,10 @@ compensated in every law, each row re-runnable alone from its ``config``):
 
 Per law and group: median, p95, p99 and worst of the tracking error max e, the trocar distance max
 D and max(e, D) over the paths and conditions, with the runs that did not finish counted (a run
-that diverged is worse than any number); the same per plant for the groups that run both. Writes ``campaign.json`` (rows and summary),
-``campaign.md``, ``campaign.csv`` (one line per run) and ``campaign.png`` (the distribution of
-max(e, D): one panel per group, one curve per law, and per plant in a group that ran both).
+that diverged is worse than any number); the same per plant for the groups that run both.
+Writes ``campaign.json`` (rows and summary), ``campaign.md``, ``campaign.csv`` (one line per run)
+and ``campaign.png`` (the distribution of max(e, D): one panel per group, one curve per law, and
+per plant in a group that ran both).
 """
 
 from __future__ import annotations
