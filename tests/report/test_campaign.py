@@ -14,6 +14,7 @@ from trocar.report.campaign import (
     PLACEMENTS,
     campaign,
     plan_campaign,
+    read_csv,
     render_campaign,
     summarise_campaign,
 )
@@ -108,16 +109,8 @@ def test_campaign_row_reruns_alone_with_the_same_numbers(tmp_path):
     assert (tmp_path / "campaign.md").is_file() and (tmp_path / "campaign.png").is_file()
     rows = result["rows"]
     assert {r["group"] for r in rows} == {"noise", "model-error"}
-    # the kept one-line-per-run file gives the table back (tools/campaign_table.py)
-    import importlib.util
-    from pathlib import Path
-
-    tool = Path(__file__).resolve().parents[2] / "tools" / "campaign_table.py"
-    spec = importlib.util.spec_from_file_location("campaign_table", tool)
-    assert spec is not None and spec.loader is not None
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    table = render_campaign(summarise_campaign(module.rows_of(str(tmp_path / "campaign.csv"))))
+    # the kept one-line-per-run file gives the table back (read_csv, tools/campaign_table.py)
+    table = render_campaign(summarise_campaign(read_csv(tmp_path / "campaign.csv")))
     assert table.splitlines()[-3:] == (tmp_path / "campaign.md").read_text().splitlines()[-3:]
     for row in rows:
         config = RunConfig(**{**row["config"], "fast": False})

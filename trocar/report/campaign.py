@@ -53,6 +53,7 @@ __all__ = [
     "PLACEMENTS",
     "campaign",
     "plan_campaign",
+    "read_csv",
     "render_campaign",
     "summarise_campaign",
 ]
@@ -239,6 +240,27 @@ def write_csv(rows: Iterable[Row], path: str | Path) -> None:
                     r["status"], m.get("tracking_error_max_m", ""), m.get("trocar_distance_max_m", ""),
                 ]
             )  # fmt: skip
+
+
+def read_csv(path: str | Path) -> list[Row]:
+    """The rows of a ``campaign.csv`` (``write_csv``) in the form ``summarise_campaign`` reads:
+    law, group, plant, status and the two numbers (None for a run that did not finish)."""
+    import csv
+
+    rows: list[Row] = []
+    with open(path, newline="") as fh:
+        for r in csv.DictReader(fh):
+            metrics = None
+            if r["status"] == "ok":
+                metrics = {
+                    "tracking_error_max_m": float(r["tracking_error_max_m"]),
+                    "trocar_distance_max_m": float(r["trocar_distance_max_m"]),
+                }
+            rows.append(
+                {"law": r["law"], "group": r["group"], "plant": r["plant"], "status": r["status"],
+                 "metrics": metrics}
+            )  # fmt: skip
+    return rows
 
 
 def write_cdf(rows: Sequence[Row], path: str | Path) -> None:
