@@ -134,3 +134,75 @@ def test_pack_chain_rejects_bad_input():
     bad[0, 0, 0] = 2.0
     with pytest.raises(ConfigurationError, match="not a rotation"):
         pack_chain(**{**good, "placements": bad, "tool_placement": tool})
+
+
+def _spd(rng, n):
+    B = rng.normal(size=(n, n))
+    return B @ B.T + n * np.eye(n)
+
+
+@pytest.mark.parametrize("n", [2, 5, 7])
+def test_fused_factor_and_solves_are_the_separate_ones_bit_for_bit(n):
+    """The loop's fused kernels (factor with the forward substitution; several right-hand sides
+    in one pass) do the operations of the separate factor and solves in the same order: the same
+    bits, and the solution of A x = b."""
+    rng = np.random.default_rng(n)
+    A = _spd(rng, n)
+    b = rng.normal(size=n)
+    ra, rl, rv = kernels.rows(n)[0], kernels.rows(n)[1], kernels.rows(n)[6]
+    X = kernels.workspace(n)
+    X[ra : ra + n, :n] = A
+    X[rv, :n] = b
+    assert kernels._cholesky(X, ra, rl, n)
+    kernels._cho_solve(X, rl, n, rv, 0, 0, 1)
+    Xf = kernels.workspace(n)
+    Xf[rv, :n] = b
+    assert kernels._cholesky_forward(np.ascontiguousarray(A), 0, Xf, rl, n, rv)
+    kernels._cho_back(Xf, rl, n, rv, 0, 0, 1)
+    assert np.array_equal(Xf[rl : rl + n, :n], X[rl : rl + n, :n])
+    assert np.array_equal(Xf[rv, :n], X[rv, :n])
+    np.testing.assert_allclose(X[rv, :n], np.linalg.solve(A, b), rtol=1e-12, atol=1e-14)
+    # several columns at once against one at a time
+    m = 3
+    ry = kernels.rows(n)[3]
+    B = rng.normal(size=(n, m))
+    X[ry : ry + n, :m] = B
+    kernels._cho_solve_columns(X, rl, n, ry, 0, m)
+    for c in range(m):
+        X[rv + 1, :n] = B[:, c]
+        kernels._cho_solve(X, rl, n, rv + 1, 0, 0, 1)
+        assert np.array_equal(X[ry : ry + n, c], X[rv + 1, :n])
+    np.testing.assert_allclose(X[ry : ry + n, :m], np.linalg.solve(A, B), rtol=1e-12, atol=1e-14)
+    # not positive definite: refused
+    A[n - 1, n - 1] = -1.0
+    assert not kernels._cholesky_forward(np.ascontiguousarray(A), 0, Xf, rl, n, rv)
+
+
+def test_paired_observer_solve_is_two_single_solves_bit_for_bit(d2m2):
+    """The observer's two accelerations (at its estimate and where the law ran), solved in one
+    interleaved pass, are the two separate solves' bits (friction on)."""
+    from trocar.fast import loop_kernels as LK
+
+    P = np.ascontiguousarray(pack_robot(d2m2).rows)
+    n = d2m2.nq
+    rng = np.random.default_rng(7)
+    rr = kernels.rows(n)[6] + kernels.V_T3
+    Xa, Xb = kernels.workspace(n), kernels.workspace(n)
+    for X in (Xa, Xb):
+        q, qd = random_state(d2m2, rng)
+        kernels.chain_dynamics(P, q, qd, X)
+        assert kernels._cholesky(X, kernels.rows(n)[0], kernels.rows(n)[1], n)
+    V = np.zeros((LK.OBS_ROWS, n))
+    V[LK.O_QD] = rng.normal(size=n)
+    V[LK.O_QDM] = rng.normal(size=n)
+    tau = rng.normal(size=n)
+    LK._solve_factored_pair(P, Xa, LK.O_QD, Xb, LK.O_QDM, V, tau, True, rr, n)
+    pair = Xa[rr, :n].copy(), Xb[rr, :n].copy()
+    LK._solve_factored(P, Xa, V, LK.O_QD, tau, True, rr, n)
+    LK._solve_factored(P, Xb, V, LK.O_QDM, tau, True, rr, n)
+    assert np.array_equal(pair[0], Xa[rr, :n]) and np.array_equal(pair[1], Xb[rr, :n])
+    ra, rv = kernels.rows(n)[0], kernels.rows(n)[6]
+    for X, row, x in ((Xa, LK.O_QD, pair[0]), (Xb, LK.O_QDM, pair[1])):
+        f = [LK._friction(P, i, V[row, i], 0.0) for i in range(n)]
+        rhs = tau - np.array(f) - X[rv + kernels.V_NLE, :n]
+        np.testing.assert_allclose(X[ra : ra + n, :n] @ x, rhs, rtol=1e-10, atol=1e-12)

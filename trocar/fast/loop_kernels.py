@@ -148,25 +148,29 @@ def _forward_dynamics(
     """q̈ = A⁻¹ (τ − friction(q̇) − (b + g)) [m/s², rad/s²] into workspace row ``row_out``
     (``friction`` False: without it; ``vc``: see ``_friction``; 0 gives
     ``Robot.forward_dynamics``). A and b + g from the generated model at address ``terms_fn``
-    (written into ``terms``, (nq + 1, nq), then copied into ``X``'s A rows and ``V_NLE`` row), or
-    from the chain kernels on ``P`` when it is 0. The Cholesky factor goes into ``X``'s rows
-    ``rl`` (what the observer's reuse solves with). False when A is not positive definite."""
+    (written into ``terms``, (nq + 1, nq): A stays there, b + g is copied into ``X``'s ``V_NLE``
+    row), or from the chain kernels on ``P`` into ``X`` when it is 0. The Cholesky factor goes
+    into ``X``'s rows ``rl`` (what the observer's reuse solves with), factored from wherever A
+    is, with the forward substitution done as its rows complete. False when A is not positive
+    definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     if terms_fn != 0:
         _call_terms(terms_fn, q.ctypes.data, qd.ctypes.data, terms.ctypes.data)
         for i in range(n):
-            for j in range(n):
-                X[ra + i, j] = terms[i, j]
             X[rv + K.V_NLE, i] = terms[n, i]
     else:
         K.chain_dynamics(P, q, qd, X)  # only A and b + g are used
-    if not K._cholesky(X, ra, rl, n):
-        return False
     for i in range(n):
         f = _friction(P, i, qd[i], vc) if friction else 0.0
         X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
-    K._cho_solve(X, rl, n, row_out, 0, 0, 1)
+    if terms_fn != 0:
+        ok = K._cholesky_forward(terms, 0, X, rl, n, row_out)
+    else:
+        ok = K._cholesky_forward(X, ra, X, rl, n, row_out)
+    if not ok:
+        return False
+    K._cho_back(X, rl, n, row_out, 0, 0, 1)
     return True
 
 
@@ -305,6 +309,47 @@ def _solve_factored(
     K._cho_solve(Xf, rl, n, row, 0, 0, 1)
 
 
+@njit(cache=True, inline="always")
+def _solve_factored_pair(
+    P: np.ndarray,
+    Xa: np.ndarray,
+    rqa: int,
+    Xb: np.ndarray,
+    rqb: int,
+    V: np.ndarray,
+    tau: np.ndarray,
+    friction: bool,
+    row: int,
+    n: int,
+) -> None:
+    """``_solve_factored`` on two workspaces at once (velocities ``V[rqa]``, ``V[rqb]``, the same
+    torque): the two substitutions are independent, and running them in one loop lets the
+    processor overlap their chains of dependent operations. The same operations, in the same
+    order, as two ``_solve_factored`` calls: the same numbers."""
+    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    for i in range(n):
+        fa = _friction(P, i, V[rqa, i], 0.0) if friction else 0.0
+        fb = _friction(P, i, V[rqb, i], 0.0) if friction else 0.0
+        Xa[row, i] = tau[i] - fa - Xa[rv + K.V_NLE, i]
+        Xb[row, i] = tau[i] - fb - Xb[rv + K.V_NLE, i]
+    for i in range(n):
+        sa = Xa[row, i]
+        sb = Xb[row, i]
+        for k in range(i):
+            sa -= Xa[rl + i, k] * Xa[row, k]
+            sb -= Xb[rl + i, k] * Xb[row, k]
+        Xa[row, i] = sa * (1.0 / Xa[rl + i, i])
+        Xb[row, i] = sb * (1.0 / Xb[rl + i, i])
+    for i in range(n - 1, -1, -1):
+        sa = Xa[row, i]
+        sb = Xb[row, i]
+        for k in range(i + 1, n):
+            sa -= Xa[rl + k, i] * Xa[row, k]
+            sb -= Xb[rl + k, i] * Xb[row, k]
+        Xa[row, i] = sa * (1.0 / Xa[rl + i, i])
+        Xb[row, i] = sb * (1.0 / Xb[rl + i, i])
+
+
 @njit(cache=True)
 def observer_update(
     P: np.ndarray,
@@ -331,12 +376,18 @@ def observer_update(
     forward dynamics is one solve. ``zoh_mid`` (around the zero-order-hold compensation): ``st``'s
     rows ``O_QM``, ``O_QDM`` already hold the state the law ran at on the previous tick, where the
     midpoint acceleration is taken (``ObservedLaw``), with ``reuse`` solved with the law's
-    workspace ``Xmid``, which holds A's factor and b + g there. ``terms_fn``, ``terms``: see
+    workspace ``Xmid``, which holds A's factor and b + g there (the two solves in one
+    interleaved pass, ``_solve_factored_pair``). ``terms_fn``, ``terms``: see
     ``_forward_dynamics``. False when A(q) is not positive definite."""
     n = P.shape[0] - 1
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     rr = rv + K.V_T3
-    if reuse:
+    pair = midpoint and zoh_mid and reuse
+    if pair:  # both accelerations are solves with known factors: one interleaved pass
+        _solve_factored_pair(P, Xprev, O_QD, Xmid, O_QDM, st, tau_prev, friction, rr, n)
+        for i in range(n):
+            st[O_A0, i] = Xprev[rr, i]
+    elif reuse:
         _solve_factored(P, Xprev, st, O_QD, tau_prev, friction, rr, n)
         for i in range(n):
             st[O_A0, i] = Xprev[rr, i]
@@ -355,8 +406,7 @@ def observer_update(
                 a0 = st[O_A0, i]
                 st[O_QM, i] = st[O_Q, i] + 0.5 * T * st[O_QD, i] + 0.125 * T * T * (a0 + st[O_D, i])
                 st[O_QDM, i] = st[O_QD, i] + 0.5 * T * (a0 + st[O_D, i])
-        if zoh_mid and reuse:
-            _solve_factored(P, Xmid, st, O_QDM, tau_prev, friction, rr, n)
+        if pair:
             for i in range(n):
                 X[r1, i] = Xmid[rr, i]
         elif not _forward_dynamics(
@@ -387,6 +437,7 @@ def observer_update(
 def dob_compensate(
     ws: np.ndarray,
     wa: np.ndarray,
+    wa0: int,
     st: np.ndarray,
     tau: np.ndarray,
     limit: np.ndarray,
@@ -395,9 +446,10 @@ def dob_compensate(
     n: int,
 ) -> bool:
     """``ObservedLaw``'s disturbance compensation after the law's step: low-pass the disturbance
-    estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``. ``wa``: a workspace whose
-    rows ``ra`` hold A(q̂) (the law's own when it ran at q̂, the zero-order-hold prediction's
-    otherwise); the raw torque and the saturation count of ``ws`` are updated as the law does.
+    estimate, ``τ = τ_unsaturated − A(q̂) d_f``, saturate at ``limit``. ``wa``: an array whose
+    rows from ``wa0`` hold A(q̂) (the law's workspace when it ran at q̂; the zero-order-hold
+    prediction's generated terms, or its workspace on the chain kernels, otherwise); the raw
+    torque and the saturation count of ``ws`` are updated as the law does.
     Returns False when the compensated torque is not finite."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     for i in range(n):
@@ -405,7 +457,7 @@ def dob_compensate(
     for i in range(n):
         acc = 0.0
         for j in range(n):
-            acc += wa[ra + i, j] * st[O_DF, j]
+            acc += wa[wa0 + i, j] * st[O_DF, j]
         ws[rv + K.V_TAU_RAW, i] -= acc
     return _saturate_raw(ws, tau, limit, has_limit, n)
 
@@ -627,8 +679,11 @@ def run_loop(
                 for j in range(n):
                     zoh_tau_prev[j] = tau[j]
             if obs_kind == OBS_DOB and D >= 0.0:
-                wa = zoh_ws if zoh else ws
-                if not dob_compensate(ws, wa, obs_state, tau, obs_limit,
+                if zoh and zoh_terms_fn != 0:  # A(q̂) where the prediction's model wrote it
+                    wa, wa0 = zoh_terms, 0
+                else:
+                    wa, wa0 = (zoh_ws if zoh else ws), ra
+                if not dob_compensate(ws, wa, wa0, obs_state, tau, obs_limit,
                                       obs_opts[OO_HASLIM] != 0.0, obs_opts[OO_BLEND], n):  # fmt: skip
                     D = math.nan  # a non-finite compensated torque: the law's non-finite path
             if obs_kind != OBS_NONE:

@@ -94,7 +94,16 @@ from trocar.fast.kernels.layout import (
     workspace,
     workspace_shape,
 )
-from trocar.fast.kernels.linalg import _cho_solve, _cholesky, min_eigenvalue, task_factor
+from trocar.fast.kernels.linalg import (
+    _cho_back,
+    _cho_solve,
+    _cho_solve_columns,
+    _cholesky,
+    _cholesky_forward,
+    min_eigenvalue,
+    mobility_factor,
+    task_factor,
+)
 
 __all__ = [
     "BAD_INPUT",
@@ -152,13 +161,17 @@ __all__ = [
     "V_TAU_RAW",
     "_buffer_views",
     "_cho_solve",
+    "_cho_solve_columns",
+    "_cho_back",
     "_cholesky",
+    "_cholesky_forward",
     "buffer_arguments",
     "buffer_layout",
     "call_step_at",
     "chain_dynamics",
     "chain_terms",
     "min_eigenvalue",
+    "mobility_factor",
     "rows",
     "rows2",
     "run_step_at",

@@ -15,8 +15,19 @@ from trocar.fast.kernels.layout import rows
 def _cholesky(X: np.ndarray, ra: int, rl: int, n: int) -> bool:
     """Lower Cholesky factor of the n×n block at rows ``ra`` into rows ``rl`` (upper part zeroed);
     False when the block is not positive definite. Reads only the lower triangle."""
+    return _cholesky_forward(X, ra, X, rl, n, -1)
+
+
+@njit(cache=True, inline="always")
+def _cholesky_forward(A: np.ndarray, ra: int, X: np.ndarray, rl: int, n: int, r0: int) -> bool:
+    """``_cholesky`` of the n×n block at rows ``ra`` of ``A`` (another array, or ``X`` itself)
+    into rows ``rl`` of ``X``, and, when ``r0`` ≥ 0, the forward substitution ``L y = x`` of the
+    row ``r0`` of ``X`` done as each row of L is complete (``_cho_solve``'s first half, the same
+    operations in the same order: the same numbers), so that the two chains of dependent
+    operations overlap; the back substitution (``_cho_back``) needs the whole factor. False when
+    the block is not positive definite."""
     for j in range(n):
-        s = X[ra + j, j]
+        s = A[ra + j, j]
         for k in range(j):
             s -= X[rl + j, k] * X[rl + j, k]
         if not s > 0.0:
@@ -25,12 +36,17 @@ def _cholesky(X: np.ndarray, ra: int, rl: int, n: int) -> bool:
         X[rl + j, j] = d
         inv = 1.0 / d
         for i in range(j + 1, n):
-            s = X[ra + i, j]
+            s = A[ra + i, j]
             for k in range(j):
                 s -= X[rl + i, k] * X[rl + j, k]
             X[rl + i, j] = s * inv
         for i in range(j):
             X[rl + i, j] = 0.0
+        if r0 >= 0:
+            y = X[r0, j]
+            for k in range(j):
+                y -= X[rl + j, k] * X[r0, k]
+            X[r0, j] = y * (1.0 / d)
     return True
 
 
@@ -48,11 +64,40 @@ def _cho_solve(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: in
         for k in range(i):
             s -= X[rl + i, k] * X[r0 + k * dr, c0 + k * dc]
         X[r0 + i * dr, c0 + i * dc] = s * (1.0 / X[rl + i, i])
+    _cho_back(X, rl, n, r0, c0, dr, dc)
+
+
+@njit(cache=True, inline="always")
+def _cho_back(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: int) -> None:
+    """The back substitution ``Lᵀ x = y`` of ``_cho_solve`` (its second half; after
+    ``_cholesky_forward``: a row is dr = 0, dc = 1)."""
     for i in range(n - 1, -1, -1):
         s = X[r0 + i * dr, c0 + i * dc]
         for k in range(i + 1, n):
             s -= X[rl + k, i] * X[r0 + k * dr, c0 + k * dc]
         X[r0 + i * dr, c0 + i * dc] = s * (1.0 / X[rl + i, i])
+
+
+@njit(cache=True, inline="always")
+def _cho_solve_columns(X: np.ndarray, rl: int, n: int, r0: int, c0: int, m: int) -> None:
+    """``_cho_solve`` of the ``m`` columns ``c0 … c0 + m − 1`` of the n-row block at rows ``r0``,
+    in place, interleaved: the columns' substitutions are independent, and one loop over them
+    lets the processor overlap their chains of dependent operations. Each column sees the same
+    operations in the same order as a ``_cho_solve`` of it alone: the same numbers."""
+    for i in range(n):
+        inv = 1.0 / X[rl + i, i]
+        for c in range(c0, c0 + m):
+            s = X[r0 + i, c]
+            for k in range(i):
+                s -= X[rl + i, k] * X[r0 + k, c]
+            X[r0 + i, c] = s * inv
+    for i in range(n - 1, -1, -1):
+        inv = 1.0 / X[rl + i, i]
+        for c in range(c0, c0 + m):
+            s = X[r0 + i, c]
+            for k in range(i + 1, n):
+                s -= X[rl + k, i] * X[r0 + k, c]
+            X[r0 + i, c] = s * inv
 
 
 @njit(cache=True)
@@ -111,7 +156,16 @@ def task_factor(
     for k in range(m):
         for i in range(n):
             X[ry + i, k] = X[rj + k, i]
-        _cho_solve(X, rl, n, ry, k, 1, 0)
+    _cho_solve_columns(X, rl, n, ry, 0, m)
+    return mobility_factor(X, n, m, eps, rj, ry, rm, rmc, rw)
+
+
+@njit(cache=True, inline="always")
+def mobility_factor(
+    X: np.ndarray, n: int, m: int, eps: float, rj: int, ry: int, rm: int, rmc: int, rw: int
+) -> float:
+    """The second half of ``task_factor``, with ``Y = A⁻¹ Jᵀ`` already in rows ``ry`` (columns
+    0 … m − 1): the mobility, its damping and its factor. Returns λ² ≥ 0, or −1 on failure."""
     for a in range(m):
         for b in range(m):
             s = 0.0

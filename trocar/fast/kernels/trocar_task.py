@@ -49,7 +49,13 @@ from trocar.fast.kernels.layout import (
     rows,
     rows2,
 )
-from trocar.fast.kernels.linalg import _cho_solve, _cholesky, task_factor
+from trocar.fast.kernels.linalg import (
+    _cho_solve,
+    _cho_solve_columns,
+    _cholesky,
+    mobility_factor,
+    task_factor,
+)
 from trocar.fast.kernels.vec3 import add, cross, dot, g3, g9, mat_vec, sub
 
 CONSTANTS = ConstantLayout(
@@ -338,7 +344,14 @@ def _hierarchical_torque(
     rq = rv + V_T3
     _primary_qdd(X, n, rq)
     _restricted_second_task(X, n, rj2)
-    l2 = task_factor(X, n, 2, eps, rj2, ry2, rm2, rmc2, rt + 4)
+    # Y₂ = A⁻¹ J₂|₁ᵀ (columns 0, 1 of rows ry2) and u = A⁻¹ Γ_posture (column 2) in one solve
+    for i in range(2):
+        for j in range(n):
+            X[ry2 + j, i] = X[rj2 + i, j]
+    for j in range(n):
+        X[ry2 + j, 2] = X[rv + V_T1, j]
+    _cho_solve_columns(X, rl, n, ry2, 0, 3)
+    l2 = mobility_factor(X, n, 2, eps, rj2, ry2, rm2, rmc2, rt + 4)
     if l2 < 0.0:
         return NOT_PD
     X[rs, S_DAMPED] = l1
@@ -396,14 +409,13 @@ def _add_second_task_qdd(X: np.ndarray, n: int, rq: int) -> None:
 
 @njit(cache=True, inline="always")
 def _add_posture_qdd(X: np.ndarray, n: int, rq: int) -> None:
-    """Posture in both null spaces: ``u = A⁻¹ Γ_posture``; ``q̈ += u − Y₁ Λ₁ J₁ u − Y₂ Λ₂ J₂|₁ u``
-    (vector row ``rq``)."""
+    """Posture in both null spaces: ``u = A⁻¹ Γ_posture`` (column 2 of rows ``ry2``, solved with
+    Y₂); ``q̈ += u − Y₁ Λ₁ J₁ u − Y₂ Λ₂ J₂|₁ u`` (vector row ``rq``)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = rows(n)
     rj2, ry2, rm2, rmc2, total2 = rows2(n)
     ru = rv + V_T2
     for j in range(n):
-        X[ru, j] = X[rv + V_T1, j]
-    _cho_solve(X, rl, n, ru, 0, 0, 1)
+        X[ru, j] = X[ry2 + j, 2]
     for a in range(3):
         s = 0.0
         for j in range(n):
