@@ -7,7 +7,9 @@ Per variant (the best laws with their observer and disturbance compensation, and
   and the compensation, read with ``clock_gettime`` inside the compiled loop) over a whole helix,
   the median of five such runs, taken round-robin over the variants (``--rounds``);
 - straightforward step: the same median from ``trocar.sim.simulate`` (Python objects, Pinocchio);
-- ratios: compiled / compiled eq. (15) (target ≤ 2), straightforward / compiled (target ≥ 20);
+- ratios: compiled / compiled eq. (15) (target ≤ 2; in each round, the variant's run over eq.
+  (15)'s of the same round, then the median and the range over the rounds), straightforward /
+  compiled (target ≥ 20);
 - the same compiled step with the forward dynamics on the chain kernels instead of the robot's
   generated model (``TROCAR_GENERATED_DYNAMICS=0``, ``trocar.fast.generated``), in the same run.
 
@@ -65,9 +67,10 @@ def generated_dynamics(on: bool):
 
 def step_times(configs, slow_duration: float, rounds: int = 5):
     """Per configuration: (compiled on the generated dynamics, compiled on the chain kernels,
-    straightforward) median step [s]. The compiled runs go round-robin over the configurations
-    and the two dynamics, ``rounds`` times, so that a change in the machine's load spreads over
-    all of them instead of falling on one row; each value is the median of the rounds' medians."""
+    straightforward) median step [s], and the rounds' medians of the two compiled ones (lists,
+    round by round). The compiled runs go round-robin over the configurations and the two
+    dynamics, ``rounds`` times, so that a change in the machine's load spreads over all of them
+    instead of falling on one row; each value is the median of the rounds' medians."""
     from dataclasses import replace
 
     from trocar.experiment import run_experiment
@@ -87,9 +90,17 @@ def step_times(configs, slow_duration: float, rounds: int = 5):
                 float(np.median(fast[i][True])),
                 float(np.median(fast[i][False])),
                 float(np.median(slow.log.compute_time_s)),
+                fast[i][True],
+                fast[i][False],
             )
         )
     return out
+
+
+def round_ratios(times: list[float], base: list[float]) -> np.ndarray:
+    """Round by round, a configuration's compiled step over the baseline's in the same round:
+    the two were measured seconds apart, so a slower or faster machine between rounds cancels."""
+    return np.asarray(times) / np.asarray(base)
 
 
 def campaign_sample(n: int):
@@ -146,15 +157,19 @@ def main() -> int:
         run_experiment(replace(config, fast=True, duration=0.05))
     times = step_times(configs, args.slow_duration, rounds=args.rounds)
     rows = [(name, *t) for (name, _), t in zip(VARIANTS, times, strict=True)]
-    eq15, eq15_chain = rows[0][1], rows[0][2]
+    eq15_rounds, eq15_chain_rounds = rows[0][4], rows[0][5]
     print("compiled: the observer's, zero-order hold's and plant's forward dynamics on the robot's "
           "generated model;\nchain kernels: the same loop with TROCAR_GENERATED_DYNAMICS=0 "
-          "(interleaved runs)")  # fmt: skip
-    print(f"{'variant':<34}{'compiled µs':>12}{'/ eq.(15)':>10}{'chain µs':>10}{'/ eq.(15)':>10}"
-          f"{'python µs':>11}{'speed-up':>10}")  # fmt: skip
-    for name, fast, chain, slow in rows:
-        print(f"{name:<34}{fast * 1e6:>12.2f}{fast / eq15:>10.2f}{chain * 1e6:>10.2f}"
-              f"{chain / eq15_chain:>10.2f}{slow * 1e6:>11.0f}{slow / fast:>10.0f}")  # fmt: skip
+          "(interleaved runs). / eq.(15): the median over the rounds of the ratio in each round;\n"
+          "range: its smallest and largest round")  # fmt: skip
+    print(f"{'variant':<34}{'compiled µs':>12}{'/ eq.(15)':>10}{'range':>12}{'chain µs':>10}"
+          f"{'/ eq.(15)':>10}{'python µs':>11}{'speed-up':>10}")  # fmt: skip
+    for name, fast, chain, slow, fast_rounds, chain_rounds in rows:
+        r = round_ratios(fast_rounds, eq15_rounds)
+        rc = round_ratios(chain_rounds, eq15_chain_rounds)
+        spread = f"{r.min():.2f}–{r.max():.2f}"
+        print(f"{name:<34}{fast * 1e6:>12.2f}{np.median(r):>10.2f}{spread:>12}{chain * 1e6:>10.2f}"
+              f"{np.median(rc):>10.2f}{slow * 1e6:>11.0f}{slow / fast:>10.0f}")  # fmt: skip
     sample = campaign_sample(args.sample)
     # outside the timing: the kernels, and the generated model of each robot description of the
     # sample (its ±20 % plant is a new one), which a new description costs once (then on disk)
