@@ -3,9 +3,9 @@
 Importing this package imports numba; ``trocar.fast`` imports it only when a fast law or plant is
 built, so ``import trocar`` and ``trocar --help`` stay fast. ``cache=True``: the machine code is
 written next to each file (or under ``NUMBA_CACHE_DIR``) on the first build and reused by every
-later process. numba keys that cache on each kernel's own file: after editing a file whose
-functions others inline (``dynamics``, ``linalg``, ``law_io``, ``buffer``, ``layout``, ``vec3``),
-delete ``trocar/fast/**/__pycache__/*.nb[ic]`` so that every kernel is compiled again.
+later process. numba keys that cache on each kernel's own file, and kernels inline functions of
+other files: ``trocar.fast.kernel_cache.refresh`` (run here, before any kernel module loads)
+invalidates every cached kernel when any source of ``trocar.fast`` changed.
 
 One concept per module:
 
@@ -26,7 +26,11 @@ float64 array ``ws`` whose row blocks (``rows(nq)``) hold each quantity, indexed
 
 from __future__ import annotations
 
-from trocar.fast.kernels.buffer import (
+from trocar.fast import kernel_cache
+
+kernel_cache.refresh()  # before any kernel module loads its cached machine code
+
+from trocar.fast.kernels.buffer import (  # noqa: E402
     ENTRY_WORDS,
     STEP_AT,
     _buffer_views,
@@ -36,8 +40,12 @@ from trocar.fast.kernels.buffer import (
     run_step_at,
     uncounted_view,
 )
-from trocar.fast.kernels.dynamics import chain_dynamics, chain_terms, tip_and_origin
-from trocar.fast.kernels.layout import (
+from trocar.fast.kernels.dynamics import (  # noqa: E402
+    chain_dynamics,
+    chain_terms,
+    tip_and_origin,
+)
+from trocar.fast.kernels.layout import (  # noqa: E402
     BAD_INPUT,
     BAD_SHAPE,
     L_A,
@@ -94,7 +102,7 @@ from trocar.fast.kernels.layout import (
     workspace,
     workspace_shape,
 )
-from trocar.fast.kernels.linalg import (
+from trocar.fast.kernels.linalg import (  # noqa: E402
     _cho_back,
     _cho_solve,
     _cho_solve_columns,
