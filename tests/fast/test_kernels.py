@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -141,49 +143,77 @@ def _spd(rng, n):
     return B @ B.T + n * np.eye(n)
 
 
+def _reference_cholesky_solve(A, b):
+    """Cholesky factor and solve in plain Python floats (IEEE double), in the order of operations
+    the kernels are written to keep: the independent reference of the tests below."""
+    n = len(b)
+    L = [[0.0] * n for _ in range(n)]
+    for j in range(n):
+        s = float(A[j][j])
+        for k in range(j):
+            s -= L[j][k] * L[j][k]
+        d = math.sqrt(s)
+        L[j][j] = d
+        inv = 1.0 / d
+        for i in range(j + 1, n):
+            s = float(A[i][j])
+            for k in range(j):
+                s -= L[i][k] * L[j][k]
+            L[i][j] = s * inv
+    x = [float(v) for v in b]
+    for i in range(n):
+        s = x[i]
+        for k in range(i):
+            s -= L[i][k] * x[k]
+        x[i] = s * (1.0 / L[i][i])
+    for i in range(n - 1, -1, -1):
+        s = x[i]
+        for k in range(i + 1, n):
+            s -= L[k][i] * x[k]
+        x[i] = s * (1.0 / L[i][i])
+    return np.array(L), np.array(x)
+
+
 @pytest.mark.parametrize("n", [2, 5, 7])
-def test_fused_factor_and_solves_are_the_separate_ones_bit_for_bit(n):
-    """The loop's fused kernels (factor with the forward substitution; several right-hand sides
-    in one pass) do the operations of the separate factor and solves in the same order: the same
-    bits, and the solution of A x = b."""
+def test_factor_and_solves_are_the_reference_bit_for_bit(n):
+    """Every way the kernels factor and solve (alone, the factor with the forward substitution
+    fused, several right-hand sides in one pass) gives the bits of the plain-Python reference:
+    the fused and interleaved forms change no number; and the solution is A⁻¹ b."""
     rng = np.random.default_rng(n)
     A = _spd(rng, n)
-    b = rng.normal(size=n)
-    ra, rl, rv = kernels.rows(n)[0], kernels.rows(n)[1], kernels.rows(n)[6]
+    B = rng.normal(size=(n, 3))
+    L_ref, x_ref = _reference_cholesky_solve(A, B[:, 0])
+    np.testing.assert_allclose(x_ref, np.linalg.solve(A, B[:, 0]), rtol=1e-12, atol=1e-14)
+    ra, rl, ry, rv = (kernels.rows(n)[i] for i in (0, 1, 3, 6))
     X = kernels.workspace(n)
     X[ra : ra + n, :n] = A
-    X[rv, :n] = b
+    X[rv, :n] = B[:, 0]
     assert kernels._cholesky(X, ra, rl, n)
+    assert np.array_equal(X[rl : rl + n, :n], L_ref)
     kernels._cho_solve(X, rl, n, rv, 0, 0, 1)
+    assert np.array_equal(X[rv, :n], x_ref)
     Xf = kernels.workspace(n)
-    Xf[rv, :n] = b
+    Xf[rv, :n] = B[:, 0]
     assert kernels._cholesky_forward(np.ascontiguousarray(A), 0, Xf, rl, n, rv)
     kernels._cho_back(Xf, rl, n, rv, 0, 0, 1)
-    assert np.array_equal(Xf[rl : rl + n, :n], X[rl : rl + n, :n])
-    assert np.array_equal(Xf[rv, :n], X[rv, :n])
-    np.testing.assert_allclose(X[rv, :n], np.linalg.solve(A, b), rtol=1e-12, atol=1e-14)
-    # several columns at once against one at a time
-    m = 3
-    ry = kernels.rows(n)[3]
-    B = rng.normal(size=(n, m))
-    X[ry : ry + n, :m] = B
-    kernels._cho_solve_columns(X, rl, n, ry, 0, m)
-    for c in range(m):
-        X[rv + 1, :n] = B[:, c]
-        kernels._cho_solve(X, rl, n, rv + 1, 0, 0, 1)
-        assert np.array_equal(X[ry : ry + n, c], X[rv + 1, :n])
-    np.testing.assert_allclose(X[ry : ry + n, :m], np.linalg.solve(A, B), rtol=1e-12, atol=1e-14)
-    # not positive definite: refused
-    A[n - 1, n - 1] = -1.0
+    assert np.array_equal(Xf[rl : rl + n, :n], L_ref)
+    assert np.array_equal(Xf[rv, :n], x_ref)
+    X[ry : ry + n, :3] = B
+    kernels._cho_solve_columns(X, rl, n, ry, 0, 3)
+    for c in range(3):
+        assert np.array_equal(X[ry : ry + n, c], _reference_cholesky_solve(A, B[:, c])[1])
+    A[n - 1, n - 1] = -1.0  # not positive definite: refused
     assert not kernels._cholesky_forward(np.ascontiguousarray(A), 0, Xf, rl, n, rv)
 
 
 def test_paired_observer_solve_is_two_single_solves_bit_for_bit(d2m2):
     """The observer's two accelerations (at its estimate and where the law ran), solved in one
     interleaved pass, are the two separate solves' bits (friction on)."""
+    from trocar.fast import chain
     from trocar.fast import loop_kernels as LK
 
     P = np.ascontiguousarray(pack_robot(d2m2).rows)
+    P[:-1, chain.FS] = 0.5  # Coulomb friction too (D2M2's is viscous only)
     n = d2m2.nq
     rng = np.random.default_rng(7)
     rr = kernels.rows(n)[6] + kernels.V_T3

@@ -1,37 +1,47 @@
 """Keep numba's cached machine code of ``trocar.fast`` in step with all of its sources.
 
-numba keys each kernel's cache (``cache=True``) on the contents of the kernel's own file. A kernel
-that inlines functions of another file (every law kernel inlines ``linalg``, ``dynamics``,
-``layout``, …; the compiled loop inlines the lot) keeps its old machine code when only that other
-file changes — after an edit, a ``git pull`` or a checkout of another commit, a law could run the
-old linear algebra beside a loop that runs the new, on a different workspace layout
+numba keys each kernel's cache (``cache=True``) on the kernel's own file. A kernel that inlines
+functions of another file (every law kernel inlines ``linalg``, ``dynamics``, ``layout``, …; the
+compiled loop inlines the lot) keeps its old machine code when only that other file changes —
+after an edit, a ``git pull`` or a checkout of another commit, a law could run the old linear
+algebra beside a loop that runs the new, on a different workspace layout
 (``tests/fast/test_kernel_cache.py`` shows numba doing it).
 
 ``refresh()`` runs before any kernel module is imported (``trocar.fast.kernels`` calls it first):
-it hashes every source file of ``trocar.fast`` and compares the digest with the one it kept beside
-the package's cache (``trocar/fast/__pycache__/kernel-sources.sha256``). When they differ it
-deletes the cached kernels of every one of those files, where numba keeps them (next to the
-sources, under ``NUMBA_CACHE_DIR``, or in the user's cache folder: numba's own cache locators say
-which), so that each kernel compiles again on first use, once. A folder that cannot be written
-is left as it is.
+it hashes every source file of ``trocar.fast`` and, in each folder where numba keeps those files'
+cached kernels (next to the sources, under ``NUMBA_CACHE_DIR`` or in the user's cache folder, as
+numba's own cache locators choose), compares the digest with the one it kept there
+(``kernel-sources.sha256``). Where they differ it writes the new digest and deletes that folder's
+cached kernels of those files, so that each kernel compiles again on first use, once: any edit
+under ``trocar/fast`` costs one full compilation (about a minute). A folder that cannot be written
+is left as it is, and ``refresh`` never raises.
+
+Left as is: a process that imported the kernels before another one refreshed, and compiles one of
+them lazily afterwards, caches the old code under a fresh digest; start processes after an edit,
+not during one.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import types
 from pathlib import Path
 
 PACKAGE = Path(__file__).resolve().parent
 """The ``trocar.fast`` package folder."""
-STAMP = PACKAGE / "__pycache__" / "kernel-sources.sha256"
-"""Where the digest of the sources the cached kernels were compiled from is kept."""
+STAMP_NAME = "kernel-sources.sha256"
+"""The file, in each cache folder, that holds the digest of the sources its kernels came from."""
 
 
 def sources(package: Path = PACKAGE) -> list[Path]:
     """Every Python source of the package, sorted (the generated models are cached apart,
-    under their own digest: ``trocar.symbolic.cache``)."""
-    return sorted(p for p in package.rglob("*.py") if "__pycache__" not in p.parts)
+    under their own digest: ``trocar.symbolic.cache``); editors' lock and backup files left out."""
+    return sorted(
+        p
+        for p in package.rglob("*.py")
+        if "__pycache__" not in p.parts and not p.name.startswith(".") and p.is_file()
+    )
 
 
 def digest(files: list[Path], root: Path = PACKAGE) -> str:
@@ -46,31 +56,28 @@ def digest(files: list[Path], root: Path = PACKAGE) -> str:
 
 
 def _probe() -> None:
-    """A function for numba's cache locators to place (they read its first line number)."""
+    """The code object that ``cache_folder`` hands numba, renamed to each source."""
 
 
 def cache_folder(source: Path) -> Path:
-    """Where numba keeps the cached kernels of ``source``: the first of its cache locators that
-    takes the file, as numba chooses (``numba.core.caching``; its ``__pycache__`` folder when
-    that interface is not there)."""
+    """Where numba keeps the cached kernels of ``source``: what its cache machinery chooses for a
+    function of that file (``numba.core.caching``, ``NUMBA_CACHE_DIR`` and
+    ``NUMBA_CACHE_LOCATOR_CLASSES`` included); the file's ``__pycache__`` folder when that
+    interface is not there."""
     try:
-        from numba.core.caching import _CacheImpl
+        from numba.core import caching
 
-        for locator in _CacheImpl._locator_classes:
-            found = locator.from_function(_probe, str(source))
-            if found is not None:
-                return Path(found.get_cache_path())
-    except (ImportError, AttributeError, TypeError):
-        pass
-    return source.parent / "__pycache__"
+        probe = types.FunctionType(_probe.__code__.replace(co_filename=str(source)), {})
+        return Path(caching.CompileResultCacheImpl(probe).locator.get_cache_path())
+    except Exception:  # noqa: BLE001 - numba's internals moved: its default folder
+        return source.parent / "__pycache__"
 
 
-def forget(files: list[Path]) -> int:
-    """Delete numba's cached kernels (index and data) of every file in ``files``; the number of
-    files deleted."""
+def forget(files: list[Path], folder: Path) -> int:
+    """Delete numba's cached kernels (index and data) of the ``files`` in ``folder``; the number
+    of files deleted."""
     gone = 0
     for source in files:
-        folder = cache_folder(source)
         for pattern in (f"{source.stem}.*.nbi", f"{source.stem}.*.nbc"):
             for cached in folder.glob(pattern):
                 cached.unlink(missing_ok=True)
@@ -78,20 +85,30 @@ def forget(files: list[Path]) -> int:
     return gone
 
 
-def refresh(package: Path = PACKAGE, stamp: Path = STAMP) -> bool:
-    """Forget every cached kernel of ``package`` when one of its sources changed since the
-    digest in ``stamp`` (or when there is none); True when it did. Never raises: a folder that
-    cannot be written keeps numba's own per-file rule."""
+def refresh(package: Path = PACKAGE) -> bool:
+    """In every cache folder of ``package``'s sources whose digest is not theirs (or has none):
+    the new digest, then the old kernels forgotten. True when any folder was refreshed. Never
+    raises; a folder whose digest cannot be written keeps its kernels."""
     try:
         files = sources(package)
         now = digest(files, package)
-        if stamp.is_file() and stamp.read_text().strip() == now:
-            return False
-        forget(files)
-        stamp.parent.mkdir(exist_ok=True)
-        tmp = stamp.with_suffix(f".{os.getpid()}.tmp")
-        tmp.write_text(now + "\n")
-        os.replace(tmp, stamp)
-        return True
-    except OSError:
+        folders: dict[Path, list[Path]] = {}
+        for source in files:
+            folders.setdefault(cache_folder(source), []).append(source)
+    except Exception:  # noqa: BLE001 - a faster start must never stop an import
         return False
+    done = False
+    for folder, members in folders.items():
+        stamp = folder / STAMP_NAME
+        try:
+            if stamp.is_file() and stamp.read_text().strip() == now:
+                continue
+            folder.mkdir(parents=True, exist_ok=True)
+            tmp = folder / f"{STAMP_NAME}.{os.getpid()}.tmp"
+            tmp.write_text(now + "\n")
+            os.replace(tmp, stamp)  # written first: a folder it cannot write keeps its kernels
+            forget(members, folder)
+            done = True
+        except Exception:  # noqa: BLE001
+            continue
+    return done

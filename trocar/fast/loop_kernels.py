@@ -261,8 +261,9 @@ def zoh_predict(
 ) -> bool:
     """``ZohCompensated``: the state and the reference at mid-period, written over the law's
     input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
-    being applied (zero on the ``first`` tick). ``X`` keeps A, b + g at the unshifted state (the
-    disturbance compensation uses that A); ``zst`` the shifted state (rows ``Z_QM``, ``Z_QDM``:
+    being applied (zero on the ``first`` tick). At the unshifted state: A in ``terms`` (in
+    ``X``'s A rows on the chain kernels; the disturbance compensation uses that A), its factor
+    and b + g in ``X``; ``zst`` the shifted state (rows ``Z_QM``, ``Z_QDM``:
     where the observer takes its next midpoint acceleration). ``terms_fn``, ``terms``: see
     ``_forward_dynamics``. False when A is not positive definite."""
     rv = K.rows(n)[6]
@@ -323,9 +324,10 @@ def _solve_factored_pair(
     n: int,
 ) -> None:
     """``_solve_factored`` on two workspaces at once (velocities ``V[rqa]``, ``V[rqb]``, the same
-    torque): the two substitutions are independent, and running them in one loop lets the
-    processor overlap their chains of dependent operations. The same operations, in the same
-    order, as two ``_solve_factored`` calls: the same numbers."""
+    torque; ``Xa`` is not ``Xb``): the two substitutions are independent, and running them in
+    one loop lets the processor overlap their chains of dependent operations. The same
+    operations, in the same order, as two ``_solve_factored`` calls: the same numbers (numba
+    compiles without fast-math, so nothing is reassociated or contracted)."""
     ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
     for i in range(n):
         fa = _friction(P, i, V[rqa, i], 0.0) if friction else 0.0
@@ -370,8 +372,8 @@ def observer_update(
 ) -> bool:
     """One period of ``trocar.control.observer.ModelObserver.update``: predict with the model
     (``P``, the controller's) under ``tau_prev``, correct with ``q_meas``. ``st``: the
-    ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A (and its
-    Cholesky factor) and b + g of this model at the estimate the prediction starts from (the
+    ``O_*`` rows; ``gain`` (n, 3) the Kalman gains. ``reuse``: ``Xprev`` already holds A's Cholesky
+    factor and b + g of this model at the estimate the prediction starts from (the
     law's, or the zero-order-hold prediction's, workspace of the previous tick), so the first
     forward dynamics is one solve. ``zoh_mid`` (around the zero-order-hold compensation): ``st``'s
     rows ``O_QM``, ``O_QDM`` already hold the state the law ran at on the previous tick, where the

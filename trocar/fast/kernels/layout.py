@@ -58,7 +58,8 @@ def rows(n: int) -> tuple[int, ...]:
 @njit(cache=True, inline="always")
 def rows2(n: int) -> tuple[int, ...]:
     """First rows of the second task block (after ``rows(n)``): Jacobian (MT rows),
-    Y = A⁻¹ Jᵀ (n), mobility (MT), its factor (MT); and the total number of workspace rows."""
+    Y = A⁻¹ Jᵀ (n; the hierarchical law solves u = A⁻¹ Γ_posture with it, in its column 2),
+    mobility (MT), its factor (MT); and the total number of workspace rows."""
     rj2 = rows(n)[-1]
     ry2 = rj2 + MT
     rm2 = ry2 + n
