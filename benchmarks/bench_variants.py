@@ -150,7 +150,7 @@ def main() -> int:
     from trocar.experiment import RunConfig, run_experiment
 
     print(f"law variants, compiled vs straightforward; {os.cpu_count()} CPUs, load "
-          f"{os.getloadavg()[0]:.2f}")  # fmt: skip
+          f"{os.getloadavg()[0]:.2f}; {args.rounds} rounds")  # fmt: skip
     base = RunConfig(path="helix", noise="noisy+filter", seed=0)
     configs = [RunConfig(**{**base.as_dict(), **opts}) for _, opts in VARIANTS]
     for config in configs:  # load (or compile) every kernel before any timing

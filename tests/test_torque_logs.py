@@ -24,5 +24,12 @@ def test_compare_tells_identical_logs_from_ones_one_ulp_apart(tmp_path, capsys):
     np.savez(tmp_path / "c.npz", **{"pinocchio/eq15": moved, "mujoco/eq15": tau})
     assert torque_logs.compare(str(tmp_path / "a.npz"), str(tmp_path / "c.npz")) == 1
     assert "pinocchio/eq15: differs" in capsys.readouterr().out
+    signed = tau.copy()
+    signed[0, 0] = 0.0
+    zero = signed.copy()
+    zero[0, 0] = -0.0  # equal as numbers, not as bits
+    np.savez(tmp_path / "e.npz", **{"pinocchio/eq15": signed, "mujoco/eq15": tau})
+    np.savez(tmp_path / "f.npz", **{"pinocchio/eq15": zero, "mujoco/eq15": tau})
+    assert torque_logs.compare(str(tmp_path / "e.npz"), str(tmp_path / "f.npz")) == 1
     np.savez(tmp_path / "d.npz", **{"pinocchio/eq15": tau})
     assert torque_logs.compare(str(tmp_path / "a.npz"), str(tmp_path / "d.npz")) == 1

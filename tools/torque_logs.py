@@ -9,8 +9,8 @@ not move.
 Records the helix under noise + filter (seed 3) for eq. (15), the hierarchical and the augmented
 laws, hierarchical+observer, hierarchical+dob+zoh and decoupling-compensated+zoh, on the Pinocchio
 twin and on MuJoCo, with the compiled loop (12 runs, about a minute). ``compare`` prints, per run,
-whether the two torque logs are equal bit for bit (``numpy.array_equal``) and else the largest
-relative difference; exit status 1 when any differs.
+whether the two torque logs are equal bit for bit (their bytes) and else the largest relative
+difference; exit status 1 when any differs.
 """
 
 from __future__ import annotations
@@ -50,14 +50,15 @@ def record(out: str) -> None:
 def compare(old: str, new: str) -> int:
     a, b = np.load(old), np.load(new)
     bad = 0
-    for key in sorted(set(a.files) | set(b.files)):
+    keys = sorted(set(a.files) | set(b.files))
+    for key in keys:
         if key not in a.files or key not in b.files:
             print(f"{key}: only in {'new' if key in b.files else 'old'}")
             bad += 1
             continue
         x, y = a[key], b[key]
-        if x.shape == y.shape and np.array_equal(x, y):
-            print(f"{key}: identical {x.shape}")
+        if x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes():
+            print(f"{key}: identical {x.shape}")  # every bit: −0.0 is not 0.0, a NaN is itself
             continue
         bad += 1
         if x.shape != y.shape:
@@ -65,7 +66,7 @@ def compare(old: str, new: str) -> int:
         else:
             rel = np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-12))
             print(f"{key}: differs, largest relative difference {rel:.3e}")
-    print(f"{len(a.files)} runs, {bad} differ")
+    print(f"{len(keys)} runs, {bad} differ")
     return 1 if bad else 0
 
 

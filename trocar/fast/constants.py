@@ -13,7 +13,8 @@ declared, ``nq`` values each. From the same declaration:
   slot, the value of joint ``j`` being at ``index.joints + index.<field> * nq + j``.
 
 Declare the layout in the kernel's own file: numba's on-disk cache keys a kernel on its own file,
-so a layout edited elsewhere would leave stale offsets in the cached machine code.
+so for a kernel outside ``trocar/fast`` (which ``trocar.fast.kernel_cache`` does not watch) a
+layout edited elsewhere would leave stale offsets in the cached machine code.
 """
 
 from __future__ import annotations

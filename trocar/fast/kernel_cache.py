@@ -11,10 +11,13 @@ algebra beside a loop that runs the new, on a different workspace layout
 it hashes every source file of ``trocar.fast`` and, in each folder where numba keeps those files'
 cached kernels (next to the sources, under ``NUMBA_CACHE_DIR`` or in the user's cache folder, as
 numba's own cache locators choose), compares the digest with the one it kept there
-(``kernel-sources.sha256``). Where they differ it writes the new digest and deletes that folder's
-cached kernels of those files, so that each kernel compiles again on first use, once: any edit
-under ``trocar/fast`` costs one full compilation (about a minute). A folder that cannot be written
-is left as it is, and ``refresh`` never raises.
+(``kernel-sources.sha256``). Where they differ it deletes that folder's cached kernels of those
+files and then records the new digest, so that each kernel compiles again on first use, once: any
+edit under ``trocar/fast`` costs one full compilation (about a minute). A folder it cannot write
+keeps its kernels (and its old digest: it is tried again next time), and ``refresh`` never
+raises. It covers the kernels whose files are in ``trocar/fast``: a kernel of your own elsewhere
+that inlines ``trocar.fast`` functions keeps numba's per-file rule (delete its cache after an
+update).
 
 Left as is: a process that imported the kernels before another one refreshed, and compiles one of
 them lazily afterwards, caches the old code under a fresh digest; start processes after an edit,
@@ -26,10 +29,12 @@ from __future__ import annotations
 import hashlib
 import os
 import types
+import warnings
 from pathlib import Path
 
-PACKAGE = Path(__file__).resolve().parent
-"""The ``trocar.fast`` package folder."""
+PACKAGE = Path(os.path.abspath(__file__)).parent
+"""The ``trocar.fast`` package folder, as imported (numba names its cache folders after the path
+it imported a file from, symbolic links not followed)."""
 STAMP_NAME = "kernel-sources.sha256"
 """The file, in each cache folder, that holds the digest of the sources its kernels came from."""
 
@@ -69,7 +74,13 @@ def cache_folder(source: Path) -> Path:
 
         probe = types.FunctionType(_probe.__code__.replace(co_filename=str(source)), {})
         return Path(caching.CompileResultCacheImpl(probe).locator.get_cache_path())
-    except Exception:  # noqa: BLE001 - numba's internals moved: its default folder
+    except Exception as exc:  # noqa: BLE001 - numba's internals moved: its default folder
+        warnings.warn(
+            f"trocar.fast.kernel_cache: numba's cache folder of {source.name} not found "
+            f"({type(exc).__name__}: {exc}); only its __pycache__ is kept in step with the "
+            "sources",
+            stacklevel=2,
+        )
         return source.parent / "__pycache__"
 
 
@@ -101,14 +112,22 @@ def refresh(package: Path = PACKAGE) -> bool:
     for folder, members in folders.items():
         stamp = folder / STAMP_NAME
         try:
-            if stamp.is_file() and stamp.read_text().strip() == now:
+            if stamp.read_text().strip() == now:
                 continue
+        except Exception:  # noqa: BLE001 - none, or unreadable: not this digest
+            pass
+        tmp = folder / f"{STAMP_NAME}.{os.getpid()}.tmp"
+        try:
             folder.mkdir(parents=True, exist_ok=True)
-            tmp = folder / f"{STAMP_NAME}.{os.getpid()}.tmp"
-            tmp.write_text(now + "\n")
-            os.replace(tmp, stamp)  # written first: a folder it cannot write keeps its kernels
+            tmp.write_text(now + "\n")  # first: a folder it cannot write keeps its kernels
             forget(members, folder)
+            os.replace(tmp, stamp)  # last: a folder not wholly forgotten is tried again
             done = True
         except Exception:  # noqa: BLE001
             continue
+        finally:
+            try:
+                tmp.unlink(missing_ok=True)
+            except OSError:
+                pass
     return done
