@@ -98,8 +98,8 @@ def forget(files: list[Path], folder: Path) -> int:
 
 def refresh(package: Path = PACKAGE) -> bool:
     """In every cache folder of ``package``'s sources whose digest is not theirs (or has none):
-    the new digest, then the old kernels forgotten. True when any folder was refreshed. Never
-    raises; a folder whose digest cannot be written keeps its kernels."""
+    the old kernels forgotten, then the new digest recorded. True when any folder was refreshed.
+    Never raises; a folder it cannot write keeps its kernels."""
     try:
         files = sources(package)
         now = digest(files, package)
