@@ -240,7 +240,6 @@ def _zoh_arrays(zoh: ZohCompensated | None, nq: int) -> dict[str, Any]:
     out = {
         "zoh_opts": opts,
         **_model_arrays("zoh", None, nq, terms=True),
-        "zoh_state": np.zeros((LK.ZOH_ROWS, nq)),
         "zoh_tau_prev": np.zeros(nq),
     }
     if zoh is None:

@@ -164,11 +164,8 @@ def _forward_dynamics(
     for i in range(n):
         f = _friction(P, i, qd[i], vc) if friction else 0.0
         X[row_out, i] = tau[i] - f - X[rv + K.V_NLE, i]
-    if terms_fn != 0:
-        ok = K._cholesky_forward(terms, 0, X, rl, n, row_out)
-    else:
-        ok = K._cholesky_forward(X, ra, X, rl, n, row_out)
-    if not ok:
+    A, a0 = (terms, 0) if terms_fn != 0 else (X, ra)
+    if not K._cholesky_forward(A, a0, X, rl, n, row_out):
         return False
     K._cho_back(X, rl, n, row_out, 0, 0, 1)
     return True
@@ -238,18 +235,15 @@ def guard_hold(
     return X[rs, K.S_D] if _saturate_raw(X, tau, limit, has_limit, n) else math.nan
 
 
-# zero-order-hold options (``zoh_opts``) and state rows (``zoh_state``): the shifted state the
-# law runs at (``ZohCompensated.last_mid_state``)
+# zero-order-hold options (``zoh_opts``)
 ZO_ON, ZO_HALF, ZO_FRICTION = range(3)
-Z_QM, Z_QDM = range(2)
-ZOH_ROWS = 2
 
 
 @njit(cache=True, inline="always")
 def zoh_predict(
     P: np.ndarray,
     X: np.ndarray,
-    zst: np.ndarray,
+    st: np.ndarray,
     s: np.ndarray,
     tau_prev: np.ndarray,
     h: float,
@@ -263,8 +257,9 @@ def zoh_predict(
     input ``s`` = [q, q̇, x_d, ẋ_d, ẍ_d, p_tr, ṗ_tr]; q̈ from the model (``P``) under the torque
     being applied (zero on the ``first`` tick). At the unshifted state: A in ``terms`` (in
     ``X``'s A rows on the chain kernels; the disturbance compensation uses that A), its factor
-    and b + g in ``X``; ``zst`` the shifted state (rows ``Z_QM``, ``Z_QDM``:
-    where the observer takes its next midpoint acceleration). ``terms_fn``, ``terms``: see
+    and b + g in ``X``; the shifted state also into the observer state ``st`` (rows ``O_QM``,
+    ``O_QDM``: where the observer takes its next midpoint acceleration; a dummy without an
+    observer). ``terms_fn``, ``terms``: see
     ``_forward_dynamics``. False when A is not positive definite."""
     rv = K.rows(n)[6]
     r0 = rv + K.V_T2
@@ -277,8 +272,8 @@ def zoh_predict(
         q, qd = s[j], s[n + j]
         s[j] = q + h * qd + 0.5 * h * h * a
         s[n + j] = qd + h * a
-        zst[Z_QM, j] = s[j]
-        zst[Z_QDM, j] = s[n + j]
+        st[O_QM, j] = s[j]
+        st[O_QDM, j] = s[n + j]
     o = 2 * n
     for c in range(3):
         x, v, acc = s[o + c], s[o + 3 + c], s[o + 6 + c]
@@ -303,11 +298,27 @@ def _solve_factored(
     workspace whose rows ``rl`` already hold A's Cholesky factor and whose ``V_NLE`` row holds
     b + g, of the model ``P`` at a state of velocity q̇ = ``V[rqd]`` (a row index rather than a
     row view: no reference counting per call): one solve."""
-    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
+    _factored_rhs(P, Xf, V, rqd, tau, friction, row, n)
+    K._cho_solve(Xf, K.rows(n)[1], n, row, 0, 0, 1)
+
+
+@njit(cache=True, inline="always")
+def _factored_rhs(
+    P: np.ndarray,
+    Xf: np.ndarray,
+    V: np.ndarray,
+    rqd: int,
+    tau: np.ndarray,
+    friction: bool,
+    row: int,
+    n: int,
+) -> None:
+    """τ − friction(q̇) − (b + g) into row ``row`` of ``Xf`` (``_solve_factored``'s right-hand
+    side; q̇ = ``V[rqd]``, b + g in ``Xf``'s ``V_NLE`` row)."""
+    rv = K.rows(n)[6]
     for i in range(n):
         f = _friction(P, i, V[rqd, i], 0.0) if friction else 0.0
         Xf[row, i] = tau[i] - f - Xf[rv + K.V_NLE, i]
-    K._cho_solve(Xf, rl, n, row, 0, 0, 1)
 
 
 @njit(cache=True, inline="always")
@@ -328,28 +339,9 @@ def _solve_factored_pair(
     one loop lets the processor overlap their chains of dependent operations. The same
     operations, in the same order, as two ``_solve_factored`` calls: the same numbers (numba
     compiles without fast-math, so nothing is reassociated or contracted)."""
-    ra, rl, rj, ry, rm, rmc, rv, rs, rt, total = K.rows(n)
-    for i in range(n):
-        fa = _friction(P, i, V[rqa, i], 0.0) if friction else 0.0
-        fb = _friction(P, i, V[rqb, i], 0.0) if friction else 0.0
-        Xa[row, i] = tau[i] - fa - Xa[rv + K.V_NLE, i]
-        Xb[row, i] = tau[i] - fb - Xb[rv + K.V_NLE, i]
-    for i in range(n):
-        sa = Xa[row, i]
-        sb = Xb[row, i]
-        for k in range(i):
-            sa -= Xa[rl + i, k] * Xa[row, k]
-            sb -= Xb[rl + i, k] * Xb[row, k]
-        Xa[row, i] = sa * (1.0 / Xa[rl + i, i])
-        Xb[row, i] = sb * (1.0 / Xb[rl + i, i])
-    for i in range(n - 1, -1, -1):
-        sa = Xa[row, i]
-        sb = Xb[row, i]
-        for k in range(i + 1, n):
-            sa -= Xa[rl + k, i] * Xa[row, k]
-            sb -= Xb[rl + k, i] * Xb[row, k]
-        Xa[row, i] = sa * (1.0 / Xa[rl + i, i])
-        Xb[row, i] = sb * (1.0 / Xb[rl + i, i])
+    _factored_rhs(P, Xa, V, rqa, tau, friction, row, n)
+    _factored_rhs(P, Xb, V, rqb, tau, friction, row, n)
+    K._cho_solve_pair(Xa, Xb, K.rows(n)[1], n, row)
 
 
 @njit(cache=True)
@@ -533,7 +525,7 @@ def run_loop(
     log_e: np.ndarray, log_ct: np.ndarray,
     info: np.ndarray,
     obs_kind: int, obs_P: np.ndarray, obs_ws: np.ndarray, obs_terms_fn: int, obs_terms: np.ndarray, obs_state: np.ndarray, obs_gain: np.ndarray, obs_tau_prev: np.ndarray, obs_limit: np.ndarray, obs_opts: np.ndarray,
-    zoh_opts: np.ndarray, zoh_P: np.ndarray, zoh_ws: np.ndarray, zoh_terms_fn: int, zoh_terms: np.ndarray, zoh_state: np.ndarray, zoh_tau_prev: np.ndarray,
+    zoh_opts: np.ndarray, zoh_P: np.ndarray, zoh_ws: np.ndarray, zoh_terms_fn: int, zoh_terms: np.ndarray, zoh_tau_prev: np.ndarray,
     guard_opts: np.ndarray, guard_P: np.ndarray, guard_ws: np.ndarray, guard_qhold: np.ndarray, guard_limit: np.ndarray, guard_out: np.ndarray, log_holding: np.ndarray,
 ) -> int:  # fmt: skip
     """The closed loop of ``simulate_fast`` for ``n_ticks`` ticks (see ``trocar.sim.loop`` for
@@ -652,11 +644,9 @@ def run_loop(
                         obs_state[O_Q, j] = s[j]
                         obs_state[O_QD, j] = s[n + j]
                 else:
+                    # with the zero-order hold, obs_state's O_QM, O_QDM rows hold where the law
+                    # ran on the previous tick (zoh_predict wrote them): the midpoint there
                     prev = zoh_ws if zoh else ws
-                    if zoh:  # the midpoint where the law ran (ModelObserver)
-                        for j in range(n):
-                            obs_state[O_QM, j] = zoh_state[Z_QM, j]
-                            obs_state[O_QDM, j] = zoh_state[Z_QDM, j]
                     ok_obs = observer_update(
                         obs_P, obs_ws, obs_state, obs_gain, s[:n], obs_tau_prev,
                         obs_opts[OO_PERIOD], obs_opts[OO_FRICTION] != 0.0,
@@ -670,7 +660,7 @@ def run_loop(
                     s[j] = obs_state[O_Q, j]
                     s[n + j] = obs_state[O_QD, j]
             if zoh:
-                ok_zoh = zoh_predict(zoh_P, zoh_ws, zoh_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
+                ok_zoh = zoh_predict(zoh_P, zoh_ws, obs_state, s, zoh_tau_prev, zoh_opts[ZO_HALF],
                                      zoh_opts[ZO_FRICTION] != 0.0, k == 0, n, zoh_terms_fn,
                                      zoh_terms)  # fmt: skip
                 if not ok_zoh:

@@ -337,16 +337,23 @@ def _identify_draws(robot: str, draws: Iterable[int], out: Path, progress: bool)
     nominal = trocar.load_robot(robot)
     excitation = _excitation(robot)
     files: dict[int, str] = {}
-    (out / "identified").mkdir(parents=True, exist_ok=True)
     for draw in draws:
         plant = trocar.load_robot(perturbed_description(nominal, draw))
         result = identify(nominal, plant, noise=True, seed=draw, excitation=excitation)
-        path = out / "identified" / f"{nominal.name}_draw{draw}.toml"
-        path.write_text(result.robot_text)
-        files[draw] = str(path.resolve())
-        if progress:
-            print(f"identified draw {draw}: {path}", flush=True)
+        files[draw] = _keep_identified(
+            out, f"{nominal.name}_draw{draw}", result.robot_text, f"draw {draw}", progress
+        )
     return files
+
+
+def _keep_identified(out: Path, stem: str, robot_text: str, what: str, progress: bool) -> str:
+    """Write an identified model to ``OUT/identified/STEM.toml``; its absolute path."""
+    path = out / "identified" / f"{stem}.toml"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(robot_text)
+    if progress:
+        print(f"identified {what}: {path}", flush=True)
+    return str(path.resolve())
 
 
 def _identify_plants(
@@ -360,18 +367,16 @@ def _identify_plants(
     nominal = trocar.load_robot(robot)
     excitation = _excitation(robot)
     files: dict[tuple[str, int], str] = {}
-    (out / "identified").mkdir(parents=True, exist_ok=True)
     for plant in plants:
         for seed in seeds:
             result = identify(
                 nominal, nominal, plant=plant, noise=True,
                 seed=IDENTIFICATION_SEED_OFFSET + seed, excitation=excitation,
             )  # fmt: skip
-            path = out / "identified" / f"{nominal.name}_{plant}_seed{seed}.toml"
-            path.write_text(result.robot_text)
-            files[(plant, seed)] = str(path.resolve())
-            if progress:
-                print(f"identified the {plant} plant for seed {seed}: {path}", flush=True)
+            files[(plant, seed)] = _keep_identified(
+                out, f"{nominal.name}_{plant}_seed{seed}", result.robot_text,
+                f"the {plant} plant for seed {seed}", progress,
+            )  # fmt: skip
     return files
 
 

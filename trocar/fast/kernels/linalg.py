@@ -79,6 +79,29 @@ def _cho_back(X: np.ndarray, rl: int, n: int, r0: int, c0: int, dr: int, dc: int
 
 
 @njit(cache=True, inline="always")
+def _cho_solve_pair(Xa: np.ndarray, Xb: np.ndarray, rl: int, n: int, r0: int) -> None:
+    """``_cho_solve`` of row ``r0`` of ``Xa`` with ``Xa``'s factor and of row ``r0`` of ``Xb``
+    with ``Xb``'s (two workspaces, rows ``rl``), interleaved as ``_cho_solve_columns``: the same
+    numbers as the two solves one after the other."""
+    for i in range(n):
+        sa = Xa[r0, i]
+        sb = Xb[r0, i]
+        for k in range(i):
+            sa -= Xa[rl + i, k] * Xa[r0, k]
+            sb -= Xb[rl + i, k] * Xb[r0, k]
+        Xa[r0, i] = sa * (1.0 / Xa[rl + i, i])
+        Xb[r0, i] = sb * (1.0 / Xb[rl + i, i])
+    for i in range(n - 1, -1, -1):
+        sa = Xa[r0, i]
+        sb = Xb[r0, i]
+        for k in range(i + 1, n):
+            sa -= Xa[rl + k, i] * Xa[r0, k]
+            sb -= Xb[rl + k, i] * Xb[r0, k]
+        Xa[r0, i] = sa * (1.0 / Xa[rl + i, i])
+        Xb[r0, i] = sb * (1.0 / Xb[rl + i, i])
+
+
+@njit(cache=True, inline="always")
 def _cho_solve_columns(X: np.ndarray, rl: int, n: int, r0: int, c0: int, m: int) -> None:
     """``_cho_solve`` of the ``m`` columns ``c0 … c0 + m − 1`` of the n-row block at rows ``r0``,
     in place, interleaved: the columns' substitutions are independent, and one loop over them
